@@ -20,7 +20,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from activepolicy import records
+from activepolicy.exceptions import CLIError
+from activepolicy.runs import records
 
 # The config module pulls in the optimiser (scipy, scikit-learn): it is imported only by the
 # commands that need it, so that --help and usage errors answer at once.
@@ -29,10 +30,6 @@ __all__ = ["main", "build_parser"]
 
 EXIT_USAGE = 2
 EXIT_FAILURE = 1
-
-
-class CLIError(Exception):
-    """An error to report on one line, with exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -134,8 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from activepolicy import config as config_module
-    from activepolicy import experiment
+    from activepolicy.runs import config as config_module
+    from activepolicy.runs import experiment
 
     raw = _read_raw(args.config)
     if args.seed is not None:
@@ -182,7 +179,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _read_raw(path: Path) -> dict:
     """Parse the TOML file (errors as ConfigError); resolution happens after overrides."""
-    from activepolicy import config as config_module
+    from activepolicy.runs import config as config_module
 
     return config_module.read_toml(path)
 
@@ -196,15 +193,15 @@ def _check_run_dir(path: Path) -> None:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     _check_run_dir(args.run_dir)
-    from activepolicy import plots
+    from activepolicy.views import figures
 
-    for path in plots.make_figures(args.run_dir):
+    for path in figures.make_figures(args.run_dir):
         print(path)
     return 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from activepolicy import compare
+    from activepolicy.views import compare
 
     for d in args.run_dirs:
         _check_run_dir(d)
@@ -217,11 +214,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     try:
-        from activepolicy import replay
+        from activepolicy.views import viewer
     except ImportError as err:
         raise CLIError(f"replay is unavailable: {err}") from None
     _check_run_dir(args.run_dir)
-    return replay.main(args)
+    return viewer.main(args)
 
 
 def _one_line(err: BaseException) -> str:
@@ -238,10 +235,10 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     so they are looked up without importing them (which would cost the optimiser's imports).
     """
     errors: list[type[BaseException]] = [CLIError, records.RecordsError, OSError]
-    config = sys.modules.get("activepolicy.config")
+    config = sys.modules.get("activepolicy.runs.config")
     if config is not None:
         errors.append(config.ConfigError)
-    experiment = sys.modules.get("activepolicy.experiment")
+    experiment = sys.modules.get("activepolicy.runs.experiment")
     if experiment is not None:
         errors.append(experiment.RunDirectoryError)
     return tuple(errors)

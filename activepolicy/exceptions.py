@@ -1,8 +1,9 @@
-"""Typed errors and warnings raised by the surrogate and the optimiser."""
+"""Typed errors and warnings of the project, in one leaf module that every layer may import."""
 
 from __future__ import annotations
 
 __all__ = [
+    "CLIError",
     "CholeskyError",
     "FitWarning",
     "JitterWarning",
@@ -24,3 +25,7 @@ class FitWarning(UserWarning):
 
 class NonFiniteCostWarning(UserWarning):
     """A NaN or infinite cost was skipped because the optimiser was asked to skip such costs."""
+
+
+class CLIError(Exception):
+    """An error of the command line to report on one line, with exit status 2."""

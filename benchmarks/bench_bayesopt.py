@@ -1,4 +1,4 @@
-"""Quality and speed of ``activepolicy.bayesopt.minimize`` against random search and skopt.
+"""Quality and speed of ``activepolicy.optimize.bayesopt.minimize`` against random search and skopt.
 
 Run from the repository root::
 
@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from activepolicy.bayesopt import BayesianOptimizer, minimize
+from activepolicy.optimize.bayesopt import BayesianOptimizer, minimize
 
 try:
     import skopt

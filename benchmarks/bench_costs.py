@@ -16,7 +16,7 @@ import argparse
 import common
 
 from sims.costs import AMSECost
-from sims.pcrb import PCRBCost
+from sims.costs.pcrb import PCRBCost
 from sims.rollout import simulate_truth
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from activepolicy import config, experiment
+from activepolicy.runs import config, experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 

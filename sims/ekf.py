@@ -16,10 +16,11 @@ from sims.robot import motion, motion_jacobian_state, process_noise
 from sims.sensor import measurement_std, observation_jacobians, observe
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
-__all__ = ["predict", "update"]
+__all__ = ["predict", "update", "symmetrise"]
 
 
-def _symmetrise(a: NDArray[np.float64]) -> NDArray[np.float64]:
+def symmetrise(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(A + A^T) / 2 over the last two axes: rounding leaves a covariance product asymmetric."""
     return 0.5 * (a + np.swapaxes(a, -1, -2))
 
 
@@ -52,7 +53,7 @@ def predict(
     F = motion_jacobian_state(pose, controls, robot.dt)
     Q = process_noise(pose, controls, robot, noise_scale)
     mean[:, :3] = motion(pose, controls, robot.dt)
-    cov[:, :3, :3] = _symmetrise(F @ cov[:, :3, :3] @ np.swapaxes(F, -1, -2) + Q)
+    cov[:, :3, :3] = symmetrise(F @ cov[:, :3, :3] @ np.swapaxes(F, -1, -2) + Q)
     if cov.shape[-1] > 3:
         cross = F @ cov[:, :3, 3:]
         cov[:, :3, 3:] = cross
@@ -146,7 +147,7 @@ def update(
             innovation -= (H @ d[..., None])[..., 0]
         innovation = np.where(valid_rows, innovation, 0.0)
         PHt = cov @ np.swapaxes(H, 1, 2)  # (N, n, 2M)
-        HPHt = _symmetrise(H @ PHt)
+        HPHt = symmetrise(H @ PHt)
         S = HPHt.copy()
         S[:, np.arange(2 * M), np.arange(2 * M)] += R
         # K^T = S^-1 (P H^T)^T by a solve (S is symmetric), never an explicit inverse.
@@ -161,4 +162,4 @@ def update(
     APHt = PHt - K @ HPHt
     posterior = AP - (APHt - K * R[:, None, :]) @ K_t
     mean[...] = x
-    cov[...] = _symmetrise(posterior)
+    cov[...] = symmetrise(posterior)

@@ -38,6 +38,7 @@ __all__ = [
     "rollout",
     "simulate_truth",
     "validate_waypoints",
+    "coupled_landmarks",
     "default_max_steps",
     "sample_generators",
     "draw_initial_truth",
@@ -336,7 +337,7 @@ def observe_landmarks(
     return z, seen
 
 
-def _coupled_landmarks(cov: NDArray[np.float64]) -> NDArray[np.bool_]:
+def coupled_landmarks(cov: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Landmarks whose prior is correlated with the robot or with another landmark."""
     n = cov.shape[0]
     L = (n - 3) // 2
@@ -451,7 +452,7 @@ def _simulate(
     # observes them, so the filter works only on the robot and the "active" landmarks, and only
     # on the running samples: a compact working copy (m_w, P_w) that is rebuilt only when a
     # landmark is first observed or a sample arrives, never gathered and scattered every step.
-    work = _WorkingSet(mean, cov, _coupled_landmarks(belief.cov)) if run_filter else None
+    work = _WorkingSet(mean, cov, coupled_landmarks(belief.cov)) if run_filter else None
 
     index = np.zeros(N, dtype=np.int64)
     steps = np.zeros(N, dtype=np.int64)

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from activepolicy import cli, records
-from activepolicy.config import load, read_toml, resolve
+from activepolicy import cli
+from activepolicy.runs import records
+from activepolicy.runs.config import load, read_toml, resolve
 
 ROOT = Path(__file__).parents[2]
 QUICKSTART = ROOT / "configs" / "quickstart.toml"

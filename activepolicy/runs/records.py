@@ -33,7 +33,10 @@ from typing import Any
 
 import numpy as np
 
+from sims.geometry import wrap_angle
+
 __all__ = [
+    "trial_curves",
     "CONFIG_FILE",
     "EVALUATIONS_FILE",
     "SUMMARY_FILE",
@@ -310,3 +313,13 @@ def list_trials(run_dir: str | os.PathLike) -> list[TrialRecord]:
     folder = Path(run_dir) / TRIALS_DIR
     # By number, not by name: trial_1000.npz sorts between trial_100 and trial_101 as text.
     return sorted((read_trial(p) for p in folder.glob("trial_*.npz")), key=lambda t: t.trial)
+
+
+def trial_curves(trial: records.TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-step filter uncertainty trace(W P_t) and true squared error e_t^T W e_t."""
+    err = trial.estimates - trial.true_states
+    err[:, 2] = wrap_angle(err[:, 2])
+    return {
+        "filter_trace": np.einsum("i,tii->t", weights, trial.covariances),
+        "squared_error": np.einsum("i,ti->t", weights, err**2),
+    }

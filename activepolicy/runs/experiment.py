@@ -2,7 +2,7 @@
 
 The library entry point is :func:`run`::
 
-    from activepolicy import config, experiment
+    from activepolicy.runs import config, experiment
     result = experiment.run(config.load("configs/quickstart.toml"), out="runs/quickstart")
     print(result.summary["aggregate"]["final_squared_error"]["mean"])
 
@@ -33,23 +33,20 @@ from typing import Any
 import numpy as np
 import threadpoolctl
 
-from activepolicy import config as config_module
-from activepolicy import records
+from activepolicy.runs import config as config_module
+from activepolicy.runs import records
 from activepolicy.planning import (
-    STREAM_COST,
-    STREAM_MAP,
-    STREAM_TRUTH,
-    STREAM_VALIDATION,
     Evaluation,
+    FixedEndpoints,
+    Policy,
+    RelativeWaypoints,
+    Scorer,
     TrialResult,
-    _Scorer,
-    derive_seed,
     run_trial,
 )
-from activepolicy.policy import FixedEndpoints, Policy, RelativeWaypoints
-from sims.costs import AMSECost, Cost, state_weights
+from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
+from sims.costs import AMSECost, Cost, PCRBCost, state_weights
 from sims.geometry import wrap_angle
-from sims.pcrb import PCRBCost
 from sims.world import (
     FilterSettings,
     RobotSettings,
@@ -200,7 +197,7 @@ def _baselines(cfg: Mapping[str, Any], scenario: Scenario, policy: Policy, resul
 
     plan_cost = build_cost(cfg, scenario, derive_seed(cfg["seed"], result.trial, STREAM_COST, 0))
     record = (lambda e: log.append(e.to_record())) if log is not None else None
-    scorer = _Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
+    scorer = Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
     keep(scorer.compute(policy.straight(), "baseline", 0))
     n_val = cfg["cost"]["validation_samples"]
     if n_val <= 0:
@@ -213,7 +210,7 @@ def _baselines(cfg: Mapping[str, Any], scenario: Scenario, policy: Policy, resul
         thetas.append(min(initial, key=lambda e: e.cost).theta)
     val_cost = build_cost(cfg, scenario,
                           derive_seed(cfg["seed"], result.trial, STREAM_VALIDATION, 0), n_val)
-    scorer = _Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record)
+    scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record)
     for index, theta in enumerate(thetas):
         keep(scorer.compute(theta, "validation", index))
     return made
@@ -312,16 +309,6 @@ def _to_record(result: TrialResult, scenario: Scenario) -> records.TrialRecord:
 # ----------------------------------------------------------------------------------------------
 # Summary (from the records alone)
 # ----------------------------------------------------------------------------------------------
-def trial_curves(trial: records.TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-step filter uncertainty trace(W P_t) and true squared error e_t^T W e_t."""
-    err = trial.estimates - trial.true_states
-    err[:, 2] = wrap_angle(err[:, 2])
-    return {
-        "filter_trace": np.einsum("i,tii->t", weights, trial.covariances),
-        "squared_error": np.einsum("i,ti->t", weights, err**2),
-    }
-
-
 def _stats(values: list[float]) -> dict[str, float]:
     a = np.asarray(values, dtype=float)
     return {
@@ -350,7 +337,7 @@ def summarise(cfg: Mapping[str, Any], trials: list[records.TrialRecord],
     per_trial = []
     for trial in trials:
         weights = _weights(cfg, trial.true_landmarks.shape[0])
-        curves = trial_curves(trial, weights)
+        curves = records.trial_curves(trial, weights)
         evals = by_trial.get(trial.trial, [])
         search = [e for e in evals if e["role"] == "search"]
         entry: dict[str, Any] = {
@@ -476,7 +463,7 @@ def run(
     Parameters
     ----------
     cfg : mapping
-        A resolved config (:func:`activepolicy.config.resolve` or ``load``); a raw mapping is
+        A resolved config (:func:`activepolicy.runs.config.resolve` or ``load``); a raw mapping is
         resolved first.
     out : path, optional
         The run directory. Without it nothing is written and the records stay in memory.
@@ -587,35 +574,26 @@ def run(
     summary = summarise(cfg, trials, all_evals)
     records.write_json(out_path / records.SUMMARY_FILE, summary)
     _write_timing(out_path, all_evals)
-    draw = cfg["output"]["figures"] if figures is None else figures
-    if draw:
-        from activepolicy import plots
+    from activepolicy import views  # the one way in from the run layer: views read the records
 
-        plots.make_figures(out_path)
-    if cfg["output"]["replay"]:
-        try:
-            from activepolicy import replay
-
-            replay.write_recording(out_path)
-        except Exception as err:  # the results are written; say what is missing and go on
-            warnings.warn(f"{out_path}: no replay.rrd ({type(err).__name__}: {err}); "
-                          "write it with: activepolicy replay DIR --rebuild", stacklevel=2)
+    views.draw_run(out_path, figures=cfg["output"]["figures"] if figures is None else figures,
+                   replay=cfg["output"]["replay"])
     return RunResult(cfg, summary, tuple(trials), out_path)
 
 
 def run_variants(variants: list[tuple[str, Mapping[str, Any]]], out: str | Path,
                  **kwargs: Any) -> list[RunResult]:
-    """Run each variant of a config (:func:`activepolicy.config.split_variants`) and compare.
+    """Run each variant of a config (:func:`activepolicy.runs.config.split_variants`) and compare.
 
     Variant ``NAME`` is written to ``OUT/NAME`` by :func:`run` (``kwargs`` go to every run),
     then ``OUT/comparison.md`` and ``OUT/comparison.png`` compare them
-    (:func:`activepolicy.compare.write_comparison`).
+    (:func:`activepolicy.views.compare.write_comparison`).
     """
-    from activepolicy import compare
+    from activepolicy import views
 
     out = Path(out)
     results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
-    compare.write_comparison([out / name for name, _ in variants], out / "comparison")
+    views.draw_comparison([out / name for name, _ in variants], out / "comparison")
     return results
 
 

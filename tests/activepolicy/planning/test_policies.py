@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from activepolicy.policy import FixedEndpoints, Policy, RelativeWaypoints
+from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 
 START = np.array([0.0, 0.0])
 GOAL = np.array([20.0, 0.0])

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from activepolicy.acquisition import (
+from activepolicy.optimize.acquisition import (
     expected_improvement,
     log_expected_improvement,
     log_probability_of_improvement,

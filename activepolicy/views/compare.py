@@ -11,7 +11,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from activepolicy import plots, records
+from activepolicy.runs import records
+from activepolicy.views import figures as plots
 
 __all__ = ["comparison_table", "write_comparison"]
 

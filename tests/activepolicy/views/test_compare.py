@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activepolicy import compare, config, experiment, plots, records
+from activepolicy.runs import config, experiment, records
+from activepolicy.views import compare
+from activepolicy.views import figures as plots
 
 SMALL = """
 name = "cmp"

@@ -326,7 +326,7 @@ def resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
     """
     if "variants" in raw:
         raise ConfigError("variants: this config is a set of runs; run it with 'activepolicy "
-                          "run', or read it with activepolicy.config.split_variants()")
+                          "run', or read it with activepolicy.runs.config.split_variants()")
     sections = ("scenario", "policy", "cost", *SECTIONS)
     resolved = _resolve_table("", raw, TOP_LEVEL, subtables=sections)
 

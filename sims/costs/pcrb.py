@@ -47,10 +47,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sims.costs import Cost, CostReport
-from sims.ekf import _symmetrise
+from sims.costs.base import Cost, CostReport
+from sims.ekf import symmetrise
 from sims.robot import motion_jacobian_state, process_noise
-from sims.rollout import Trajectories, _coupled_landmarks, simulate_truth, validate_waypoints
+from sims.rollout import Trajectories, coupled_landmarks, simulate_truth, validate_waypoints
 from sims.sensor import measurement_std, observation_jacobians
 from sims.world import Belief, Scenario
 
@@ -125,7 +125,7 @@ def predict_covariance(
         out = np.array(P, dtype=float, copy=True)
     elif out is not P:
         out[...] = P
-    block = _symmetrise(F @ P[..., :k, :k] @ np.swapaxes(F, -1, -2) + Q)
+    block = symmetrise(F @ P[..., :k, :k] @ np.swapaxes(F, -1, -2) + Q)
     if P.shape[-1] > k:
         cross = F @ P[..., :k, k:]
         out[..., :k, k:] = cross
@@ -168,10 +168,10 @@ def add_information(P: NDArray[np.float64], info: NDArray[np.float64]) -> NDArra
     middle = Lt @ info @ L
     middle[..., np.arange(P.shape[-1]), np.arange(P.shape[-1])] += 1.0
     C = _cholesky(
-        _symmetrise(middle), "I + L^T info L (the information must be positive semi-definite)"
+        symmetrise(middle), "I + L^T info L (the information must be positive semi-definite)"
     )
     V = np.linalg.solve(C, Lt)  # C^-1 L^T
-    return _symmetrise(np.swapaxes(V, -1, -2) @ V)
+    return symmetrise(np.swapaxes(V, -1, -2) @ V)
 
 
 def add_measurements(
@@ -214,7 +214,7 @@ def add_measurements(
     S = np.swapaxes(U, -1, -2) @ PU
     m = S.shape[-1]
     S[..., np.arange(m), np.arange(m)] += 1.0
-    C = _cholesky(_symmetrise(S), "I + U^T P U (the covariance P must be positive semi-definite)")
+    C = _cholesky(symmetrise(S), "I + U^T P U (the covariance P must be positive semi-definite)")
     Vt = PU @ np.swapaxes(np.linalg.inv(C), -1, -2)  # (P U) C^-T, (..., n, m)
     # Both operands contiguous: numpy then hands the product straight to BLAS.
     V = np.ascontiguousarray(np.swapaxes(Vt, -1, -2))
@@ -527,7 +527,7 @@ class _Terms:
         self.N, self.T = N, T
         robot, sensor = scenario.robot, scenario.sensor
 
-        coupled = _coupled_landmarks(P0)
+        coupled = coupled_landmarks(P0)
         # Working landmarks in the order they join: those the prior couples first, then by the
         # first step at which any journey detects them, so that at step t the active ones are
         # a prefix of the working state (the JML recursion grows it as they join).

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from activepolicy import records
-from activepolicy.records import (
+from activepolicy.runs import records
+from activepolicy.runs.records import (
     EvaluationLog,
     RecordsError,
     TornRecordWarning,

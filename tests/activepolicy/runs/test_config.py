@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from activepolicy import config
-from activepolicy.config import ConfigError, dumps, load, read_toml, resolve
+from activepolicy.runs import config
+from activepolicy.runs.config import ConfigError, dumps, load, read_toml, resolve
 from activepolicy.planning import ControllerSettings, OptimizerSettings
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
@@ -20,8 +20,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-CONFIGS = sorted((Path(__file__).parents[2] / "configs").glob("*.toml"))
-QUICKSTART = Path(__file__).parents[2] / "configs" / "quickstart.toml"
+CONFIGS = sorted((Path(__file__).parents[3] / "configs").glob("*.toml"))
+QUICKSTART = Path(__file__).parents[3] / "configs" / "quickstart.toml"
 
 
 def quickstart() -> dict:

@@ -9,7 +9,7 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern
 
 from activepolicy.exceptions import CholeskyError, JitterWarning
-from activepolicy.gp import GaussianProcess, cholesky_with_jitter
+from activepolicy.optimize.gp import GaussianProcess, cholesky_with_jitter
 
 BOX = np.array([[-2.0, 3.0], [0.0, 10.0], [5.0, 6.0]])
 
@@ -185,7 +185,11 @@ def test_prediction_is_vectorised_and_calibrated():
     one = np.array([gp.predict(x[None], return_std=True) for x in Xq[:10]])[:, :, 0]
     # gemv and gemm sum in different orders; alpha_ is large where K is ill-conditioned.
     np.testing.assert_allclose(one[:, 0], m[:10], rtol=1e-10)
-    np.testing.assert_allclose(one[:, 1], s[:10], rtol=1e-10)
+    # The variance is sigma2 (k(x, x) - |L^-1 k|^2 + ...): a difference of terms of order
+    # sigma2 * y_std^2, so the two summation orders agree to a few ulps of that scale, not of
+    # the (small) result.
+    scale = gp.sigma2_ * gp.y_std_**2
+    np.testing.assert_allclose(one[:, 1] ** 2, s[:10] ** 2, rtol=0, atol=64 * np.finfo(float).eps * scale)
     Uq = (Xq - BOX[:, 0]) / (BOX[:, 1] - BOX[:, 0])
     truth = 3.0 + np.sin(4.0 * Uq[:, 0]) + Uq[:, 1] ** 2 - 2.0 * Uq[:, 2]
     z = np.abs(m - truth) / np.sqrt(s**2 + 0.01**2)

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sims.costs import AMSECost, state_weights
-from sims.pcrb import (
+from sims.costs.pcrb import (
     PCRBCost,
     SingularMatrixError,
     add_information,

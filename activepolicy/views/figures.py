@@ -25,8 +25,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from activepolicy import config as config_module
-from activepolicy import records
+from activepolicy.runs import config as config_module
+from activepolicy.runs import records
 from sims.costs import state_weights
 from sims.geometry import ellipse_points
 
@@ -179,7 +179,6 @@ def plot_uncertainty(runs: Mapping[str, list[dict[str, np.ndarray]]], path: Path
 
 def run_curves(run_dir: str | Path) -> list[dict[str, np.ndarray]]:
     """Per-trial uncertainty curves of a run directory."""
-    from activepolicy.experiment import trial_curves
 
     cfg = config_module.load(Path(run_dir) / records.CONFIG_FILE)
     out = []
@@ -187,7 +186,7 @@ def run_curves(run_dir: str | Path) -> list[dict[str, np.ndarray]]:
         c = cfg["cost"]
         weights = state_weights(trial.true_landmarks.shape[0], c["position_weight"],
                                 c["heading_weight"], c["landmark_weight"])
-        out.append(trial_curves(trial, weights))
+        out.append(records.trial_curves(trial, weights))
     return out
 
 

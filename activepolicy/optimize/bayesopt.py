@@ -28,13 +28,13 @@ from scipy.linalg import solve_triangular
 from scipy.special import ndtr
 from scipy.stats import qmc
 
-from activepolicy.acquisition import (
+from activepolicy.exceptions import NonFiniteCostWarning
+from activepolicy.optimize.acquisition import (
     log_expected_improvement,
     log_probability_of_improvement,
     lower_confidence_bound,
 )
-from activepolicy.exceptions import NonFiniteCostWarning
-from activepolicy.gp import GaussianProcess
+from activepolicy.optimize.gp import GaussianProcess
 
 __all__ = ["BayesianOptimizer", "OptimizeResult", "minimize"]
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from activepolicy import config, experiment, records
+from activepolicy.runs import config, experiment, records
 from activepolicy.planning import EvaluationFailedWarning, PlanningError
 from sims.costs import Cost, CostReport
 

@@ -9,16 +9,15 @@ import sys
 import numpy as np
 import pytest
 
-from activepolicy import config, experiment, records
 from activepolicy.planning import (
     ControllerSettings,
     Evaluation,
     OptimizerSettings,
-    derive_seed,
     plan,
     run_trial,
 )
-from activepolicy.policy import FixedEndpoints, RelativeWaypoints
+from activepolicy.planning.policies import FixedEndpoints, RelativeWaypoints
+from activepolicy.runs import config, experiment, records
 from sims.costs import AMSECost, Cost, CostReport
 from sims.world import fixed_horizon_world, random_exploration_map
 
@@ -35,15 +34,6 @@ class _DistanceCost(Cost):
         self.beliefs.append(belief)
         d2 = float(np.sum((np.asarray(waypoints)[0] - self.target) ** 2))
         return CostReport(d2, 0.0, 0.0, 0.0, 0.0)
-
-
-def test_derive_seed_is_a_named_seed_sequence_stream():
-    expected = np.random.SeedSequence(7, spawn_key=(2, 1, 5)).generate_state(1, np.uint64)[0]
-    assert derive_seed(7, 2, 1, 5) == int(expected >> np.uint64(1))
-    seeds = {derive_seed(7, trial, stream, i) for trial in range(4) for stream in range(5)
-             for i in range(4)}
-    assert len(seeds) == 80
-    assert all(0 <= s < 2**63 for s in seeds)
 
 
 def test_evaluation_record_round_trips_through_json():
@@ -168,7 +158,7 @@ cost = { n_samples = 5 }
 
 
 def test_variants_merge_their_changes_into_the_rest_of_the_file():
-    from activepolicy.config import tomllib
+    from activepolicy.runs.config import tomllib
 
     variants = config.split_variants(tomllib.loads(VARIANTS))
     assert [name for name, _ in variants] == ["ekf", "iekf"]
@@ -188,7 +178,7 @@ def test_variants_merge_their_changes_into_the_rest_of_the_file():
      "variants[0] (a): cost.n_samples: must be >= 1"),
 ])
 def test_bad_variants_name_the_variant_and_the_key(variants, message):
-    from activepolicy.config import tomllib
+    from activepolicy.runs.config import tomllib
 
     raw = tomllib.loads('name = "x"\n' + variants)
     with pytest.raises(config.ConfigError) as info:

@@ -16,14 +16,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from activepolicy import config, experiment, records, replay
-from activepolicy.config import tomllib
+from activepolicy.runs import config, experiment, records
+from activepolicy.runs.config import tomllib
+from activepolicy.views import replay
 from sims.geometry import ellipse_points
 
 pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def _tiny(name: str, **changes: dict[str, Any]) -> dict[str, Any]:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activepolicy.bayesopt import BayesianOptimizer, OptimizeResult, minimize
 from activepolicy.exceptions import NonFiniteCostWarning
-from activepolicy.gp import GaussianProcess
+from activepolicy.optimize.bayesopt import BayesianOptimizer, OptimizeResult, minimize
+from activepolicy.optimize.gp import GaussianProcess
 
 BOX = [(-5.0, 10.0), (0.0, 15.0)]
 

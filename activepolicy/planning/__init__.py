@@ -1,0 +1,36 @@
+"""Planning: policies (theta to way-points), one plan by Bayesian optimisation, OLC and OLFC.
+
+- :mod:`activepolicy.planning.policies`: :class:`FixedEndpoints`, :class:`RelativeWaypoints`;
+- :mod:`activepolicy.planning.planner`: :func:`plan`, :class:`OptimizerSettings`, the records
+  of a plan (:class:`Evaluation`, :class:`PlanRecord`);
+- :mod:`activepolicy.planning.controllers`: :func:`run_trial`, :class:`ControllerSettings`,
+  :class:`TrialResult`.
+"""
+
+from activepolicy.planning.controllers import ControllerSettings, TrialResult, run_trial
+from activepolicy.planning.planner import (
+    Evaluation,
+    EvaluationFailedWarning,
+    OptimizerSettings,
+    PlanningError,
+    PlanRecord,
+    Scorer,
+    plan,
+)
+from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
+
+__all__ = [
+    "ControllerSettings",
+    "Evaluation",
+    "EvaluationFailedWarning",
+    "FixedEndpoints",
+    "OptimizerSettings",
+    "PlanRecord",
+    "PlanningError",
+    "Policy",
+    "RelativeWaypoints",
+    "Scorer",
+    "TrialResult",
+    "plan",
+    "run_trial",
+]

@@ -1,0 +1,221 @@
+"""Controllers: open-loop (OLC) and open-loop feedback (OLFC), receding or approaching horizon.
+
+A controller alternates plans (:func:`activepolicy.planning.plan`) with driving the real robot —
+one more simulated world with its own seed, which the planner never sees — and updating the
+belief with what the real robot observed:
+
+- OLC-K drives all K way-points of a plan before it plans again;
+- OLFC-K drives only the first way-point, then re-plans from the posterior.
+
+With a *receding* horizon every plan looks K way-points ahead until the step budget is spent;
+with an *approaching* horizon the end is fixed and each plan has one way-point fewer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from activepolicy.planning.planner import (
+    BatchEvaluator,
+    Evaluation,
+    EvaluationCache,
+    OptimizerSettings,
+    PlanRecord,
+    plan,
+)
+from activepolicy.planning.policies import Policy
+from activepolicy.seeds import STREAM_COST, STREAM_OPTIMIZER, STREAM_WORLD, derive_seed
+from sims.costs import Cost
+from sims.rollout import rollout
+from sims.world import Belief, Scenario
+
+__all__ = ["ControllerSettings", "TrialResult", "run_trial"]
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """How plans alternate with driving (the ``[controller]`` section of a config).
+
+    Attributes
+    ----------
+    kind : {"olc", "olfc"}
+        OLC drives every way-point of a plan; OLFC drives the first and re-plans.
+    horizon : {"receding", "approaching"}
+        Receding: every plan has the policy's K way-points, until ``total_steps`` are driven.
+        Approaching: the end is fixed; each plan has one free way-point fewer than the last.
+    total_steps : int
+        The real robot's step budget (a cap for approaching horizons too).
+    """
+
+    kind: str = "olfc"
+    horizon: str = "receding"
+    total_steps: int = 70
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("olc", "olfc"):
+            raise ValueError(f"kind must be 'olc' or 'olfc', got {self.kind!r}")
+        if self.horizon not in ("receding", "approaching"):
+            raise ValueError(f"horizon must be 'receding' or 'approaching', got {self.horizon!r}")
+        if self.total_steps < 1:
+            raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """A finished trial: the real run step by step, and its plans."""
+
+    trial: int
+    true_states: np.ndarray  # (T+1, n)
+    estimates: np.ndarray  # (T+1, n)
+    covariances: np.ndarray  # (T+1, n, n)
+    observed: np.ndarray  # (T, L) bool
+    plans: tuple[PlanRecord, ...] = field(default_factory=tuple)
+    #: Evaluations made outside the plans' searches (yardsticks such as the straight path).
+    baselines: tuple[Evaluation, ...] = field(default_factory=tuple)
+
+
+@dataclass
+class _RealRun:
+    """The real robot's world: its true state, its belief, and everything it went through."""
+
+    scenario: Scenario
+    truth: np.ndarray
+    belief: Belief
+    true_states: list[np.ndarray]
+    estimates: list[np.ndarray]
+    covariances: list[np.ndarray]
+    observed: list[np.ndarray]
+
+    @property
+    def steps(self) -> int:
+        return len(self.true_states) - 1
+
+    def drive(self, waypoints: np.ndarray, seed: int, max_steps: int) -> int:
+        """Drive to ``waypoints`` (at most ``max_steps``); returns the steps taken."""
+        run = rollout(
+            self.scenario,
+            waypoints,
+            n_samples=1,
+            seed=seed,
+            belief=self.belief,
+            max_steps=max_steps,
+            keep_covariances=True,
+            initial_truth=self.truth[None, :],
+        )
+        t = int(run.steps[0])
+        self.true_states.extend(run.true_states[0, 1 : t + 1])
+        self.estimates.extend(run.estimates[0, 1 : t + 1])
+        self.covariances.extend(run.covariances[0, 1 : t + 1])
+        self.observed.extend(np.all(np.isfinite(run.observations[0, :t]), axis=-1))
+        self.truth = run.true_states[0, t].copy()
+        if t > 0:
+            self.belief = Belief(run.estimates[0, t].copy(), run.covariances[0, t].copy())
+        return t
+
+
+def run_trial(
+    scenario: Scenario,
+    policy: Policy,
+    make_cost: Callable[[int], Cost],
+    optimizer: OptimizerSettings,
+    controller: ControllerSettings,
+    seed: int,
+    trial: int = 0,
+    cache: EvaluationCache | None = None,
+    on_evaluation: Callable[[Evaluation], None] | None = None,
+    on_plan: Callable[[PlanRecord], None] | None = None,
+    batch_evaluator: BatchEvaluator | None = None,
+    initial_truth: np.ndarray | None = None,
+) -> TrialResult:
+    """Run one trial of a controller in ``scenario``: plan, drive, update, re-plan.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The real world (its true landmarks and pose) and the robot's prior belief.
+    policy : Policy
+        The parameterisation of each plan (K = ``policy.n_waypoints``).
+    make_cost : callable
+        ``make_cost(seed) -> Cost``; each plan gets a cost with its own derived seed (common
+        random numbers inside a plan, fresh noise between plans).
+    optimizer, controller : settings
+    seed : int
+        The run seed; every stream of the trial is derived from ``(seed, trial, ...)``.
+    trial : int
+    cache, on_evaluation, batch_evaluator
+        As for :func:`plan`.
+    on_plan : callable, optional
+        Called with each :class:`PlanRecord` as soon as it is chosen.
+    initial_truth : ndarray of shape (n,), optional
+        The real world's true initial state; default ``scenario.true_state``.
+
+    Returns
+    -------
+    TrialResult
+    """
+    truth = np.array(scenario.true_state if initial_truth is None else initial_truth,
+                     dtype=float)
+    if truth.shape != (scenario.n_state,) or not np.all(np.isfinite(truth)):
+        raise ValueError(f"initial_truth must be a finite array of shape ({scenario.n_state},), "
+                         f"got shape {truth.shape}")
+    real = _RealRun(
+        scenario=scenario,
+        truth=truth.copy(),
+        belief=scenario.prior,
+        true_states=[truth.copy()],
+        estimates=[np.asarray(scenario.prior.mean, dtype=float).copy()],
+        covariances=[np.asarray(scenario.prior.cov, dtype=float).copy()],
+        observed=[],
+    )
+    plans: list[PlanRecord] = []
+    n_free = policy.n_waypoints
+    segment = 0
+    while real.steps < controller.total_steps:
+        if controller.horizon == "approaching":
+            if n_free < policy.min_waypoints:
+                break  # the fixed end has been reached
+            current = policy.shortened(n_free)
+        else:
+            current = policy
+        record = plan(
+            current,
+            make_cost(derive_seed(seed, trial, STREAM_COST, len(plans))),
+            real.belief,
+            optimizer,
+            seed=derive_seed(seed, trial, STREAM_OPTIMIZER, len(plans)),
+            trial=trial,
+            plan_index=len(plans),
+            step=real.steps,
+            cache=cache,
+            on_evaluation=on_evaluation,
+            batch_evaluator=batch_evaluator,
+        )
+        plans.append(record)
+        if on_plan is not None:
+            on_plan(record)
+        # OLC drives the whole plan; OLFC its first way-point; the last leg of an approaching
+        # horizon (nothing left to choose) drives to the end.
+        drive_all = controller.kind == "olc" or current.bounds.shape[0] == 0
+        taken = real.drive(
+            record.waypoints if drive_all else record.waypoints[:1],
+            seed=derive_seed(seed, trial, STREAM_WORLD, segment),
+            max_steps=controller.total_steps - real.steps,
+        )
+        segment += 1
+        if controller.horizon == "approaching":
+            if drive_all:
+                break
+            n_free -= 1
+        if taken == 0:  # the robot could not move towards its plan: stop rather than spin
+            break
+    return TrialResult(
+        trial=trial,
+        true_states=np.asarray(real.true_states),
+        estimates=np.asarray(real.estimates),
+        covariances=np.asarray(real.covariances),
+        observed=np.asarray(real.observed, dtype=bool).reshape(-1, scenario.n_landmarks),
+        plans=tuple(plans),
+    )

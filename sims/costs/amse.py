@@ -1,0 +1,113 @@
+"""The Monte Carlo average mean-square error of the EKF-SLAM filter along a path (DESIGN 4)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from sims.costs.base import Cost, CostReport
+from sims.rollout import Rollout, rollout
+from sims.world import Belief, Scenario
+
+__all__ = ["AMSECost"]
+
+
+class AMSECost(Cost):
+    """Monte Carlo average mean-square error of the EKF along a path (DESIGN section 4).
+
+    With e_t^(i) the filter's error of sample i at time t (heading wrapped) and T_i its last
+    active step:
+
+    - ``discount=None``: C = (1/N) sum_i e_{T_i}^T W e_{T_i} (final-time AMSE);
+    - ``0 < discount <= 1``: C = (1/N) sum_i sum_{t=1..T_i} discount^(T_i - t) e_t^T W e_t
+      (a sample that starts on its last way-point, T_i = 0, contributes e_0^T W e_0).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    n_samples : int >= 1, default 100
+    seed : int >= 0, default 0
+        Common random numbers: the same seed and way-points give the same cost.
+    discount : float in (0, 1] or None, default None
+    position_weight, heading_weight, landmark_weight : float >= 0
+        The diagonal of W (defaults 1, 0, 1).
+    max_steps : int, optional
+        Passed to :func:`sims.rollout.rollout`.
+    iterations : int, optional
+        Overrides ``scenario.filter.iterations`` (1 EKF, k > 1 iterated EKF).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        n_samples: int = 100,
+        seed: int = 0,
+        discount: float | None = None,
+        position_weight: float = 1.0,
+        heading_weight: float = 0.0,
+        landmark_weight: float = 1.0,
+        max_steps: int | None = None,
+        iterations: int | None = None,
+    ) -> None:
+        if iterations is not None:
+            if not isinstance(scenario, Scenario):
+                raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+            scenario = replace(scenario, filter=replace(scenario.filter, iterations=iterations))
+        self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
+                         landmark_weight, max_steps)
+
+    def rollout(self, waypoints: ArrayLike, belief: Belief | None = None) -> Rollout:
+        """The simulation behind the cost (same seed, same samples)."""
+        return rollout(
+            self.scenario, waypoints, self.n_samples, self.seed, belief=belief,
+            max_steps=self.max_steps,
+        )
+
+    def __call__(self, waypoints: ArrayLike, belief: Belief | None = None) -> CostReport:
+        """Evaluate the AMSE of driving ``waypoints``.
+
+        Parameters
+        ----------
+        waypoints : array_like of shape (K, 2)
+        belief : Belief, optional
+            Starting belief, default ``scenario.prior``.
+
+        Returns
+        -------
+        CostReport
+        """
+        start = time.perf_counter()
+        result = self.rollout(waypoints, belief)
+        return self.report(result, time.perf_counter() - start)
+
+    def report(self, result: Rollout, seconds: float = 0.0) -> CostReport:
+        """The cost figures of a finished rollout."""
+        w = self.weights
+        errors = result.errors
+        squared = np.einsum("ntk,k,ntk->nt", errors, w, errors)  # e_t^T W e_t, (N, T+1)
+        N = squared.shape[0]
+        last = result.steps
+        if self.discount is None:
+            per_sample = squared[np.arange(N), last]
+        else:
+            t = np.arange(squared.shape[1])
+            exponent = last[:, None] - t[None, :]
+            live = (t[None, :] >= 1) & (exponent >= 0)
+            factor = np.where(live, self.discount ** np.maximum(exponent, 0), 0.0)
+            per_sample = np.sum(factor * squared, axis=1)
+            per_sample = np.where(last == 0, squared[:, 0], per_sample)
+        final_var = np.diagonal(result.final_covariances, axis1=1, axis2=2)
+        observed = ~np.isnan(result.observations[..., 0])
+        positions = result.true_states[:, :, :2]
+        driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
+        return CostReport(
+            value=float(np.mean(per_sample)),
+            filter_trace=float(np.mean(final_var @ w)),
+            n_seen=float(np.mean(observed.any(axis=1).sum(axis=1))),
+            path_length=float(np.mean(driven)),
+            seconds=float(seconds),
+        )
+
