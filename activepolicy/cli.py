@@ -159,10 +159,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"wrote {table} and {out / 'comparison.png'}")
         return 0
     cfg = config_module.resolve(raw)
-    out = args.out if args.out is not None else Path("runs") / cfg["name"]
+    out = args.out if args.out is not None else Path("runs") / cfg.name
     result = experiment.run(cfg, out=out, **options)
     agg = result.summary["aggregate"]
-    print(f"{cfg['name']}: {len(result.trials)} trial(s) written to {out}")
+    print(f"{cfg.name}: {len(result.trials)} trial(s) written to {out}")
     for key in ("final_filter_trace", "final_squared_error", "landmarks_seen"):
         if key in agg:
             s = agg[key]

@@ -19,7 +19,12 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Policy", "FixedEndpoints", "RelativeWaypoints"]
+__all__ = ["Policy", "FixedEndpoints", "RelativeWaypoints", "DEFAULT_BOX"]
+
+#: The default box of :class:`FixedEndpoints`, [[x_min, x_max], [y_min, y_max]] in metres: the
+#: fixed-horizon world (start (0, 0), goal (20, 0)) with 2 m to spare beyond each end. The
+#: config's ``policy.box`` defaults to the same.
+DEFAULT_BOX = ((-2.0, 22.0), (-10.0, 10.0))
 
 
 @runtime_checkable
@@ -103,13 +108,14 @@ class FixedEndpoints:
     n_waypoints : int
         K, the number of free way-points; theta has 2K entries ``[x1, y1, ..., xK, yK]``.
     box : array of shape (2, 2)
-        ``[[x_min, x_max], [y_min, y_max]]``: where the free way-points may lie.
+        ``[[x_min, x_max], [y_min, y_max]]``: where the free way-points may lie (default
+        :data:`DEFAULT_BOX`).
     """
 
     start: np.ndarray
     goal: np.ndarray
     n_waypoints: int
-    box: np.ndarray = field(default_factory=lambda: np.array([[0.0, 20.0], [-10.0, 10.0]]))
+    box: np.ndarray = field(default_factory=lambda: np.array(DEFAULT_BOX))
     min_waypoints: ClassVar[int] = 0
 
     def __post_init__(self) -> None:

@@ -27,6 +27,8 @@ from typing import Any
 import tomli_w
 
 from activepolicy.planning import ControllerSettings, OptimizerSettings
+from activepolicy.planning.policies import DEFAULT_BOX
+from sims.costs import state_weights
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 if sys.version_info >= (3, 11):
@@ -35,6 +37,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = [
+    "RunConfig",
+    "ScenarioConfig",
+    "PolicyConfig",
+    "CostConfig",
+    "OutputSettings",
     "ConfigError",
     "load",
     "read_toml",
@@ -42,7 +49,6 @@ __all__ = [
     "resolve",
     "dumps",
     "SCHEMA_DOC",
-    "section_settings",
 ]
 
 
@@ -115,7 +121,7 @@ SCENARIO_KINDS: dict[str, dict[str, Key]] = {
 POLICY_KINDS: dict[str, dict[str, Key]] = {
     "fixed_endpoints": {
         "n_waypoints": Key(3, "int", "free way-points between start and goal", check=_at_least(1)),
-        "box": Key([[-2.0, 22.0], [-10.0, 10.0]], "box",
+        "box": Key([list(row) for row in DEFAULT_BOX], "box",
                    "[[x_min, x_max], [y_min, y_max]] of the free way-points, m"),
     },
     "relative": {
@@ -188,6 +194,190 @@ TOP_LEVEL: dict[str, Key] = {
 }
 
 SCHEMA_DOC = "see README.md, section 'Configs'"
+
+
+# ----------------------------------------------------------------------------------------------
+# The typed config
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """``[scenario]``: the world of a run. Keys of the other kind are None.
+
+    Attributes
+    ----------
+    kind : {"fixed_horizon", "random_map"}
+    robot, sensor, filter : RobotSettings, SensorSettings, FilterSettings
+    robot_position_std, robot_heading_std : float
+        The robot's prior, m and rad.
+    landmark_prior_std : float or None
+        ``fixed_horizon``: prior std of each landmark coordinate, m.
+    n_landmarks : int or None
+        ``random_map``: landmarks per map.
+    area : tuple of 2 floats or None
+        ``random_map``: width and height, m.
+    map_prior_std : float or None
+        ``random_map``: prior map std per coordinate, m.
+    """
+
+    kind: str
+    robot: RobotSettings
+    sensor: SensorSettings
+    filter: FilterSettings
+    robot_position_std: float
+    robot_heading_std: float
+    landmark_prior_std: float | None = None
+    n_landmarks: int | None = None
+    area: tuple[float, float] | None = None
+    map_prior_std: float | None = None
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """``[policy]``: the way-point parameterisation. Keys of the other kind are None.
+
+    Attributes
+    ----------
+    kind : {"fixed_endpoints", "relative"}
+    n_waypoints : int
+    box : tuple of 2 (low, high) pairs or None
+        ``fixed_endpoints``: where the free way-points may lie, m.
+    max_distance, min_distance, max_turn : float or None
+        ``relative``: the limits of each leg, m and rad.
+    """
+
+    kind: str
+    n_waypoints: int
+    box: tuple[tuple[float, float], tuple[float, float]] | None = None
+    max_distance: float | None = None
+    min_distance: float | None = None
+    max_turn: float | None = None
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """``[cost]``: how a path is scored.
+
+    Attributes
+    ----------
+    kind : {"amse", "pcrb"}
+    n_samples : int
+        Monte Carlo journeys per evaluation.
+    measure : {"final", "discounted"}
+    discount : float
+    position_weight, heading_weight, landmark_weight : float
+        The diagonal of W.
+    max_steps : int or None
+        Step cap of one journey; None is automatic (``max_steps = 0`` in the file).
+    validation_samples : int
+        Fresh journeys for re-scoring the first plan and its yardsticks (0: off).
+    variant : {"nl", "jml"} or None
+        ``pcrb`` only.
+    """
+
+    kind: str
+    n_samples: int
+    measure: str
+    discount: float
+    position_weight: float
+    heading_weight: float
+    landmark_weight: float
+    max_steps: int | None
+    validation_samples: int
+    variant: str | None = None
+
+    def state_weights(self, n_landmarks: int) -> Any:
+        """W's diagonal for a state with ``n_landmarks`` landmarks, array of shape (3 + 2L,)."""
+        return state_weights(n_landmarks, self.position_weight, self.heading_weight,
+                             self.landmark_weight)
+
+
+@dataclass(frozen=True)
+class OutputSettings:
+    """``[output]``: what a run draws at its end."""
+
+    figures: bool = True
+    replay: bool = True
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A resolved config, typed: what :func:`resolve` and :func:`load` return.
+
+    Change it with :func:`dataclasses.replace` (``replace(cfg, trials=4)``, or a section:
+    ``replace(cfg, cost=replace(cfg.cost, n_samples=50))``); :func:`activepolicy.run` checks it
+    again before it runs. :meth:`to_dict` is the resolved mapping that :func:`dumps` writes.
+    """
+
+    name: str
+    seed: int
+    trials: int
+    scenario: ScenarioConfig
+    policy: PolicyConfig
+    cost: CostConfig
+    optimizer: OptimizerSettings
+    controller: ControllerSettings
+    output: OutputSettings
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved config as nested dicts of TOML types, keys in the schema's order."""
+        return _to_dict(self)
+
+
+def _kind_keys(table: Any, kinds: Mapping[str, Mapping[str, Key]]) -> dict[str, Any]:
+    values = {"kind": table.kind}
+    for name in kinds[table.kind]:
+        value = getattr(table, name)
+        values[name] = _plain(value)
+    return values
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _to_dict(cfg: RunConfig) -> dict[str, Any]:
+    scenario = _kind_keys(cfg.scenario, SCENARIO_KINDS)
+    for sub in SETTINGS_SECTIONS:
+        scenario[sub] = dataclasses.asdict(getattr(cfg.scenario, sub))
+    cost = _kind_keys(cfg.cost, COST_KINDS)
+    cost["max_steps"] = cost["max_steps"] or 0
+    return {
+        "name": cfg.name,
+        "seed": cfg.seed,
+        "trials": cfg.trials,
+        "scenario": scenario,
+        "policy": _kind_keys(cfg.policy, POLICY_KINDS),
+        "cost": cost,
+        "optimizer": dataclasses.asdict(cfg.optimizer),
+        "controller": dataclasses.asdict(cfg.controller),
+        "output": dataclasses.asdict(cfg.output),
+    }
+
+
+def _tupled(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_tupled(v) for v in value)
+    return value
+
+
+def _typed(resolved: Mapping[str, Any]) -> RunConfig:
+    sc = dict(resolved["scenario"])
+    settings = {sub: cls(**sc.pop(sub)) for sub, cls in SETTINGS_SECTIONS.items()}
+    cost = {k: _tupled(v) for k, v in resolved["cost"].items()}
+    cost["max_steps"] = cost["max_steps"] or None
+    return RunConfig(
+        name=resolved["name"],
+        seed=resolved["seed"],
+        trials=resolved["trials"],
+        scenario=ScenarioConfig(**settings, **{k: _tupled(v) for k, v in sc.items()}),
+        policy=PolicyConfig(**{k: _tupled(v) for k, v in resolved["policy"].items()}),
+        cost=CostConfig(**cost),
+        optimizer=OptimizerSettings(**resolved["optimizer"]),
+        controller=ControllerSettings(**resolved["controller"]),
+        output=OutputSettings(**resolved["output"]),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -306,17 +496,18 @@ def _check_settings(path: str, cls: type, values: Mapping[str, Any]) -> None:
         raise ConfigError(f"{path}: {message}") from None
 
 
-def resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
-    """Validate a config mapping and fill in every default.
+def resolve(raw: Mapping[str, Any] | RunConfig) -> RunConfig:
+    """Validate a config and fill in every default.
 
     Parameters
     ----------
-    raw : mapping
-        A parsed TOML document (or an equivalent dict).
+    raw : mapping or RunConfig
+        A parsed TOML document (or an equivalent dict), or a :class:`RunConfig` to check
+        again (after :func:`dataclasses.replace`, say).
 
     Returns
     -------
-    dict
+    RunConfig
         The resolved config: every section and key present, values in canonical types.
 
     Raises
@@ -324,6 +515,14 @@ def resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
     ConfigError
         Naming the first bad key and what is wrong with it.
     """
+    if isinstance(raw, RunConfig):
+        raw = raw.to_dict()
+    return _typed(_resolve(raw))
+
+
+def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"the config must be a table, got {_describe(raw)}")
     if "variants" in raw:
         raise ConfigError("variants: this config is a set of runs; run it with 'activepolicy "
                           "run', or read it with activepolicy.runs.config.split_variants()")
@@ -373,7 +572,7 @@ def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, An
     return out
 
 
-def split_variants(raw: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]] | None:
+def split_variants(raw: Mapping[str, Any]) -> list[tuple[str, RunConfig]] | None:
     """The variants of a config that lists ``[[variants]]``, each resolved; None if it has none.
 
     A config may end with an array of tables ``[[variants]]``, each with a ``name`` and any
@@ -399,7 +598,7 @@ def split_variants(raw: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]] |
     ):
         raise ConfigError("variants: must be a non-empty array of tables ([[variants]])")
     base = {k: v for k, v in raw.items() if k != "variants"}
-    out: list[tuple[str, dict[str, Any]]] = []
+    out: list[tuple[str, RunConfig]] = []
     for i, variant in enumerate(variants):
         name = variant.get("name")
         if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
@@ -439,7 +638,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({err})") from None
 
 
-def load(path: str | Path) -> dict[str, Any]:
+def load(path: str | Path) -> RunConfig:
     """Read, parse and resolve a TOML config file.
 
     Raises
@@ -450,14 +649,6 @@ def load(path: str | Path) -> dict[str, Any]:
     return resolve(read_toml(path))
 
 
-def dumps(config: Mapping[str, Any]) -> str:
+def dumps(config: RunConfig | Mapping[str, Any]) -> str:
     """The resolved config as TOML, every default written out."""
-    return tomli_w.dumps(config)
-
-
-def section_settings(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The settings objects a resolved config describes (optimizer and controller)."""
-    return {
-        "optimizer": OptimizerSettings(**config["optimizer"]),
-        "controller": ControllerSettings(**config["controller"]),
-    }
+    return tomli_w.dumps(config.to_dict() if isinstance(config, RunConfig) else config)

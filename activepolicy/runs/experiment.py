@@ -35,6 +35,7 @@ import threadpoolctl
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
+from activepolicy.runs.config import RunConfig
 from activepolicy.planning import (
     Evaluation,
     FixedEndpoints,
@@ -45,13 +46,10 @@ from activepolicy.planning import (
     run_trial,
 )
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
-from sims.costs import AMSECost, Cost, PCRBCost, state_weights
+from sims.costs import AMSECost, Cost, PCRBCost
 from sims.geometry import wrap_angle
 from sims.world import (
-    FilterSettings,
-    RobotSettings,
     Scenario,
-    SensorSettings,
     fixed_horizon_world,
     random_exploration_map,
 )
@@ -81,7 +79,7 @@ class RunDirectoryError(ValueError):
 class RunResult:
     """What :func:`run` returns: the summary, the trial records, and where they were written."""
 
-    config: dict[str, Any]
+    config: config_module.RunConfig
     summary: dict[str, Any]
     trials: tuple[records.TrialRecord, ...]
     out: Path | None
@@ -90,34 +88,29 @@ class RunResult:
 # ----------------------------------------------------------------------------------------------
 # Building the pieces from a resolved config
 # ----------------------------------------------------------------------------------------------
-def build_scenario(cfg: Mapping[str, Any], trial: int = 0) -> Scenario:
+def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
     """The scenario of trial ``trial``: random maps are drawn from ``(seed, trial)``."""
-    sc = cfg["scenario"]
-    if sc["kind"] == "fixed_horizon":
+    sc = cfg.scenario
+    if sc.kind == "fixed_horizon":
         scenario = fixed_horizon_world(
-            landmark_prior_std=sc["landmark_prior_std"],
-            robot_position_std=sc["robot_position_std"],
-            robot_heading_std=sc["robot_heading_std"],
+            landmark_prior_std=sc.landmark_prior_std,
+            robot_position_std=sc.robot_position_std,
+            robot_heading_std=sc.robot_heading_std,
         )
     else:
-        rng = np.random.default_rng(derive_seed(cfg["seed"], trial, STREAM_MAP, 0))
+        rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_MAP, 0))
         scenario = random_exploration_map(
             rng,
-            n_landmarks=sc["n_landmarks"],
-            area=tuple(sc["area"]),
-            map_prior_std=sc["map_prior_std"],
-            robot_position_std=sc["robot_position_std"],
-            robot_heading_std=sc["robot_heading_std"],
+            n_landmarks=sc.n_landmarks,
+            area=sc.area,
+            map_prior_std=sc.map_prior_std,
+            robot_position_std=sc.robot_position_std,
+            robot_heading_std=sc.robot_heading_std,
         )
-    return replace(
-        scenario,
-        robot=RobotSettings(**sc["robot"]),
-        sensor=SensorSettings(**sc["sensor"]),
-        filter=FilterSettings(**sc["filter"]),
-    )
+    return replace(scenario, robot=sc.robot, sensor=sc.sensor, filter=sc.filter)
 
 
-def real_world(cfg: Mapping[str, Any], scenario: Scenario, trial: int) -> np.ndarray:
+def real_world(cfg: RunConfig, scenario: Scenario, trial: int) -> np.ndarray:
     """The true initial state of trial ``trial``'s real run.
 
     A random map is itself a draw (its prior map is the truth plus noise), so its truth is
@@ -125,60 +118,55 @@ def real_world(cfg: Mapping[str, Any], scenario: Scenario, trial: int) -> np.nda
     from the prior, x_0 ~ N(m, P), with the trial's own stream: the robot does not know where
     the landmarks are any better than its prior says.
     """
-    if cfg["scenario"]["kind"] != "fixed_horizon":
+    if cfg.scenario.kind != "fixed_horizon":
         return scenario.true_state.copy()
-    rng = np.random.default_rng(derive_seed(cfg["seed"], trial, STREAM_TRUTH, 0))
+    rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_TRUTH, 0))
     prior = scenario.prior
     x0 = prior.mean + np.linalg.cholesky(prior.cov) @ rng.standard_normal(prior.n)
     x0[2] = wrap_angle(x0[2])
     return x0
 
 
-def build_policy(cfg: Mapping[str, Any], scenario: Scenario) -> Policy:
-    p = cfg["policy"]
-    if p["kind"] == "fixed_endpoints":
+def build_policy(cfg: RunConfig, scenario: Scenario) -> Policy:
+    """The policy of a config, its fixed end points (if any) taken from the scenario."""
+    p = cfg.policy
+    if p.kind == "fixed_endpoints":
         return FixedEndpoints(
             start=np.asarray(scenario.prior.mean[:2]),
             goal=np.asarray(scenario.goal),
-            n_waypoints=p["n_waypoints"],
-            box=np.asarray(p["box"]),
+            n_waypoints=p.n_waypoints,
+            box=np.asarray(p.box),
         )
     return RelativeWaypoints(
-        n_waypoints=p["n_waypoints"],
-        max_distance=p["max_distance"],
-        max_turn=p["max_turn"],
-        min_distance=p["min_distance"],
+        n_waypoints=p.n_waypoints,
+        max_distance=p.max_distance,
+        max_turn=p.max_turn,
+        min_distance=p.min_distance,
     )
 
 
-def build_cost(cfg: Mapping[str, Any], scenario: Scenario, seed: int,
+def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
                n_samples: int | None = None) -> Cost:
     """The planning cost of a config, with the given seed (and, optionally, sample count)."""
-    c = cfg["cost"]
+    c = cfg.cost
     common = dict(
-        n_samples=c["n_samples"] if n_samples is None else n_samples,
+        n_samples=c.n_samples if n_samples is None else n_samples,
         seed=seed,
-        discount=None if c["measure"] == "final" else c["discount"],
-        position_weight=c["position_weight"],
-        heading_weight=c["heading_weight"],
-        landmark_weight=c["landmark_weight"],
-        max_steps=c["max_steps"] or None,
+        discount=None if c.measure == "final" else c.discount,
+        position_weight=c.position_weight,
+        heading_weight=c.heading_weight,
+        landmark_weight=c.landmark_weight,
+        max_steps=c.max_steps,
     )
-    if c["kind"] == "amse":
+    if c.kind == "amse":
         return AMSECost(scenario, **common)
-    return PCRBCost(scenario, variant=c["variant"], **common)
-
-
-def _weights(cfg: Mapping[str, Any], n_landmarks: int) -> np.ndarray:
-    c = cfg["cost"]
-    return state_weights(n_landmarks, c["position_weight"], c["heading_weight"],
-                         c["landmark_weight"])
+    return PCRBCost(scenario, variant=c.variant, **common)
 
 
 # ----------------------------------------------------------------------------------------------
 # One trial (runs in a worker)
 # ----------------------------------------------------------------------------------------------
-def _baselines(cfg: Mapping[str, Any], scenario: Scenario, policy: Policy, result: TrialResult,
+def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: TrialResult,
                cache: Mapping, log: records.EvaluationLog | None) -> list[Evaluation]:
     """Fixed-horizon yardsticks for the first plan, logged as roles "baseline"/"validation".
 
@@ -195,21 +183,21 @@ def _baselines(cfg: Mapping[str, Any], scenario: Scenario, policy: Policy, resul
         made.append(evaluation)
         scorer.record(evaluation)
 
-    plan_cost = build_cost(cfg, scenario, derive_seed(cfg["seed"], result.trial, STREAM_COST, 0))
+    plan_cost = build_cost(cfg, scenario, derive_seed(cfg.seed, result.trial, STREAM_COST, 0))
     record = (lambda e: log.append(e.to_record())) if log is not None else None
     scorer = Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
     keep(scorer.compute(policy.straight(), "baseline", 0))
-    n_val = cfg["cost"]["validation_samples"]
+    n_val = cfg.cost.validation_samples
     if n_val <= 0:
         return made
-    n_init = cfg["optimizer"]["n_init"]
+    n_init = cfg.optimizer.n_init
     initial = [e for e in first.evaluations
                if e.role == "search" and e.status == "ok" and e.index < n_init]
     thetas = [first.theta, policy.straight()]
     if initial:  # every initial-design point may have failed
         thetas.append(min(initial, key=lambda e: e.cost).theta)
     val_cost = build_cost(cfg, scenario,
-                          derive_seed(cfg["seed"], result.trial, STREAM_VALIDATION, 0), n_val)
+                          derive_seed(cfg.seed, result.trial, STREAM_VALIDATION, 0), n_val)
     scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record)
     for index, theta in enumerate(thetas):
         keep(scorer.compute(theta, "validation", index))
@@ -236,7 +224,7 @@ class JoblibBatch:
         return list(parallel(joblib.delayed(fun)(p) for p in points))
 
 
-def run_one_trial(cfg: Mapping[str, Any], trial: int, out: str | Path | None,
+def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                   cache: Mapping | None = None, progress: Any = None,
                   batch_evaluator: Any = None) -> TrialResult:
     """Run trial ``trial`` of a resolved config, logging to ``out`` and saving its record.
@@ -254,15 +242,14 @@ def run_one_trial(cfg: Mapping[str, Any], trial: int, out: str | Path | None,
         if progress is not None:
             progress.update(1)
 
-    settings = config_module.section_settings(cfg)
     start = time.perf_counter()
     result = run_trial(
         scenario,
         policy,
         lambda seed: build_cost(cfg, scenario, seed),
-        settings["optimizer"],
-        settings["controller"],
-        seed=cfg["seed"],
+        cfg.optimizer,
+        cfg.controller,
+        seed=cfg.seed,
         trial=trial,
         cache=cache,
         on_evaluation=on_evaluation,
@@ -325,7 +312,7 @@ def _key(e: Mapping[str, Any]) -> tuple[int, int, str, int]:
     return (int(e["trial"]), int(e["plan"]), str(e["role"]), int(e["index"]))
 
 
-def summarise(cfg: Mapping[str, Any], trials: list[records.TrialRecord],
+def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
               evaluations: list[dict]) -> dict[str, Any]:
     """The run's ``summary.json``: per-trial and aggregate results, from the records alone."""
     latest = {_key(e): e for e in evaluations}  # a failure retried on resume: the last try
@@ -336,7 +323,7 @@ def summarise(cfg: Mapping[str, Any], trials: list[records.TrialRecord],
         evals.sort(key=lambda e: (int(e["plan"]), e["role"], int(e["index"])))
     per_trial = []
     for trial in trials:
-        weights = _weights(cfg, trial.true_landmarks.shape[0])
+        weights = cfg.cost.state_weights(trial.true_landmarks.shape[0])
         curves = records.trial_curves(trial, weights)
         evals = by_trial.get(trial.trial, [])
         search = [e for e in evals if e["role"] == "search"]
@@ -354,7 +341,7 @@ def summarise(cfg: Mapping[str, Any], trials: list[records.TrialRecord],
         }
         first = [e for e in search if e["plan"] == 0 and e["status"] == "ok"]
         if first:
-            n_init = cfg["optimizer"]["n_init"]
+            n_init = cfg.optimizer.n_init
             initial = [e["cost"] for e in first if int(e["index"]) < n_init]
             best = min(first, key=lambda e: e["cost"])
             entry["first_plan"] = {
@@ -374,7 +361,7 @@ def summarise(cfg: Mapping[str, Any], trials: list[records.TrialRecord],
         key: _stats([t[key] for t in per_trial])
         for key in ("final_filter_trace", "final_squared_error", "landmarks_seen", "steps")
     } if per_trial else {}
-    return {"name": cfg["name"], "trials": per_trial, "aggregate": aggregate}
+    return {"name": cfg.name, "trials": per_trial, "aggregate": aggregate}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -448,7 +435,7 @@ def _backend(backend: str, address: str | None) -> Iterator[None]:
 
 
 def run(
-    cfg: Mapping[str, Any],
+    cfg: RunConfig | Mapping[str, Any],
     out: str | Path | None = None,
     jobs: int = 1,
     backend: str = "loky",
@@ -462,9 +449,9 @@ def run(
 
     Parameters
     ----------
-    cfg : mapping
-        A resolved config (:func:`activepolicy.runs.config.resolve` or ``load``); a raw mapping is
-        resolved first.
+    cfg : RunConfig or mapping
+        A config (:func:`activepolicy.runs.config.resolve` or ``load``); it is checked again,
+        and a raw mapping is resolved first.
     out : path, optional
         The run directory. Without it nothing is written and the records stay in memory.
     jobs : int
@@ -508,17 +495,17 @@ def run(
     if out_path is not None and resume:
         for rec in records.list_trials(out_path):
             done[rec.trial] = rec
-    pending = [k for k in range(cfg["trials"]) if k not in done]
+    pending = [k for k in range(cfg.trials) if k not in done]
     in_memory: dict[int, TrialResult] = {}
 
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(pending), desc=f"{cfg['name']}: trials", unit="trial")
+        bar = tqdm(total=len(pending), desc=f"{cfg.name}: trials", unit="trial")
     # Workers go to the trials when there are several to run, otherwise to the q points of
     # each batch proposal (q > 1); results are the same either way.
-    batch = JoblibBatch(jobs) if cfg["optimizer"]["q"] > 1 and jobs > 1 else None
+    batch = JoblibBatch(jobs) if cfg.optimizer.q > 1 and jobs > 1 else None
     if (jobs == 1 and backend == "loky") or (len(pending) == 1 and batch is None):
         inner = None
         if progress:
@@ -576,12 +563,12 @@ def run(
     _write_timing(out_path, all_evals)
     from activepolicy import views  # the one way in from the run layer: views read the records
 
-    views.draw_run(out_path, figures=cfg["output"]["figures"] if figures is None else figures,
-                   replay=cfg["output"]["replay"])
+    views.draw_run(out_path, figures=cfg.output.figures if figures is None else figures,
+                   replay=cfg.output.replay)
     return RunResult(cfg, summary, tuple(trials), out_path)
 
 
-def run_variants(variants: list[tuple[str, Mapping[str, Any]]], out: str | Path,
+def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,
                  **kwargs: Any) -> list[RunResult]:
     """Run each variant of a config (:func:`activepolicy.runs.config.split_variants`) and compare.
 

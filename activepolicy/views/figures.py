@@ -27,8 +27,8 @@ from matplotlib.figure import Figure
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
-from sims.costs import state_weights
 from sims.geometry import ellipse_points
+from sims.world import SensorSettings
 
 __all__ = ["make_figures", "plot_cost", "plot_world", "plot_uncertainty", "highlighted"]
 
@@ -94,7 +94,7 @@ def _ellipse(ax: Axes, mean: np.ndarray, cov: np.ndarray, **style: Any) -> None:
 
 
 def plot_world(trial: records.TrialRecord, evaluations: list[dict], path: Path,
-               sensor: Mapping[str, float] | None = None, title: str = "") -> Path:
+               sensor: SensorSettings | None = None, title: str = "") -> Path:
     """The world of one trial: map, paths tried, real path, 95% ellipses."""
     L = trial.true_landmarks.shape[0]
     fig = _figure(figsize=(7.5, 5.5))
@@ -132,7 +132,7 @@ def plot_world(trial: records.TrialRecord, evaluations: list[dict], path: Path,
             label="true landmarks")
     if sensor is not None:
         x, y, phi = trial.true_states[-1, :3]
-        r, h = sensor["max_range"], sensor["half_fov"]
+        r, h = sensor.max_range, sensor.half_fov
         arc = phi + np.linspace(-h, h, 30)
         wedge = np.vstack([[x, y], np.column_stack([x + r * np.cos(arc), y + r * np.sin(arc)]),
                            [x, y]])
@@ -183,9 +183,7 @@ def run_curves(run_dir: str | Path) -> list[dict[str, np.ndarray]]:
     cfg = config_module.load(Path(run_dir) / records.CONFIG_FILE)
     out = []
     for trial in records.list_trials(run_dir):
-        c = cfg["cost"]
-        weights = state_weights(trial.true_landmarks.shape[0], c["position_weight"],
-                                c["heading_weight"], c["landmark_weight"])
+        weights = cfg.cost.state_weights(trial.true_landmarks.shape[0])
         out.append(records.trial_curves(trial, weights))
     return out
 
@@ -199,9 +197,9 @@ def make_figures(run_dir: str | Path) -> list[Path]:
         raise records.RecordsError(f"{run_dir}: no trial records in {records.TRIALS_DIR}/")
     evaluations = records.read_evaluations(run_dir / records.EVALUATIONS_FILE)
     written = [
-        plot_cost(evaluations, run_dir / "cost.png", f"{cfg['name']}: cost against iteration"),
-        plot_world(trials[0], evaluations, run_dir / "world.png", cfg["scenario"]["sensor"],
-                   f"{cfg['name']}: trial {trials[0].trial}"),
-        plot_uncertainty({cfg["name"]: run_curves(run_dir)}, run_dir / "uncertainty.png"),
+        plot_cost(evaluations, run_dir / "cost.png", f"{cfg.name}: cost against iteration"),
+        plot_world(trials[0], evaluations, run_dir / "world.png", cfg.scenario.sensor,
+                   f"{cfg.name}: trial {trials[0].trial}"),
+        plot_uncertainty({cfg.name: run_curves(run_dir)}, run_dir / "uncertainty.png"),
     ]
     return written

@@ -61,8 +61,8 @@ import numpy as np
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
-from sims.costs import state_weights
 from sims.geometry import covariance_ellipse, rotation
+from sims.world import SensorSettings
 
 __all__ = [
     "RECORDING_FILE",
@@ -202,7 +202,7 @@ class _Writer:
         self.rr = rr
         self.rec = rec
         self.cfg = cfg
-        self.sensor = cfg["scenario"]["sensor"]
+        self.sensor = cfg.scenario.sensor
 
     # -- helpers -------------------------------------------------------------------------
     def static(self, entity: str, archetype: Any) -> None:
@@ -321,7 +321,7 @@ class _Writer:
 
         entity = f"{root}/robot/field_of_view"
         self.line_style(entity, 1.0, _FOV, 15.0)
-        r, h = float(self.sensor["max_range"]), float(self.sensor["half_fov"])
+        r, h = float(self.sensor.max_range), float(self.sensor.half_fov)
         self.per_step(entity, [[_wedge(p, r, h)] for p in truth], self.strips, plan_rows)
 
         # observed[t - 1] holds what was seen on arriving at step t; step 0 has no observation
@@ -400,9 +400,7 @@ class _Writer:
     def _curves(self, k: int, trial: records.TrialRecord, plan_rows: Mapping[int, int]) -> None:
 
         rr = self.rr
-        c = self.cfg["cost"]
-        weights = state_weights(trial.true_landmarks.shape[0], c["position_weight"],
-                                c["heading_weight"], c["landmark_weight"])
+        weights = self.cfg.cost.state_weights(trial.true_landmarks.shape[0])
         curves = records.trial_curves(trial, weights)
         colour = _TRIAL_COLOURS[k % len(_TRIAL_COLOURS)]
         for key, label in (("filter_trace", "trace(W P)"), ("squared_error", "e'W e")):
@@ -466,13 +464,13 @@ def _landmark_blocks(covs: np.ndarray, L: int) -> np.ndarray:
     return covs[..., rows[:, :, None], rows[:, None, :]]
 
 
-def _bounds(trial: records.TrialRecord, sensor: Mapping[str, float],
+def _bounds(trial: records.TrialRecord, sensor: SensorSettings,
             margin: float = 1.5) -> tuple[list[float], list[float]]:
     """x and y ranges that hold the map, the prior ellipses, both paths and the last view."""
     L = trial.true_landmarks.shape[0]
     prior = ellipse_outlines(trial.estimates[0, 3:].reshape(L, 2),
                              _landmark_blocks(trial.covariances[0], L)).reshape(-1, 2)
-    wedge = _wedge(trial.true_states[-1], float(sensor["max_range"]), float(sensor["half_fov"]))
+    wedge = _wedge(trial.true_states[-1], float(sensor.max_range), float(sensor.half_fov))
     pts = np.vstack([trial.true_landmarks, trial.true_states[:, :2], trial.estimates[:, :2],
                      prior, wedge])
     pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -481,7 +479,7 @@ def _bounds(trial: records.TrialRecord, sensor: Mapping[str, float],
 
 
 def _blueprint(trials: Sequence[records.TrialRecord], name: str,
-               sensor: Mapping[str, float]) -> Any:
+               sensor: SensorSettings) -> Any:
     """The layout the recording opens with: the world beside the cost and uncertainty plots."""
     import rerun.blueprint as rrb
 
@@ -561,9 +559,9 @@ def write_recording(run_dir: str | os.PathLike) -> Path:
     try:
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
-        rec.save(tmp, default_blueprint=_blueprint(trials, str(cfg["name"]),
-                                                      cfg["scenario"]["sensor"]))
-        rec.send_recording_name(str(cfg["name"]))
+        rec.save(tmp, default_blueprint=_blueprint(trials, str(cfg.name),
+                                                      cfg.scenario.sensor))
+        rec.send_recording_name(str(cfg.name))
         writer = _Writer(rec, cfg)
         for trial in trials:
             writer.trial(trial, by_trial.get(trial.trial, []))

@@ -13,7 +13,7 @@ import pytest
 
 from activepolicy import cli
 from activepolicy.runs import records
-from activepolicy.runs.config import load, read_toml, resolve
+from activepolicy.runs.config import RunConfig, load, read_toml, resolve
 
 ROOT = Path(__file__).parents[2]
 QUICKSTART = ROOT / "configs" / "quickstart.toml"
@@ -77,7 +77,7 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) ->
     return line
 
 
-def expected_evaluations(cfg: dict) -> dict[str, int]:
+def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
     """Evaluations a run of a resolved fixed-horizon OLC config logs, by role.
 
     OLC with an approaching horizon plans once and drives the whole plan (planning.run_trial),
@@ -85,13 +85,13 @@ def expected_evaluations(cfg: dict) -> dict[str, int]:
     scores the straight path once ("baseline") and, with validation samples, re-scores the
     chosen plan, the straight path and the best initial-design point ("validation").
     """
-    assert cfg["controller"]["kind"] == "olc" and cfg["policy"]["kind"] == "fixed_endpoints"
+    assert cfg.controller.kind == "olc" and cfg.policy.kind == "fixed_endpoints"
     per_trial = {
-        "search": cfg["optimizer"]["n_calls"],
+        "search": cfg.optimizer.n_calls,
         "baseline": 1,
-        "validation": 3 if cfg["cost"]["validation_samples"] > 0 else 0,
+        "validation": 3 if cfg.cost.validation_samples > 0 else 0,
     }
-    return {role: n * cfg["trials"] for role, n in per_trial.items()}
+    return {role: n * cfg.trials for role, n in per_trial.items()}
 
 
 @pytest.fixture(scope="module")
@@ -197,7 +197,7 @@ def test_a_directory_of_another_config_is_refused_unless_forced(finished_run, tm
     forced = activepolicy("run", config, "--out", out, "--seed", 4, "--force", "--no-progress",
                           cwd=tmp_path)
     assert forced.returncode == 0, forced.stderr
-    assert load(out / records.CONFIG_FILE)["seed"] == 4
+    assert load(out / records.CONFIG_FILE).seed == 4
     lines = (out / records.EVALUATIONS_FILE).read_bytes().splitlines()
     assert len(lines) == N_CALLS + 4  # replaced, not appended to
 

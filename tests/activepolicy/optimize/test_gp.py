@@ -189,7 +189,8 @@ def test_prediction_is_vectorised_and_calibrated():
     # sigma2 * y_std^2, so the two summation orders agree to a few ulps of that scale, not of
     # the (small) result.
     scale = gp.sigma2_ * gp.y_std_**2
-    np.testing.assert_allclose(one[:, 1] ** 2, s[:10] ** 2, rtol=0, atol=64 * np.finfo(float).eps * scale)
+    np.testing.assert_allclose(one[:, 1] ** 2, s[:10] ** 2, rtol=0,
+                               atol=64 * np.finfo(float).eps * scale)
     Uq = (Xq - BOX[:, 0]) / (BOX[:, 1] - BOX[:, 0])
     truth = 3.0 + np.sin(4.0 * Uq[:, 0]) + Uq[:, 1] ** 2 - 2.0 * Uq[:, 2]
     z = np.abs(m - truth) / np.sqrt(s**2 + 0.01**2)

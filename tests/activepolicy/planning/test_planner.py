@@ -163,10 +163,10 @@ def test_variants_merge_their_changes_into_the_rest_of_the_file():
     variants = config.split_variants(tomllib.loads(VARIANTS))
     assert [name for name, _ in variants] == ["ekf", "iekf"]
     ekf, iekf = (cfg for _, cfg in variants)
-    assert ekf["scenario"]["filter"]["iterations"] == 1
-    assert iekf["scenario"]["filter"]["iterations"] == 3
-    assert (ekf["cost"]["n_samples"], iekf["cost"]["n_samples"]) == (4, 5)
-    assert iekf["optimizer"] == ekf["optimizer"]
+    assert ekf.scenario.filter.iterations == 1
+    assert iekf.scenario.filter.iterations == 3
+    assert (ekf.cost.n_samples, iekf.cost.n_samples) == (4, 5)
+    assert iekf.optimizer == ekf.optimizer
     assert config.split_variants({"name": "x"}) is None
 
 
@@ -195,7 +195,7 @@ def test_cli_runs_each_variant_and_compares_them(tmp_path):
     assert done.returncode == 0, done.stderr
     for name in ("ekf", "iekf"):
         cfg = config.load(tmp_path / "out" / name / records.CONFIG_FILE)
-        assert cfg["name"] == name
+        assert cfg.name == name
         assert (tmp_path / "out" / name / records.SUMMARY_FILE).exists()
     table = (tmp_path / "out" / "comparison.md").read_text(encoding="utf-8")
     assert [line.split("|")[1].strip() for line in table.splitlines()[2:]] == ["ekf", "iekf"]

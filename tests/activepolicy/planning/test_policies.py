@@ -45,7 +45,7 @@ def test_fixed_endpoints_bounds_repeat_the_box_per_waypoint(k):
 
 def test_fixed_endpoints_default_box():
     policy = FixedEndpoints(START, GOAL, 2)
-    np.testing.assert_array_equal(policy.bounds, [[0, 20], [-10, 10], [0, 20], [-10, 10]])
+    np.testing.assert_array_equal(policy.bounds, [[-2, 22], [-10, 10], [-2, 22], [-10, 10]])
 
 
 def test_fixed_endpoints_waypoints_are_theta_pairs_then_the_goal():

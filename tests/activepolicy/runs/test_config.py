@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from activepolicy.runs import config
-from activepolicy.runs.config import ConfigError, dumps, load, read_toml, resolve
+from activepolicy.runs.config import ConfigError, RunConfig, dumps, read_toml
 from activepolicy.planning import ControllerSettings, OptimizerSettings
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
@@ -22,6 +22,15 @@ else:  # pragma: no cover
 
 CONFIGS = sorted((Path(__file__).parents[3] / "configs").glob("*.toml"))
 QUICKSTART = Path(__file__).parents[3] / "configs" / "quickstart.toml"
+
+
+def resolve(raw):
+    """The resolved config as the mapping config.toml holds (what most tests here inspect)."""
+    return config.resolve(raw).to_dict()
+
+
+def load(path):
+    return config.load(path).to_dict()
 
 
 def quickstart() -> dict:
@@ -82,7 +91,7 @@ def test_every_bundled_config_loads_and_round_trips(path):
     raw = tomllib.loads(path.read_text(encoding="utf-8"))
     if "variants" in raw:  # each variant is the file with its own changes merged in
         base = {k: v for k, v in raw.items() if k != "variants"}
-        pairs = [(cfg, config._merge(base, variant)) for (_, cfg), variant
+        pairs = [(cfg.to_dict(), config._merge(base, variant)) for (_, cfg), variant
                  in zip(config.split_variants(raw), raw["variants"], strict=True)]
     else:
         pairs = [(load(path), raw)]
@@ -149,12 +158,38 @@ def test_resolve_does_not_change_its_input():
     assert raw == before
 
 
-def test_section_settings_builds_the_dataclasses():
-    cfg = resolve({"optimizer": {"n_calls": 12, "n_init": 4, "acquisition": "lcb"},
-                   "controller": {"kind": "olc", "total_steps": 9}})
-    settings = config.section_settings(cfg)
-    assert settings["optimizer"] == OptimizerSettings(n_calls=12, n_init=4, acquisition="lcb")
-    assert settings["controller"] == ControllerSettings(kind="olc", total_steps=9)
+def test_resolve_builds_the_typed_config():
+    cfg = config.resolve({"optimizer": {"n_calls": 12, "n_init": 4, "acquisition": "lcb"},
+                          "controller": {"kind": "olc", "total_steps": 9},
+                          "scenario": {"kind": "random_map", "sensor": {"max_range": 5}},
+                          "cost": {"kind": "pcrb", "max_steps": 0}})
+    assert isinstance(cfg, RunConfig)
+    assert cfg.optimizer == OptimizerSettings(n_calls=12, n_init=4, acquisition="lcb")
+    assert cfg.controller == ControllerSettings(kind="olc", total_steps=9)
+    assert cfg.scenario.sensor == SensorSettings(max_range=5.0)
+    assert cfg.scenario.area == (30.0, 20.0) and cfg.scenario.landmark_prior_std is None
+    assert cfg.policy.kind == "relative" and cfg.policy.box is None
+    assert cfg.cost.variant == "nl" and cfg.cost.max_steps is None  # 0 in the file: automatic
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.trials = 3  # type: ignore[misc]
+
+
+def test_a_replaced_typed_config_is_checked_again():
+    cfg = config.resolve({})
+    more = dataclasses.replace(cfg, trials=4, cost=dataclasses.replace(cfg.cost, n_samples=7))
+    again = config.resolve(more)
+    assert (again.trials, again.cost.n_samples) == (4, 7)
+    assert config.resolve(again.to_dict()) == again
+    with pytest.raises(ConfigError, match=r"^cost\.n_samples: must be >= 1, got 0"):
+        config.resolve(dataclasses.replace(cfg, cost=dataclasses.replace(cfg.cost, n_samples=0)))
+
+
+def test_the_config_and_the_api_share_their_defaults():
+    from activepolicy.planning.policies import FixedEndpoints
+
+    cfg = config.resolve({})
+    policy = FixedEndpoints(start=[0.0, 0.0], goal=[20.0, 0.0], n_waypoints=3)
+    assert [list(row) for row in cfg.policy.box] == policy.box.tolist()
 
 
 # --------------------------------------------------------------------------------------------

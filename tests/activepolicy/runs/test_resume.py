@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -179,9 +180,7 @@ def test_dask_backend_on_a_local_client_gives_the_same_results(small_config, ref
 
 def test_batch_proposal_through_joblib_matches_a_serial_batch(small_config, tmp_path):
     cfg = config.load(small_config)
-    cfg["trials"] = 1
-    cfg["optimizer"]["q"] = 2
-    cfg = config.resolve(cfg)
+    cfg = replace(cfg, trials=1, optimizer=replace(cfg.optimizer, q=2))
     experiment.run(cfg, out=tmp_path / "serial", jobs=1)
     experiment.run(cfg, out=tmp_path / "parallel", jobs=2)
     assert _summary(tmp_path / "serial") == _summary(tmp_path / "parallel")
@@ -236,7 +235,7 @@ def test_failing_cost_is_skipped_with_a_warning_and_logged(small_config, tmp_pat
 def test_failing_cost_in_stop_mode_stops_and_keeps_the_log(small_config, tmp_path,
                                                            faulty_cost):
     cfg = config.load(small_config)
-    cfg["optimizer"]["on_error"] = "stop"
+    cfg = replace(cfg, optimizer=replace(cfg.optimizer, on_error="stop"))
     with warnings.catch_warnings():
         warnings.simplefilter("error", EvaluationFailedWarning)
         with pytest.raises(PlanningError, match="evaluation 2 failed: LinAlgError"):

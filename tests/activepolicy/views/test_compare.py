@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -44,11 +46,10 @@ replay = false
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
-    raw = config.resolve(config.tomllib.loads(SMALL))
+    base = config.resolve(config.tomllib.loads(SMALL))
     dirs = []
     for seed in (2, 3):
-        cfg = dict(raw, seed=seed)
-        experiment.run(config.resolve(cfg), out=root / f"seed{seed}")
+        experiment.run(dataclasses.replace(base, seed=seed), out=root / f"seed{seed}")
         dirs.append(root / f"seed{seed}")
     return dirs
 
