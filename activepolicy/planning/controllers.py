@@ -156,6 +156,12 @@ def run_trial(
     -------
     TrialResult
     """
+    if isinstance(make_cost, Cost) or not callable(make_cost):
+        what = f"a {type(make_cost).__name__} instance" if isinstance(make_cost, Cost) else (
+            repr(make_cost))
+        raise TypeError(f"make_cost must be a function seed -> Cost (each plan gets a cost "
+                        f"with its own seed), got {what}; pass, for example, "
+                        f"lambda seed: AMSECost(scenario, seed=seed)")
     truth = np.array(scenario.true_state if initial_truth is None else initial_truth,
                      dtype=float)
     if truth.shape != (scenario.n_state,) or not np.all(np.isfinite(truth)):

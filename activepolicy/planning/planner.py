@@ -13,6 +13,7 @@ import traceback
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from numbers import Real
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,8 @@ __all__ = [
     "PlanningError",
     "EvaluationFailedWarning",
     "Scorer",
+    "PROGRAMMING_ERRORS",
+    "as_report",
     "plan",
 ]
 
@@ -177,6 +180,32 @@ class PlanRecord:
     cost: float
 
 
+#: Exceptions that a cost raises because it is wrong, not because a simulation went badly: they
+#: propagate at once, with the cost's own traceback, instead of being logged and skipped.
+PROGRAMMING_ERRORS: tuple[type[BaseException], ...] = (TypeError, AttributeError, NameError)
+
+
+def as_report(returned: Any, seconds: float = math.nan) -> CostReport:
+    """What a cost returned, as a :class:`CostReport`.
+
+    A cost may return a :class:`CostReport` or a real number (its value; the other figures are
+    then unknown, NaN). A non-finite number is a failed evaluation like any other; anything else
+    is a programming error.
+
+    Raises
+    ------
+    TypeError
+        If ``returned`` is neither a CostReport nor a real number.
+    """
+    if isinstance(returned, CostReport):
+        return returned
+    if isinstance(returned, Real) and not isinstance(returned, bool):  # numpy's too
+        return CostReport(value=float(returned), filter_trace=math.nan, n_seen=math.nan,
+                          path_length=math.nan, seconds=float(seconds))
+    raise TypeError(f"a cost must return a CostReport or a real number, got "
+                    f"{type(returned).__name__} ({returned!r:.80})")
+
+
 EvaluationCache = Mapping[tuple[int, int, str, int], Mapping[str, Any]]
 BatchEvaluator = Callable[[Callable[[np.ndarray], Any], Sequence[np.ndarray]], list]
 
@@ -222,7 +251,11 @@ class Scorer:
         waypoints = self.policy.waypoints(theta, self.belief.mean[:3])
         start = time.perf_counter()
         try:
-            report: CostReport = self.cost(waypoints, belief=self.belief)
+            try:
+                returned = self.cost(waypoints, belief=self.belief)
+            except PROGRAMMING_ERRORS:
+                raise  # a bug in the cost, not a Monte Carlo fault: never skipped
+            report = as_report(returned, time.perf_counter() - start)
             value = float(report.value)
             if not math.isfinite(value):
                 raise FloatingPointError(f"the cost returned a non-finite value ({value})")
@@ -240,6 +273,8 @@ class Scorer:
                 seconds=float(report.seconds),
                 status="ok",
             )
+        except PROGRAMMING_ERRORS:
+            raise
         except Exception as err:  # recorded with its reason; the caller decides skip or stop
             evaluation = Evaluation(
                 trial=self.trial,

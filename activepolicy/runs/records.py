@@ -33,8 +33,6 @@ from typing import Any
 
 import numpy as np
 
-from sims.geometry import wrap_angle
-
 __all__ = [
     "trial_curves",
     "CONFIG_FILE",
@@ -317,6 +315,8 @@ def list_trials(run_dir: str | os.PathLike) -> list[TrialRecord]:
 
 def trial_curves(trial: records.TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:
     """Per-step filter uncertainty trace(W P_t) and true squared error e_t^T W e_t."""
+    from sims.geometry import wrap_angle  # here, so that reading records imports no scipy
+
     err = trial.estimates - trial.true_states
     err[:, 2] = wrap_angle(err[:, 2])
     return {

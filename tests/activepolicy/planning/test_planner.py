@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -204,3 +205,65 @@ def test_cli_runs_each_variant_and_compares_them(tmp_path):
     alone = experiment.run(config.load(tmp_path / "out" / "iekf" / records.CONFIG_FILE))
     summary = records.read_json(tmp_path / "out" / "iekf" / records.SUMMARY_FILE)
     assert json.loads(records.dumps(alone.summary)) == summary
+
+
+# --------------------------------------------------------------------------------------------
+# Programming errors in a cost are raised, not skipped
+# --------------------------------------------------------------------------------------------
+def _one_waypoint_policy():
+    return FixedEndpoints(start=[0.0, 0.0], goal=[20.0, 0.0], n_waypoints=1,
+                          box=[[0.0, 20.0], [-8.0, 8.0]])
+
+
+def test_a_cost_may_return_a_plain_number():
+    scenario = fixed_horizon_world()
+
+    def cost(waypoints, belief=None):
+        return float(np.sum((np.asarray(waypoints)[0] - [6.0, 3.0]) ** 2))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no evaluation may fail and be skipped
+        record = plan(_one_waypoint_policy(), cost, scenario.prior,
+                      OptimizerSettings(n_calls=10, n_init=5), seed=0)
+    assert all(e.status == "ok" for e in record.evaluations)
+    assert record.cost == min(e.cost for e in record.evaluations)
+    assert all(np.isnan(e.filter_trace) for e in record.evaluations)
+
+
+@pytest.mark.parametrize("error", [TypeError, AttributeError, NameError])
+def test_a_cost_that_raises_a_programming_error_stops_at_once(error):
+    scenario = fixed_horizon_world()
+    calls = []
+
+    def broken_cost(waypoints, belief=None):
+        calls.append(1)
+        raise error("the cost's own bug")
+
+    with pytest.raises(error, match="the cost's own bug") as info:
+        plan(_one_waypoint_policy(), broken_cost, scenario.prior,
+             OptimizerSettings(n_calls=10, n_init=5), seed=0)
+    assert len(calls) == 1  # not skipped and retried
+    assert info.traceback[-1].name == "broken_cost"  # the cost's own frame is kept
+
+
+@pytest.mark.parametrize("returned", ["1.0", None, [1.0], True])
+def test_a_cost_that_returns_neither_a_report_nor_a_number_is_a_type_error(returned):
+    scenario = fixed_horizon_world()
+    with pytest.raises(TypeError, match="must return a CostReport or a real number, got"):
+        plan(_one_waypoint_policy(), lambda waypoints, belief=None: returned, scenario.prior,
+             OptimizerSettings(n_calls=10, n_init=5), seed=0)
+
+
+def test_a_cost_with_the_wrong_signature_is_reported_at_once():
+    scenario = fixed_horizon_world()
+    with pytest.raises(TypeError, match="belief"):
+        plan(_one_waypoint_policy(), lambda waypoints: 1.0, scenario.prior,
+             OptimizerSettings(n_calls=10, n_init=5), seed=0)
+
+
+def test_run_trial_refuses_a_cost_instead_of_a_factory():
+    scenario = fixed_horizon_world()
+    cost = AMSECost(scenario, n_samples=2)
+    with pytest.raises(TypeError, match=r"make_cost must be a function seed -> Cost.*AMSECost"):
+        run_trial(scenario, _one_waypoint_policy(), cost, OptimizerSettings(n_calls=4, n_init=2),
+                  ControllerSettings(kind="olc", horizon="approaching"), seed=0)
