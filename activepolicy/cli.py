@@ -99,7 +99,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="continue an interrupted run in --out from its evaluation log")
     run.add_argument("--force", action="store_true",
                      help="replace whatever results --out holds")
-    run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    shown = run.add_mutually_exclusive_group()
+    shown.add_argument("--no-progress", action="store_true",
+                       help="no progress bar or lines while it runs (the outcome is printed)")
+    shown.add_argument("--quiet", action="store_true",
+                       help="print only the run directory at the end (and any error)")
+    shown.add_argument("--verbose", action="store_true",
+                       help="a line for every cost evaluation while it runs")
 
     plot = sub.add_parser("plot", help="redraw a run's figures from its files",
                           description="Redraw cost.png, world.png and uncertainty.png of a run "
@@ -146,14 +152,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise CLIError(f"--address is for --backend ray, not --backend {backend}"
                        + ("; give a Dask scheduler with --scheduler" if backend == "dask" else ""))
     address = args.scheduler if backend == "dask" else args.address
+    progress = ("quiet" if args.quiet or args.no_progress else
+                "verbose" if args.verbose else "auto")
     options = dict(jobs=args.jobs, backend=backend, address=address, resume=args.resume,
-                   force=args.force, progress=not args.no_progress)
+                   force=args.force, progress=progress)
     variants = config_module.split_variants(raw)
     if variants is not None:
         name = raw.get("name", args.config.stem)
         out = args.out if args.out is not None else Path("runs") / str(name)
         experiment.run_variants(variants, out, **options)
         table = out / "comparison.md"
+        if args.quiet:
+            print(out)
+            return 0
         print(f"{len(variants)} variants written to {out}/{{{','.join(n for n, _ in variants)}}}")
         print(table.read_text(encoding="utf-8"))
         print(f"wrote {table} and {out / 'comparison.png'}")
@@ -161,19 +172,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     cfg = config_module.resolve(raw)
     out = args.out if args.out is not None else Path("runs") / cfg.name
     result = experiment.run(cfg, out=out, **options)
-    agg = result.summary["aggregate"]
-    print(f"{cfg.name}: {len(result.trials)} trial(s) written to {out}")
-    for key in ("final_filter_trace", "final_squared_error", "landmarks_seen"):
-        if key in agg:
-            s = agg[key]
-            print(f"  {key:>20}: mean {s['mean']:.4g}  std {s['std']:.3g}  median "
-                  f"{s['median']:.4g}")
-    for t in result.summary["trials"][:1]:
-        fp = t.get("first_plan")
-        if fp:
-            line = ", ".join(f"{k} {v:.4g}" for k, v in sorted(fp.items())
-                             if isinstance(v, float))
-            print(f"  first plan of trial {t['trial']}: {line}")
+    if args.quiet:
+        print(out)
+        return 0
+    from activepolicy.views import terminal
+
+    unit = "m²" if cfg.cost.heading_weight == 0 else ""
+    print(terminal.run_report(result.summary, out, result.files, result.seconds, unit))
     return 0
 
 

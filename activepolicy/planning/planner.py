@@ -122,6 +122,9 @@ class Evaluation:
     seconds: float
     status: str  # "ok" or "error"
     error: str | None = None
+    #: What the evaluation is, in words: "initial design", "search", "final stage",
+    #: "baseline: straight path", "validation: chosen plan", ...
+    label: str = ""
 
     def to_record(self) -> dict[str, Any]:
         return {
@@ -138,6 +141,7 @@ class Evaluation:
             "seconds": self.seconds,
             "status": self.status,
             "error": self.error,
+            "label": self.label,
         }
 
     @classmethod
@@ -160,6 +164,7 @@ class Evaluation:
             seconds=num("seconds"),
             status=str(record["status"]),
             error=record.get("error"),
+            label=str(record.get("label") or ""),
         )
 
     @property
@@ -235,7 +240,7 @@ class Scorer:
         self.cache = cache or {}
         self.on_evaluation = on_evaluation
 
-    def compute(self, theta: np.ndarray, role: str, index: int) -> Evaluation:
+    def compute(self, theta: np.ndarray, role: str, index: int, label: str = "") -> Evaluation:
         """Evaluate one theta; failures become an "error" Evaluation, never an exception."""
         theta = np.asarray(theta, dtype=float)
         key = (self.trial, self.plan_index, role, index)
@@ -272,6 +277,7 @@ class Scorer:
                 path_length=float(report.path_length),
                 seconds=float(report.seconds),
                 status="ok",
+                label=label,
             )
         except PROGRAMMING_ERRORS:
             raise
@@ -291,6 +297,7 @@ class Scorer:
                 status="error",
                 error=f"{type(err).__name__}: {err}\n"
                 + "".join(traceback.format_exception(err)[-3:]),
+                label=label,
             )
         return evaluation
 
@@ -362,7 +369,7 @@ def plan(
     bounds = policy.bounds
     if bounds.shape[0] == 0:  # nothing left to choose (approaching horizon, last leg)
         waypoints = policy.waypoints(np.zeros(0), belief.mean[:3])
-        evaluation = scorer.compute(np.zeros(0), "search", 0)
+        evaluation = scorer.compute(np.zeros(0), "search", 0, "fixed path (nothing to choose)")
         scorer.record(evaluation)
         _check_evaluation(evaluation, settings, trial, plan_index)
         return PlanRecord(
@@ -385,7 +392,9 @@ def plan(
         thetas = optimizer.ask(n_points=n_points)
         first = len(evaluations)
         batch = evaluate_batch(
-            lambda item: scorer.compute(item[1], "search", item[0]),
+            lambda item: scorer.compute(item[1], "search", item[0],
+                                        "initial design" if item[0] < settings.n_init
+                                        else "search"),
             list(enumerate(thetas, start=first)),
         )
         for evaluation in batch:

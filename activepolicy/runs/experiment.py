@@ -33,9 +33,6 @@ from typing import Any
 import numpy as np
 import threadpoolctl
 
-from activepolicy.runs import config as config_module
-from activepolicy.runs import records
-from activepolicy.runs.config import RunConfig
 from activepolicy.planning import (
     Evaluation,
     FixedEndpoints,
@@ -45,6 +42,10 @@ from activepolicy.planning import (
     TrialResult,
     run_trial,
 )
+from activepolicy.runs import config as config_module
+from activepolicy.runs import provenance, records
+from activepolicy.runs.config import RunConfig
+from activepolicy.runs.progress import Progress
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
 from sims.costs import AMSECost, Cost, PCRBCost
 from sims.geometry import wrap_angle
@@ -71,6 +72,11 @@ __all__ = [
 BACKENDS = ("loky", "threading", "dask", "ray")
 
 
+#: The validation rows of the first plan, by index.
+VALIDATION_LABELS = ("validation: chosen plan", "validation: straight path",
+                     "validation: best initial design")
+
+
 class RunDirectoryError(ValueError):
     """The output directory holds results that this run must not overwrite."""
 
@@ -83,6 +89,10 @@ class RunResult:
     summary: dict[str, Any]
     trials: tuple[records.TrialRecord, ...]
     out: Path | None
+    #: Wall time of this call, in seconds (a resumed run counts only its own part).
+    seconds: float = 0.0
+    #: The files this call wrote or rewrote in ``out``, in the order written (none in memory).
+    files: tuple[Path, ...] = ()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -167,7 +177,7 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
 # One trial (runs in a worker)
 # ----------------------------------------------------------------------------------------------
 def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: TrialResult,
-               cache: Mapping, log: records.EvaluationLog | None) -> list[Evaluation]:
+               cache: Mapping, record: Any) -> list[Evaluation]:
     """Fixed-horizon yardsticks for the first plan, logged as roles "baseline"/"validation".
 
     The straight path is scored with the plan's own cost (same noise); then the chosen plan,
@@ -184,9 +194,8 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
         scorer.record(evaluation)
 
     plan_cost = build_cost(cfg, scenario, derive_seed(cfg.seed, result.trial, STREAM_COST, 0))
-    record = (lambda e: log.append(e.to_record())) if log is not None else None
     scorer = Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
-    keep(scorer.compute(policy.straight(), "baseline", 0))
+    keep(scorer.compute(policy.straight(), "baseline", 0, "baseline: straight path"))
     n_val = cfg.cost.validation_samples
     if n_val <= 0:
         return made
@@ -200,7 +209,7 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
                           derive_seed(cfg.seed, result.trial, STREAM_VALIDATION, 0), n_val)
     scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record)
     for index, theta in enumerate(thetas):
-        keep(scorer.compute(theta, "validation", index))
+        keep(scorer.compute(theta, "validation", index, VALIDATION_LABELS[index]))
     return made
 
 
@@ -237,10 +246,11 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
     log = records.EvaluationLog(Path(out) / records.EVALUATIONS_FILE) if out else None
 
     def on_evaluation(evaluation: Evaluation) -> None:
+        row = evaluation.to_record()
         if log is not None:
-            log.append(evaluation.to_record())
+            log.append(row)
         if progress is not None:
-            progress.update(1)
+            progress(row)
 
     start = time.perf_counter()
     result = run_trial(
@@ -257,7 +267,8 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
         initial_truth=real_world(cfg, scenario, trial),
     )
     result = replace(result,
-                     baselines=tuple(_baselines(cfg, scenario, policy, result, cache or {}, log)))
+                     baselines=tuple(_baselines(cfg, scenario, policy, result, cache or {},
+                                                on_evaluation)))
     wall = time.perf_counter() - start
     if out is not None:
         records.write_trial(out, _to_record(result, scenario))
@@ -356,6 +367,7 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
                 if e["plan"] == 0 and e["role"] == "validation":
                     name = ("chosen", "straight", "best_initial_design")[int(e["index"])]
                     entry["first_plan"][f"validation_{name}_cost"] = e["cost"]
+                    entry["first_plan"]["validation_samples"] = cfg.cost.validation_samples
         per_trial.append(entry)
     aggregate = {
         key: _stats([t[key] for t in per_trial])
@@ -442,7 +454,7 @@ def run(
     address: str | None = None,
     resume: bool = False,
     force: bool = False,
-    progress: bool = False,
+    progress: bool | str = False,
     figures: bool | None = None,
 ) -> RunResult:
     """Run every trial of a resolved config and write the run directory.
@@ -462,8 +474,9 @@ def run(
         Continue the run in ``out`` from its evaluation log.
     force : bool
         Replace whatever results ``out`` holds.
-    progress : bool
-        Show a progress bar.
+    progress : bool or {"auto", "bar", "lines", "verbose", "quiet"}
+        What to show while it runs (:mod:`activepolicy.runs.progress`): True is ``"auto"``, a
+        bar on a terminal and plain lines elsewhere; False is ``"quiet"``.
     figures : bool, optional
         Draw the figures (default: the config's ``output.figures``).
 
@@ -471,6 +484,7 @@ def run(
     -------
     RunResult
     """
+    started, clock = provenance.utc_now(), time.perf_counter()
     cfg = config_module.resolve(cfg)
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
@@ -498,50 +512,40 @@ def run(
     pending = [k for k in range(cfg.trials) if k not in done]
     in_memory: dict[int, TrialResult] = {}
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(pending), desc=f"{cfg.name}: trials", unit="trial")
+    mode = "auto" if progress is True else "quiet" if progress is False else progress
+    reporter = Progress(mode, len(pending), cfg.optimizer.n_calls, cfg.name)
     # Workers go to the trials when there are several to run, otherwise to the q points of
     # each batch proposal (q > 1); results are the same either way.
     batch = JoblibBatch(jobs) if cfg.optimizer.q > 1 and jobs > 1 else None
-    if (jobs == 1 and backend == "loky") or (len(pending) == 1 and batch is None):
-        inner = None
-        if progress:
-            from tqdm.auto import tqdm
+    serial = (jobs == 1 and backend == "loky") or (len(pending) == 1 and batch is None)
+    try:
+        if serial:
+            # The filter's matrices are small (n <= a few tens, batched over samples): BLAS
+            # threads cost more than they give there (about 15% on two cores). joblib's workers
+            # are limited to one thread each already; the serial path is limited here.
+            with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+                for k in pending:
+                    in_memory[k] = run_one_trial(cfg, k, out_path, cache.get(k, {}),
+                                                 reporter.evaluation)
+                    reporter.trial_done(k, len(in_memory[k].plans))
+        elif len(pending) == 1:
+            with _backend(backend, address), reporter.sink(processes=True) as sink:
+                k = pending[0]
+                in_memory[k] = run_one_trial(cfg, k, out_path, cache.get(k, {}), sink, batch)
+            reporter.trial_done(k, len(in_memory[k].plans))
+        elif pending:
+            import joblib
 
-            inner = tqdm(desc="cost evaluations", unit="eval", leave=False)
-        # The filter's matrices are small (n <= a few tens, batched over samples): BLAS threads
-        # cost more than they give there (about 15% on two cores). joblib's workers are limited
-        # to one thread each already; the serial path is limited here, for the run only.
-        with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
-            for k in pending:
-                in_memory[k] = run_one_trial(cfg, k, out_path, cache.get(k, {}), inner)
-                if bar is not None:
-                    bar.update(1)
-        if inner is not None:
-            inner.close()
-    elif len(pending) == 1:
-        with _backend(backend, address):
-            k = pending[0]
-            in_memory[k] = run_one_trial(cfg, k, out_path, cache.get(k, {}), None, batch)
-        if bar is not None:
-            bar.update(1)
-    elif pending:
-        import joblib
-
-        with _backend(backend, address):
-            parallel = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")
-            for result in parallel(
-                joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}))
-                for k in pending
-            ):
-                in_memory[result.trial] = result
-                if bar is not None:
-                    bar.update(1)
-    if bar is not None:
-        bar.close()
+            with _backend(backend, address), reporter.sink(processes=True) as sink:
+                parallel = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")
+                for result in parallel(
+                    joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}), sink)
+                    for k in pending
+                ):
+                    in_memory[result.trial] = result
+                    reporter.trial_done(result.trial, len(result.plans))
+    finally:
+        reporter.close()
 
     if out_path is None:
         trials = []
@@ -554,7 +558,7 @@ def run(
                       *in_memory[k].baselines)
         ]
         summary = summarise(cfg, trials, all_evals)
-        return RunResult(cfg, summary, tuple(trials), None)
+        return RunResult(cfg, summary, tuple(trials), None, time.perf_counter() - clock)
 
     trials = records.list_trials(out_path)
     all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE)
@@ -563,9 +567,29 @@ def run(
     _write_timing(out_path, all_evals)
     from activepolicy import views  # the one way in from the run layer: views read the records
 
-    views.draw_run(out_path, figures=cfg.output.figures if figures is None else figures,
-                   replay=cfg.output.replay)
-    return RunResult(cfg, summary, tuple(trials), out_path)
+    drawn = views.draw_run(out_path, figures=cfg.output.figures if figures is None else figures,
+                           replay=cfg.output.replay)
+    seconds = time.perf_counter() - clock
+    _write_provenance(out_path, started, seconds, resume)
+    files = (out_path / records.CONFIG_FILE, out_path / records.EVALUATIONS_FILE,
+             out_path / records.TRIALS_DIR, out_path / records.SUMMARY_FILE,
+             out_path / records.TIMING_FILE, *drawn, out_path / provenance.PROVENANCE_FILE)
+    return RunResult(cfg, summary, tuple(trials), out_path, seconds, files)
+
+
+def _write_provenance(out: Path, started: str, seconds: float, resumed: bool) -> None:
+    """Add this session to ``DIR/provenance.json`` (a resumed run keeps the earlier ones)."""
+    path = out / provenance.PROVENANCE_FILE
+    sessions: list = []
+    if resumed and path.exists():
+        try:
+            old = records.read_json(path)
+            sessions = list(old.get("sessions", [])) if isinstance(old, dict) else []
+        except records.RecordsError:
+            warnings.warn(f"{path}: unreadable, its earlier sessions are dropped", stacklevel=3)
+    sessions.append({"started": started, "ended": provenance.utc_now(),
+                     "wall_seconds": seconds, "resumed": resumed})
+    records.write_json(path, {**provenance.environment(), "sessions": sessions})
 
 
 def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,

@@ -313,7 +313,7 @@ def list_trials(run_dir: str | os.PathLike) -> list[TrialRecord]:
     return sorted((read_trial(p) for p in folder.glob("trial_*.npz")), key=lambda t: t.trial)
 
 
-def trial_curves(trial: records.TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:
+def trial_curves(trial: TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:
     """Per-step filter uncertainty trace(W P_t) and true squared error e_t^T W e_t."""
     from sims.geometry import wrap_angle  # here, so that reading records imports no scipy
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -115,7 +116,8 @@ def test_run_writes_the_run_directory(finished_run):
     proc, out = finished_run["proc"], finished_run["out"]
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert f"1 trial(s) written to {out}" in proc.stdout
+    assert re.search(rf"^quickstart: 1 trial in [0-9.]+ s, written to {re.escape(str(out))}$",
+                     proc.stdout, flags=re.M), proc.stdout
     for name in (records.CONFIG_FILE, records.EVALUATIONS_FILE, records.SUMMARY_FILE,
                  records.TIMING_FILE, *FIGURES):
         assert (out / name).is_file(), name
@@ -399,3 +401,122 @@ def test_cluster_addresses_for_the_wrong_backend_are_refused(options, message, t
     assert done.returncode == 2
     assert done.stderr.startswith("activepolicy: error: ") and message in done.stderr
     assert not (tmp_path / "run").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# What a run prints, on a terminal and in a pipe
+# --------------------------------------------------------------------------------------------
+TABLE_HEADER = re.compile(r"^trial +steps +plans +evaluations +failed +landmarks seen +"
+                          r"final filter trace \[m²\] +final squared error \[m²\]$", re.M)
+
+
+@pytest.fixture(scope="module")
+def quiet_config(tmp_path_factory) -> Path:
+    work = tmp_path_factory.mktemp("printed")
+    path = work / "small.toml"
+    path.write_text(toml_text(small_raw(output={"figures": False, "replay": False})),
+                    encoding="utf-8")
+    return path
+
+
+def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):
+    proc = activepolicy("run", quiet_config, "--out", tmp_path / "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "\x1b" not in proc.stderr + proc.stdout and "\r" not in proc.stderr
+    assert f"quickstart: trial 0 plan 0: {N_CALLS} evaluations, lowest cost" in proc.stderr
+    assert "quickstart: trial 0 done (1/1), 1 plan(s)" in proc.stderr
+    assert TABLE_HEADER.search(proc.stdout), proc.stdout
+    assert re.search(r"^ +0 +\d+ +1 +4 +0 +\d+ +[0-9.]+ +[0-9.]+$", proc.stdout, re.M)
+    assert "first plan of trial 0, re-scored on 4 fresh journeys:" in proc.stdout
+    assert re.search(r"straight path +[0-9.]+ m² +chosen / straight path +[0-9.]+", proc.stdout)
+    files = [ln for ln in proc.stdout.splitlines() if ln.startswith("files: ")]
+    assert files == ["files: config.toml, evaluations.jsonl, trials/, summary.json, timing.json, "
+                     "provenance.json"]
+
+
+def test_a_run_on_a_terminal_draws_a_bar(quiet_config, tmp_path):
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    main, side = pty.openpty()
+    fcntl.ioctl(side, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))  # 40 x 120
+    env = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "120"}
+    proc = subprocess.Popen([sys.executable, "-m", "activepolicy", "run", str(quiet_config),
+                             "--out", str(tmp_path / "out")], cwd=tmp_path, stdin=side,
+                            stdout=side, stderr=side, env=env)
+    os.close(side)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main, 4096)
+        except OSError:  # the terminal's other end closed
+            break
+        if not data:
+            break
+        chunks.append(data)
+    assert proc.wait(timeout=120) == 0
+    os.close(main)
+    text = b"".join(chunks).decode("utf-8", "replace")
+    assert "\r" in text  # the bar redraws its line
+    assert re.search(r"quickstart: trials: 100%.*1/1.*evaluations", text), text
+    assert "trial 0 done" not in text  # no plain lines on a terminal
+    assert TABLE_HEADER.search(text.replace("\r\n", "\n")), text
+
+
+def test_quiet_prints_only_the_run_directory(quiet_config, tmp_path):
+    out = tmp_path / "out"
+    proc = activepolicy("run", quiet_config, "--out", out, "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == f"{out}\n" and proc.stderr == ""
+
+
+def test_verbose_prints_a_line_per_evaluation(quiet_config, tmp_path):
+    proc = activepolicy("run", quiet_config, "--out", tmp_path / "out", "--verbose",
+                        cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if " evaluation " in ln]
+    roles = [re.search(r"\((.*)\): cost", ln).group(1) for ln in lines]
+    assert roles == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
+                     + ["baseline: straight path", "validation: chosen plan",
+                        "validation: straight path", "validation: best initial design"])
+
+
+def test_quiet_and_verbose_exclude_each_other(quiet_config, tmp_path):
+    proc = activepolicy("run", quiet_config, "--quiet", "--verbose", cwd=tmp_path)
+    assert_one_line_error(proc, "--verbose", "not allowed with argument --quiet")
+
+
+def test_the_run_directory_records_its_provenance(quiet_config, tmp_path):
+    import numpy
+
+    import activepolicy as ap
+
+    out = tmp_path / "out"
+    assert activepolicy("run", quiet_config, "--out", out, "--quiet", cwd=tmp_path).returncode == 0
+    first = records.read_json(out / "provenance.json")
+    assert first["activepolicy"] == ap.__version__
+    assert first["python"] == ".".join(map(str, sys.version_info[:3]))
+    assert first["packages"]["numpy"] == numpy.__version__
+    git = first["git"]
+    assert git is None or (len(git["commit"]) == 40 and isinstance(git["dirty"], bool))
+    (session,) = first["sessions"]
+    assert session["wall_seconds"] > 0 and not session["resumed"]
+    assert session["started"] <= session["ended"] and session["ended"].endswith("+00:00")
+    summary = (out / records.SUMMARY_FILE).read_bytes()
+    assert b"wall" not in summary and b"started" not in summary  # the summary stays reproducible
+    again = activepolicy("run", quiet_config, "--out", out, "--resume", "--quiet", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    sessions = records.read_json(out / "provenance.json")["sessions"]
+    assert [s["resumed"] for s in sessions] == [False, True]
+    assert sessions[0] == session
+    assert (out / records.SUMMARY_FILE).read_bytes() == summary
+
+
+def test_every_log_row_says_what_it_is(finished_run):
+    rows = records.read_evaluations(finished_run["out"] / records.EVALUATIONS_FILE)
+    labels = [r["label"] for r in rows]
+    assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
+                      + ["baseline: straight path", "validation: chosen plan",
+                         "validation: straight path", "validation: best initial design"])

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from activepolicy.planning import ControllerSettings, OptimizerSettings
 from activepolicy.runs import config
 from activepolicy.runs.config import ConfigError, RunConfig, dumps, read_toml
-from activepolicy.planning import ControllerSettings, OptimizerSettings
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 if sys.version_info >= (3, 11):

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from activepolicy.runs import config, experiment, records
 from activepolicy.planning import EvaluationFailedWarning, PlanningError
+from activepolicy.runs import config, experiment, records
 from sims.costs import Cost, CostReport
 
 SMALL = """

@@ -1,0 +1,56 @@
+"""The layer contract of pyproject.toml holds, and fails on an import that runs against it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LINT = shutil.which("lint-imports", path=str(Path(sys.executable).parent)) or shutil.which(
+    "lint-imports")
+
+pytestmark = pytest.mark.skipif(LINT is None, reason="import-linter is not installed")
+
+
+def _copy(tmp_path: Path) -> Path:
+    for package in ("activepolicy", "sims"):
+        shutil.copytree(ROOT / package, tmp_path / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return tmp_path
+
+
+def _lint(folder: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(folder)}
+    return subprocess.run([LINT, "--no-cache"], cwd=folder, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_the_contracts_hold_on_the_tree(tmp_path):
+    done = _lint(_copy(tmp_path))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "0 broken" in done.stdout
+
+
+@pytest.mark.parametrize(("module", "line", "contract"), [
+    ("activepolicy/optimize/gp.py", "from activepolicy.runs import experiment",
+     "activepolicy layers"),
+    ("activepolicy/optimize/acquisition.py", "import sims.world", "knows nothing of robots"),
+    ("sims/geometry.py", "import activepolicy.seeds", "knows nothing of optimisation"),
+    ("activepolicy/views/compare.py", "from activepolicy.planning import plan",
+     "never live objects"),
+    ("sims/world.py", "from sims import rollout", "sims is layered"),
+])
+def test_a_wrong_import_breaks_its_contract(tmp_path, module, line, contract):
+    folder = _copy(tmp_path)
+    path = folder / module
+    path.write_text(path.read_text(encoding="utf-8") + f"\n{line}  # noqa\n", encoding="utf-8")
+    done = _lint(folder)
+    assert done.returncode != 0
+    broken = [ln for ln in done.stdout.splitlines() if " BROKEN" in ln]
+    assert any(contract in ln for ln in broken), done.stdout
