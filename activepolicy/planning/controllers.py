@@ -27,7 +27,13 @@ from activepolicy.planning.planner import (
     plan,
 )
 from activepolicy.planning.policies import Policy
-from activepolicy.seeds import STREAM_COST, STREAM_OPTIMIZER, STREAM_WORLD, derive_seed
+from activepolicy.seeds import (
+    STREAM_COST,
+    STREAM_FINAL,
+    STREAM_OPTIMIZER,
+    STREAM_WORLD,
+    derive_seed,
+)
 from sims.costs import Cost
 from sims.rollout import rollout
 from sims.world import Belief, Scenario
@@ -129,6 +135,7 @@ def run_trial(
     on_plan: Callable[[PlanRecord], None] | None = None,
     batch_evaluator: BatchEvaluator | None = None,
     initial_truth: np.ndarray | None = None,
+    make_final_cost: Callable[[int], Cost] | None = None,
 ) -> TrialResult:
     """Run one trial of a controller in ``scenario``: plan, drive, update, re-plan.
 
@@ -151,6 +158,9 @@ def run_trial(
         Called with each :class:`PlanRecord` as soon as it is chosen.
     initial_truth : ndarray of shape (n,), optional
         The real world's true initial state; default ``scenario.true_state``.
+    make_final_cost : callable, optional
+        ``make_final_cost(seed) -> Cost`` for each plan's final stage (fresh journeys with a
+        seed of their own; default ``make_cost``).
 
     Returns
     -------
@@ -186,6 +196,10 @@ def run_trial(
             current = policy.shortened(n_free)
         else:
             current = policy
+        final = None
+        if optimizer.final_candidates > 0 and current.bounds.shape[0] > 0:
+            final = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_FINAL,
+                                                               len(plans)))
         record = plan(
             current,
             make_cost(derive_seed(seed, trial, STREAM_COST, len(plans))),
@@ -198,6 +212,7 @@ def run_trial(
             cache=cache,
             on_evaluation=on_evaluation,
             batch_evaluator=batch_evaluator,
+            final_cost=final,
         )
         plans.append(record)
         if on_plan is not None:

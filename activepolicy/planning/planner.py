@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from activepolicy.optimize.bayesopt import BayesianOptimizer
+from activepolicy.optimize import BayesianOptimizer, RandomSearch
 from activepolicy.optimize.gp import GaussianProcess
 from activepolicy.planning.policies import Policy
 from sims.costs import Cost, CostReport
@@ -34,9 +34,13 @@ __all__ = [
     "PROGRAMMING_ERRORS",
     "as_report",
     "plan",
+    "make_search",
 ]
 
 ACQUISITIONS = ("ei", "pi", "lcb")
+METHODS = ("bayesopt", "random")
+OUTPUT_TRANSFORMS = ("none", "log", "yeo-johnson", "auto")
+INCUMBENTS = ("observed", "posterior_mean", "auto")
 
 
 class PlanningError(RuntimeError):
@@ -68,10 +72,25 @@ class OptimizerSettings:
     nu : float
         Smoothness of the Matérn kernel: 0.5, 1.5 or 2.5.
     choose : {"best", "mean"}
-        The plan returned: the evaluated theta of lowest cost, or of lowest GP posterior mean
-        (less fooled by Monte Carlo noise).
+        Without a final stage: the plan returned is the evaluated theta of lowest cost, or of
+        lowest GP posterior mean (less fooled by Monte Carlo noise).
     on_error : {"skip", "stop"}
-        A failing evaluation is logged and skipped with a warning, or stops the run.
+        A failing evaluation is logged and stops the run, or is skipped with a warning (it
+        enters the search with a stand-in value, so it is not proposed again).
+    method : {"bayesopt", "random"}
+        The search: Bayesian optimisation, or random search with the same budget (the same
+        initial design, then uniform draws) as a baseline that isolates what the GP adds.
+    output_transform : {"none", "log", "yeo-johnson", "auto"}
+        Applied to the costs before the GP is fitted (heavy-tailed Monte Carlo costs); the
+        acquisition works on that scale, the records keep the raw costs.
+    incumbent : {"observed", "posterior_mean", "auto"}
+        What EI and PI improve on: the lowest observed cost, the lowest posterior mean at the
+        evaluated points, or the latter whenever the GP has fitted a noise term.
+    final_candidates : int >= 0
+        The final stage: this many best candidates (by posterior mean; by cost for random
+        search) are re-scored on fresh journeys and the best of those is the plan. 0 is off.
+    final_samples : int >= 0
+        Journeys of each final-stage evaluation (0: as many as the planning cost).
     """
 
     n_calls: int = 40
@@ -83,6 +102,11 @@ class OptimizerSettings:
     nu: float = 2.5
     choose: str = "best"
     on_error: str = "skip"
+    method: str = "bayesopt"
+    output_transform: str = "log"
+    incumbent: str = "auto"
+    final_candidates: int = 3
+    final_samples: int = 0
 
     def __post_init__(self) -> None:
         if self.n_init < 1:
@@ -99,6 +123,14 @@ class OptimizerSettings:
             raise ValueError(f"choose must be 'best' or 'mean', got {self.choose!r}")
         if self.on_error not in ("skip", "stop"):
             raise ValueError(f"on_error must be 'skip' or 'stop', got {self.on_error!r}")
+        for name, choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFORMS),
+                              ("incumbent", INCUMBENTS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
+        for name in ("final_candidates", "final_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
         if not (self.xi >= 0.0 and math.isfinite(self.xi)):
             raise ValueError(f"xi must be finite and >= 0, got {self.xi}")
         if not (self.kappa >= 0.0 and math.isfinite(self.kappa)):
@@ -336,6 +368,7 @@ def plan(
     cache: EvaluationCache | None = None,
     on_evaluation: Callable[[Evaluation], None] | None = None,
     batch_evaluator: BatchEvaluator | None = None,
+    final_cost: Cost | None = None,
 ) -> PlanRecord:
     """Choose theta for ``policy`` from ``belief`` by Bayesian optimisation of ``cost``.
 
@@ -360,10 +393,16 @@ def plan(
     batch_evaluator : callable, optional
         ``batch_evaluator(fun, thetas) -> list``: evaluates the q points of a batch (in parallel,
         say); the default is a serial loop.
+    final_cost : Cost, optional
+        The same cost on fresh journeys (another seed, ``settings.final_samples`` journeys):
+        the ``settings.final_candidates`` best candidates are re-scored with it and the best of
+        those is the plan, its cost the fresh one. Without it, or with ``final_candidates = 0``,
+        the plan is chosen from the search alone (``settings.choose``).
 
     Returns
     -------
     PlanRecord
+        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``).
     """
     scorer = Scorer(policy, cost, belief, trial, plan_index, cache, on_evaluation)
     bounds = policy.bounds
@@ -375,16 +414,7 @@ def plan(
         return PlanRecord(
             plan_index, step, belief, (evaluation,), np.zeros(0), waypoints, evaluation.cost
         )
-    optimizer = BayesianOptimizer(
-        bounds,
-        n_init=settings.n_init,
-        acquisition=settings.acquisition,
-        seed=seed,
-        xi=settings.xi,
-        kappa=settings.kappa,
-        gp=GaussianProcess(nu=settings.nu, random_state=seed),
-        skip_nonfinite=settings.on_error == "skip",
-    )
+    optimizer = make_search(bounds, settings, seed)
     evaluate_batch = batch_evaluator or _serial
     evaluations: list[Evaluation] = []
     while len(evaluations) < settings.n_calls:
@@ -408,12 +438,63 @@ def plan(
     ok = [e for e in evaluations if e.status == "ok"]
     if not ok:
         raise PlanningError(f"trial {trial}, plan {plan_index}: every cost evaluation failed")
-    if settings.choose == "mean" and optimizer.model is not None:
-        result = optimizer.result()
-        theta = np.asarray(result.x_mean, dtype=float)
-        chosen = min(ok, key=lambda e: float(np.sum((e.theta - theta) ** 2)))
-    else:
-        chosen = min(ok, key=lambda e: e.cost)
-    return PlanRecord(
-        plan_index, step, belief, tuple(evaluations), chosen.theta, chosen.waypoints, chosen.cost
+    ranked = _ranked(ok, optimizer)
+    if final_cost is None or settings.final_candidates == 0:
+        chosen = ranked[0] if settings.choose == "mean" else min(ok, key=lambda e: e.cost)
+        return PlanRecord(plan_index, step, belief, tuple(evaluations), chosen.theta,
+                          chosen.waypoints, chosen.cost)
+
+    # The final stage (DESIGN section 9): the lowest of many noisy costs on one set of journeys
+    # is optimistic (the winner's curse), so the best few candidates are scored again on fresh
+    # journeys, and the plan is the best of those.
+    final = Scorer(policy, final_cost, belief, trial, plan_index, cache, on_evaluation)
+    finals: list[Evaluation] = []
+    for index, candidate in enumerate(_distinct(ranked, settings.final_candidates)):
+        evaluation = final.compute(candidate.theta, "final", index, "final stage")
+        final.record(evaluation)
+        _check_evaluation(evaluation, settings, trial, plan_index)
+        finals.append(evaluation)
+    scored = [e for e in finals if e.status == "ok"]
+    chosen = min(scored, key=lambda e: e.cost) if scored else ranked[0]
+    return PlanRecord(plan_index, step, belief, (*evaluations, *finals), chosen.theta,
+                      chosen.waypoints, chosen.cost)
+
+
+def make_search(bounds: np.ndarray, settings: OptimizerSettings, seed: int) -> Any:
+    """The ask/tell search a plan runs: Bayesian optimisation or random search."""
+    if settings.method == "random":
+        return RandomSearch(bounds, n_init=settings.n_init, seed=seed)
+    return BayesianOptimizer(
+        bounds,
+        n_init=settings.n_init,
+        acquisition=settings.acquisition,
+        seed=seed,
+        xi=settings.xi,
+        kappa=settings.kappa,
+        gp=GaussianProcess(nu=settings.nu, random_state=seed),
+        skip_nonfinite=settings.on_error == "skip",
+        output_transform=settings.output_transform,
+        incumbent=settings.incumbent,
     )
+
+
+def _ranked(ok: list[Evaluation], search: Any) -> list[Evaluation]:
+    """The successful evaluations, best first: by the GP's posterior mean where there is a GP
+    (a monotone output transform leaves the order unchanged), else by cost."""
+    model = getattr(search, "model", None)
+    if model is None:
+        return sorted(ok, key=lambda e: (e.cost, e.index))
+    mean = model.predict(np.asarray([e.theta for e in ok]))
+    order = np.lexsort((np.arange(len(ok)), mean))
+    return [ok[i] for i in order]
+
+
+def _distinct(ranked: list[Evaluation], k: int) -> list[Evaluation]:
+    """The first ``k`` evaluations of distinct theta (a point evaluated twice counts once)."""
+    out: list[Evaluation] = []
+    for e in ranked:
+        if not any(np.array_equal(e.theta, o.theta) for o in out):
+            out.append(e)
+        if len(out) == k:
+            break
+    return out

@@ -27,6 +27,7 @@ from typing import Any
 import tomli_w
 
 from activepolicy.planning import ControllerSettings, OptimizerSettings
+from activepolicy.planning.planner import ACQUISITIONS, INCUMBENTS, METHODS, OUTPUT_TRANSFORMS
 from activepolicy.planning.policies import DEFAULT_BOX
 from sims.costs import state_weights
 from sims.world import FilterSettings, RobotSettings, SensorSettings
@@ -169,11 +170,18 @@ for _name in ("n_calls", "n_init", "q"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        check=_at_least(1))
 SECTIONS["optimizer"]["acquisition"] = dataclasses.replace(
-    SECTIONS["optimizer"]["acquisition"], choices=("ei", "pi", "lcb"))
+    SECTIONS["optimizer"]["acquisition"], choices=ACQUISITIONS)
 SECTIONS["optimizer"]["choose"] = dataclasses.replace(
     SECTIONS["optimizer"]["choose"], choices=("best", "mean"))
 SECTIONS["optimizer"]["on_error"] = dataclasses.replace(
     SECTIONS["optimizer"]["on_error"], choices=("skip", "stop"))
+for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFORMS),
+                        ("incumbent", INCUMBENTS)):
+    SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
+                                                       choices=_choices)
+for _name in ("final_candidates", "final_samples"):
+    SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
+                                                       check=_at_least(0))
 SECTIONS["controller"]["kind"] = dataclasses.replace(
     SECTIONS["controller"]["kind"], choices=("olc", "olfc"))
 SECTIONS["controller"]["horizon"] = dataclasses.replace(

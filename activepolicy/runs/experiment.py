@@ -265,6 +265,8 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
         on_evaluation=on_evaluation,
         batch_evaluator=batch_evaluator,
         initial_truth=real_world(cfg, scenario, trial),
+        make_final_cost=lambda seed: build_cost(cfg, scenario, seed,
+                                                cfg.optimizer.final_samples or None),
     )
     result = replace(result,
                      baselines=tuple(_baselines(cfg, scenario, policy, result, cache or {},
@@ -615,8 +617,9 @@ def _write_timing(out: Path, evaluations: list[dict]) -> None:
         per_trial.append(records.read_json(path))
     search = [e for e in evaluations if e["role"] == "search" and e.get("seconds") is not None]
     plans: dict[tuple[int, int], float] = defaultdict(float)
-    for e in search:
-        plans[(e["trial"], e["plan"])] += e["seconds"]
+    for e in evaluations:  # a plan's cost: its search and its final stage
+        if e["role"] in ("search", "final") and e.get("seconds") is not None:
+            plans[(e["trial"], e["plan"])] += e["seconds"]
     timing = {
         "trials": per_trial,
         "cost_seconds_per_evaluation": _stats([e["seconds"] for e in search]) if search else None,

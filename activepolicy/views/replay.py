@@ -7,8 +7,9 @@ in the native rerun viewer or serves the web viewer (``activepolicy replay DIR``
 The recording has two timelines:
 
 - ``step``: the real robot's steps, 0 to T, in each trial;
-- ``evaluation``: the cost evaluations of a trial, counted across its re-plans (the searches of
-  every plan in plan order, then the first plan's baseline and validation scores, if any).
+- ``evaluation``: the cost evaluations of a trial, counted across its re-plans (each plan's
+  search and final stage in plan order, then the first plan's baseline and validation scores,
+  if any).
 
 Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
 
@@ -29,6 +30,7 @@ Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
     world/trial_TTT/plans/candidate          the path being evaluated             (evaluation)
     world/trial_TTT/plans/best               the best path of the plan so far     (evaluation)
     cost/trial_TTT/search                    cost of each search evaluation       (evaluation, step)
+    cost/trial_TTT/final                     final-stage re-scores of each plan   (evaluation, step)
     cost/trial_TTT/best                      best cost so far within its plan     (evaluation)
     cost/trial_TTT/chosen                    cost of the chosen plan              (step)
     cost/trial_TTT/baseline, .../validation  yardsticks of the first plan, if any (evaluation, step)
@@ -83,7 +85,9 @@ TIMELINE_STEP = "step"
 TIMELINE_EVALUATION = "evaluation"
 PROBABILITY = 0.95
 ELLIPSE_POINTS = 48
-ROLES = ("search", "baseline", "validation")
+ROLES = ("search", "final", "baseline", "validation")
+#: The roles scored after the trial, on the first plan: yardsticks, not part of a search.
+YARDSTICKS = ("baseline", "validation")
 
 # Colours (RGBA) for the viewer's dark theme.
 _TRUE = (235, 235, 235, 255)
@@ -162,9 +166,9 @@ def _wedge(pose: np.ndarray, max_range: float, half_fov: float, n_arc: int = 24)
 def ordered_evaluations(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, list[dict]]:
     """Each trial's evaluations in the order of the ``evaluation`` timeline.
 
-    Searches first, plan by plan in the order the optimiser asked them, then the baseline and
-    validation scores (which are made after the trial). The order does not depend on how the
-    records of parallel trials interleave in the log.
+    Plan by plan, each plan's search in the order the optimiser asked it and then its final
+    stage; then the baseline and validation scores (which are made after the trial). The order
+    does not depend on how the records of parallel trials interleave in the log.
     """
     by_trial: dict[int, list[dict]] = defaultdict(list)
     for e in evaluations:
@@ -173,7 +177,7 @@ def ordered_evaluations(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, l
     def key(e: Mapping[str, Any]) -> tuple[int, int, int, int]:
         role = str(e["role"])
         rank = ROLES.index(role) if role in ROLES else len(ROLES)
-        return (rank != 0, int(e["plan"]), rank, int(e["index"]))
+        return (role in YARDSTICKS, int(e["plan"]), rank, int(e["index"]))
 
     return {k: sorted(v, key=key) for k, v in sorted(by_trial.items())}
 
@@ -377,7 +381,7 @@ class _Writer:
             paths.append([path])
             text = f"{cost:.4g}" if math.isfinite(cost) else "failed"
             labels.append(f"plan {plan} {role} {int(e['index'])}: cost {text}")
-            if role != "search":  # a yardstick of the first plan: shown on its own
+            if role != "search":  # a final-stage re-score or a yardstick: shown on its own
                 so_far.append([])
                 continue
             if plan != plan_of_current:
@@ -419,8 +423,8 @@ class _Writer:
         def plan_step(plan: int) -> int:
             return int(trial.plan_steps[plan]) if plan < n_plans else 0
 
-        for role, marker, size in (("search", "circle", 2.5), ("baseline", "diamond", 5.0),
-                                   ("validation", "square", 5.0)):
+        for role, marker, size in (("search", "circle", 2.5), ("final", "up", 5.0),
+                                   ("baseline", "diamond", 5.0), ("validation", "square", 5.0)):
             rows = [(i, e) for i, e in enumerate(evaluations)
                     if e["role"] == role and math.isfinite(_cost(e))]
             if not rows:

@@ -267,3 +267,77 @@ def test_run_trial_refuses_a_cost_instead_of_a_factory():
     with pytest.raises(TypeError, match=r"make_cost must be a function seed -> Cost.*AMSECost"):
         run_trial(scenario, _one_waypoint_policy(), cost, OptimizerSettings(n_calls=4, n_init=2),
                   ControllerSettings(kind="olc", horizon="approaching"), seed=0)
+
+
+# --------------------------------------------------------------------------------------------
+# The final stage: the best few candidates re-scored on fresh journeys
+# --------------------------------------------------------------------------------------------
+class _SeededCost(Cost):
+    """Squared distance to a target plus a seed-dependent, theta-dependent 'Monte Carlo' error."""
+
+    def __init__(self, scenario, seed, target=(6.0, 3.0)):
+        self.scenario = scenario
+        self.seed = seed
+        self.target = np.asarray(target, dtype=float)
+        self.calls = 0
+
+    def __call__(self, waypoints, belief=None) -> CostReport:
+        self.calls += 1
+        w = np.asarray(waypoints, dtype=float)[0]
+        noise = np.sin(7.0 * w[0] + 3.0 * w[1] + self.seed)  # same theta, same seed: same error
+        return CostReport(float(np.sum((w - self.target) ** 2) + noise), 0.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("method", ["bayesopt", "random"])
+def test_the_final_stage_rescores_the_best_candidates_on_fresh_journeys(method):
+    scenario = fixed_horizon_world()
+    policy = _one_waypoint_policy()
+    settings = OptimizerSettings(n_calls=14, n_init=6, method=method, final_candidates=3)
+    search, fresh = _SeededCost(scenario, seed=1), _SeededCost(scenario, seed=2)
+    record = plan(policy, search, scenario.prior, settings, seed=4, final_cost=fresh)
+    searched = [e for e in record.evaluations if e.role == "search"]
+    finals = [e for e in record.evaluations if e.role == "final"]
+    assert len(searched) == 14 and search.calls == 14
+    assert [e.index for e in finals] == [0, 1, 2] and fresh.calls == 3
+    assert all(e.label == "final stage" for e in finals)
+    thetas = [tuple(e.theta) for e in finals]
+    assert len(set(thetas)) == 3 and set(thetas) <= {tuple(e.theta) for e in searched}
+    for e in finals:  # scored by the fresh cost, not the search's
+        assert e.cost == fresh(e.waypoints).value
+    best = min(finals, key=lambda e: e.cost)
+    np.testing.assert_array_equal(record.theta, best.theta)
+    assert record.cost == best.cost
+    if method == "random":  # no GP: the candidates are the lowest costs of the search
+        lowest = sorted(searched, key=lambda e: e.cost)[:3]
+        assert thetas == [tuple(e.theta) for e in lowest]
+
+
+def test_without_a_final_cost_or_candidates_the_plan_is_the_searchs_best():
+    scenario = fixed_horizon_world()
+    policy = _one_waypoint_policy()
+    for settings, final in ((OptimizerSettings(n_calls=10, n_init=5), None),
+                            (OptimizerSettings(n_calls=10, n_init=5, final_candidates=0),
+                             _SeededCost(scenario, seed=2))):
+        record = plan(policy, _SeededCost(scenario, seed=1), scenario.prior, settings, seed=4,
+                      final_cost=final)
+        assert all(e.role == "search" for e in record.evaluations)
+        assert record.cost == min(e.cost for e in record.evaluations)
+
+
+def test_run_trial_gives_each_plans_final_stage_a_seed_of_its_own():
+    scenario = fixed_horizon_world()
+    made = []
+
+    def make_cost(seed):
+        cost = _SeededCost(scenario, seed=seed)
+        made.append(cost)
+        return cost
+
+    result = run_trial(scenario, _one_waypoint_policy(), make_cost,
+                       OptimizerSettings(n_calls=8, n_init=4, final_candidates=2),
+                       ControllerSettings(kind="olc", horizon="approaching", total_steps=80),
+                       seed=0)
+    seeds = [c.seed for c in made]
+    assert len(seeds) == 2 and seeds[0] != seeds[1]  # the search's cost, then the final one
+    finals = [e for e in result.plans[0].evaluations if e.role == "final"]
+    assert len(finals) == 2 and made[1].calls == 2

@@ -128,6 +128,42 @@ def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
     assert _evaluations_without_times(out) == _evaluations_without_times(reference)
 
 
+def _kill_after(small_config: Path, out: Path, lines: int) -> None:
+    """Start a run and SIGKILL it as soon as its log has ``lines`` lines."""
+    log = out / records.EVALUATIONS_FILE
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "activepolicy", "run", str(small_config), "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if log.exists() and log.read_bytes().count(b"\n") >= lines:
+                os.kill(proc.pid, signal.SIGKILL)
+                break
+            time.sleep(0.002)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+
+
+def test_sigkill_inside_a_final_stage_then_resume_gives_the_same_run(small_config, reference,
+                                                                    tmp_path):
+    rows = records.read_evaluations(reference / records.EVALUATIONS_FILE)
+    finals = [i for i, e in enumerate(rows) if e["role"] == "final"]
+    assert finals, "the reference run has no final stage"
+    out = tmp_path / "run"
+    _kill_after(small_config, out, finals[0] + 1)  # after the first final-stage row
+    logged = records.read_evaluations(out / records.EVALUATIONS_FILE, repair=True)
+    assert any(e["role"] == "final" for e in logged)
+    done = _cli("run", str(small_config), "--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    assert _summary(out) == _summary(reference)
+    assert _evaluations_without_times(out) == _evaluations_without_times(reference)
+
+
 def test_torn_last_line_is_dropped_and_the_resumed_run_matches(small_config, reference,
                                                                 tmp_path):
     lines = (reference / records.EVALUATIONS_FILE).read_bytes().splitlines(keepends=True)
