@@ -454,7 +454,9 @@ class GaussianProcess:
         return -(value + prior), -(grad + prior_grad)
 
     # ------------------------------------------------------------------ fit / predict
-    def fit(self, X: ArrayLike, y: ArrayLike) -> GaussianProcess:
+    def fit(
+        self, X: ArrayLike, y: ArrayLike, theta0: ArrayLike | None = None
+    ) -> GaussianProcess:
         """Fit the hyper-parameters and the posterior to training data.
 
         Parameters
@@ -463,6 +465,11 @@ class GaussianProcess:
             Inputs in the original box (``bounds``).
         y : array-like of shape (n,)
             Costs, finite.
+        theta0 : array-like of shape (n_theta,) or None
+            First L-BFGS-B start, in the layout of ``theta_`` (log length scales, then the log
+            nugget when it is fitted), e.g. the optimum of a previous fit to fewer points: a warm
+            start. It replaces the start at ``length_scale`` and ``nugget``; it is clipped to the
+            hyper-parameter bounds. None starts at ``length_scale`` and ``nugget``.
 
         Returns
         -------
@@ -485,13 +492,21 @@ class GaussianProcess:
         self.y_train_ = (y_arr - self.y_mean_) / self.y_std_
 
         ls_b = self._ls_bounds
-        theta0 = np.log(np.clip(self._ls0, ls_b[0], ls_b[1]))
+        theta_start = np.log(np.clip(self._ls0, ls_b[0], ls_b[1]))
         if self.nugget is None:
             nug0 = np.clip(1e-3, *self._nugget_bounds)
-            theta0 = np.append(theta0, np.log(nug0))
-        self.theta_ = theta0
+            theta_start = np.append(theta_start, np.log(nug0))
+        if theta0 is not None:
+            start = np.asarray(theta0, dtype=float)
+            if start.shape != theta_start.shape or not np.all(np.isfinite(start)):
+                raise ValueError(
+                    f"theta0 must be finite with shape {theta_start.shape}, got {theta0!r}"
+                )
+            box = self._theta_bounds()
+            theta_start = np.clip(start, box[:, 0], box[:, 1])
+        self.theta_ = theta_start
         if self.optimize:
-            self.theta_ = self._optimize_theta(theta0)
+            self.theta_ = self._optimize_theta(theta_start)
         self._set_posterior()
         return self
 

@@ -189,7 +189,8 @@ def test_prediction_is_vectorised_and_calibrated():
     # sigma2 * y_std^2, so the two summation orders agree to a few ulps of that scale, not of
     # the (small) result.
     scale = gp.sigma2_ * gp.y_std_**2
-    np.testing.assert_allclose(one[:, 1] ** 2, s[:10] ** 2, rtol=0, atol=64 * np.finfo(float).eps * scale)
+    atol = 64 * np.finfo(float).eps * scale
+    np.testing.assert_allclose(one[:, 1] ** 2, s[:10] ** 2, rtol=0, atol=atol)
     Uq = (Xq - BOX[:, 0]) / (BOX[:, 1] - BOX[:, 0])
     truth = 3.0 + np.sin(4.0 * Uq[:, 0]) + Uq[:, 1] ** 2 - 2.0 * Uq[:, 2]
     z = np.abs(m - truth) / np.sqrt(s**2 + 0.01**2)
@@ -271,3 +272,17 @@ def test_bad_data_raise_value_error():
         gp.predict(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="theta must be finite with shape"):
         gp.log_marginal_likelihood(np.zeros(2))
+
+
+def test_fit_from_a_warm_start_at_the_optimum_stays_there():
+    rng = np.random.default_rng(7)
+    X = rng.uniform(size=(25, 3))
+    y = np.sin(4 * X[:, 0]) + X[:, 1] ** 2 + 0.05 * rng.normal(size=25)
+    full = GaussianProcess(random_state=0).fit(X, y)
+    warm = GaussianProcess(random_state=0, n_restarts=0).fit(X, y, theta0=full.theta_)
+    # L-BFGS-B started at a converged optimum does not move away from it.
+    np.testing.assert_allclose(warm.theta_, full.theta_, atol=1e-4)
+    assert warm.log_marginal_likelihood(with_prior=True) >= (
+        full.log_marginal_likelihood(with_prior=True) - 1e-8)  # fmt: skip
+    with pytest.raises(ValueError, match=r"theta0 must be finite with shape \(4,\)"):
+        GaussianProcess().fit(X, y, theta0=np.zeros(3))
