@@ -18,6 +18,8 @@ so EI is finite and non-negative for every u, and log-EI is finite wherever std 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import erfcx, log_ndtr, ndtr
@@ -35,6 +37,7 @@ _LOG_SQRT_PI_OVER_2 = 0.5 * np.log(np.pi / 2.0)
 _INV_SQRT2 = 1.0 / np.sqrt(2.0)
 # Below -1/sqrt(eps), 1 - |u| Phi(u)/phi(u) = 1/u^2 (1 + O(u^-2)) to machine precision.
 _ASYMPTOTIC_U = -1.0 / np.sqrt(np.finfo(float).eps)
+_LOG_2 = math.log(2.0)
 
 
 def _validate(
@@ -89,6 +92,34 @@ def _log_h(u: NDArray[np.float64]) -> NDArray[np.float64]:
     tail[~mid] = -2.0 * np.log(np.abs(ul[~mid]))
     out[lower] = log_phi + tail
     return out
+
+
+def _log1mexp_scalar(x: float) -> float:
+    """:func:`_log1mexp` of one float, with scalar arithmetic (the same two branches)."""
+    if x > -_LOG_2:
+        return math.log(-math.expm1(x))
+    return math.log1p(-math.exp(x))
+
+
+def _log_h_scalar(u: float) -> float:
+    """:func:`_log_h` of one float: the same branches and formulas, without array overhead.
+
+    An optimiser of the criterion (DIRECT) calls it one point at a time; this path has no
+    fallback to the array path, in any tail, and equals it to rounding (tested on a grid and by
+    hypothesis for u in [-40, 40]).
+    """
+    if u > -1.0:
+        return math.log(math.exp(-0.5 * u * u - _LOG_SQRT_2PI) + u * float(ndtr(u)))
+    log_phi = -0.5 * (u * u) - _LOG_SQRT_2PI  # -inf beyond |u| ~ 1e154, as the array path
+    if u > _ASYMPTOTIC_U:
+        z = math.log(float(erfcx(-u * _INV_SQRT2)) * abs(u)) + _LOG_SQRT_PI_OVER_2
+        return log_phi + _log1mexp_scalar(z)
+    return log_phi - 2.0 * math.log(abs(u))
+
+
+def _log_ndtr_scalar(u: float) -> float:
+    """log Phi(u) of one float (``scipy.special.log_ndtr``, the function of the array path)."""
+    return float(log_ndtr(u))
 
 
 def _improvement(m: NDArray[np.float64], threshold: NDArray[np.float64]) -> NDArray[np.float64]:

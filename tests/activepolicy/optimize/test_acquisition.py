@@ -9,6 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from activepolicy.optimize.acquisition import (
+    _log_h,
+    _log_h_scalar,
+    _log_ndtr_scalar,
     expected_improvement,
     log_expected_improvement,
     log_probability_of_improvement,
@@ -121,3 +124,27 @@ def test_ei_bounds_from_jensen_and_pi(mean, std, best, xi):
 def test_bad_input_raises_value_error(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+U_GRID = np.concatenate([np.linspace(-40.0, 40.0, 80_001), [-1.0, -1.0 - 1e-12, -0.999999]])
+
+
+def test_scalar_log_h_equals_the_array_path_on_a_grid():
+    expected = _log_h(U_GRID)
+    got = np.array([_log_h_scalar(float(u)) for u in U_GRID])
+    # Relative to 1e-12, or absolute where log h is ~0 (h(u) = 1 near u = 0.9).
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+    assert np.all(np.isfinite(got))
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.floats(-40.0, 40.0, allow_nan=False))
+def test_scalar_log_h_equals_the_array_path_everywhere(u):
+    expected = float(_log_h(np.array([u]))[0])
+    assert _log_h_scalar(u) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_scalar_log_ndtr_equals_the_array_path():
+    expected = log_probability_of_improvement(0.0, 1.0, U_GRID)
+    got = np.array([_log_ndtr_scalar(float(u)) for u in U_GRID])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
