@@ -4,7 +4,11 @@
 - :mod:`activepolicy.optimize.acquisition`: expected improvement, probability of improvement,
   lower confidence bound;
 - :mod:`activepolicy.optimize.bayesopt`: :class:`BayesianOptimizer` (ask/tell) and
-  :func:`minimize` (the whole loop).
+  :func:`minimize` (the whole loop);
+- :mod:`activepolicy.optimize.transforms`: monotone output transforms of heavy-tailed costs;
+- :mod:`activepolicy.optimize.random_search`: :class:`RandomSearch`, the baseline with the same
+  ask/tell interface;
+- :mod:`activepolicy.optimize.design`: the seeded Latin-hypercube design both share.
 """
 
 from activepolicy.optimize.acquisition import (
@@ -15,14 +19,28 @@ from activepolicy.optimize.acquisition import (
 )
 from activepolicy.optimize.bayesopt import BayesianOptimizer, OptimizeResult, minimize
 from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.optimize.random_search import RandomSearch
+from activepolicy.optimize.transforms import (
+    AutoTransform,
+    IdentityTransform,
+    LogTransform,
+    YeoJohnsonTransform,
+    make_transform,
+)
 
 __all__ = [
+    "AutoTransform",
     "BayesianOptimizer",
     "GaussianProcess",
+    "IdentityTransform",
+    "LogTransform",
     "OptimizeResult",
+    "RandomSearch",
+    "YeoJohnsonTransform",
     "expected_improvement",
     "log_expected_improvement",
     "lower_confidence_bound",
+    "make_transform",
     "minimize",
     "probability_of_improvement",
 ]

@@ -8,44 +8,88 @@ constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010): each proposed p
 the data with a lie (the best cost so far) and the model is re-conditioned, with its
 hyper-parameters held, before the next point is chosen.
 
+Search under noise (DESIGN section 9):
+
+- the costs may pass through a monotone output transform (:mod:`activepolicy.optimize.transforms`)
+  before the surrogate is fitted; the criterion is computed on the transformed scale, and the
+  records keep the raw costs;
+- with a non-negligible fitted (or given) nugget, EI and PI improve on the lowest posterior mean
+  at the evaluated points rather than on the lowest noisy observation (``incumbent``);
+- a failed (NaN or infinite) cost enters the surrogate with a stand-in value, the worst finite
+  cost told so far (on the transformed scale, the transform fitted to the finite costs only), so
+  the point is never proposed again; before any cost is finite the failed points stay out and the
+  next points are seeded random ones.
+
+Speed: each GP fit of the loop starts its hyper-parameter search from the optimum of the previous
+iteration plus one random restart, with a full multi-start fit every ``full_fit_every`` iterations;
+fits and infills on at most :data:`SINGLE_THREAD_MAX_N` points run with one BLAS thread (a
+100 x 100 Cholesky is slower on several threads than on one).
+
 Determinism: every random draw comes from a ``numpy.random.SeedSequence`` made of the optimiser's
-``seed`` and the number of costs told so far, so :meth:`BayesianOptimizer.ask` is a pure function
-of the seed and the sequence of tells: replaying the same tells gives the same next point, bit for
-bit. This module knows nothing of robots.
+``seed`` and the number of costs told so far, and the warm start is a function of the sequence of
+tells (the chain of fits is recomputed from the last full fit when it is missing), so
+:meth:`BayesianOptimizer.ask` is a pure function of the seed and the sequence of tells: replaying
+the same tells gives the same next point, bit for bit. This module knows nothing of robots.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import inspect
 import math
 import warnings
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
-from scipy.special import ndtr
-from scipy.stats import qmc
+from threadpoolctl import ThreadpoolController
 
 from activepolicy.exceptions import NonFiniteCostWarning
 from activepolicy.optimize.acquisition import (
+    _log_h_scalar,
+    _log_ndtr_scalar,
     log_expected_improvement,
     log_probability_of_improvement,
     lower_confidence_bound,
 )
+from activepolicy.optimize.design import (
+    STREAM_GP,
+    initial_design,
+    seed_sequence,
+    uniform_points,
+)
 from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.optimize.transforms import TRANSFORMS, OutputTransform, make_transform
 
-__all__ = ["BayesianOptimizer", "OptimizeResult", "minimize"]
+__all__ = [
+    "FULL_FIT_EVERY",
+    "INCUMBENTS",
+    "NUGGET_NEGLIGIBLE",
+    "SINGLE_THREAD_MAX_N",
+    "BayesianOptimizer",
+    "OptimizeResult",
+    "minimize",
+]
 
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
+INCUMBENTS = ("observed", "posterior_mean", "auto")
+# A nugget (noise variance relative to the variance of the standardised costs) above this is a
+# noise term worth the name: a noise standard deviation above 1% of the costs' spread.
+NUGGET_NEGLIGIBLE = 1e-4
+# Default period of the full multi-start hyper-parameter fit in the loop.
+FULL_FIT_EVERY = 5
+# Largest training set fitted and searched with one BLAS thread.
+SINGLE_THREAD_MAX_N = 500
 # -log EI (or -log PI) where the posterior is a point mass without improvement is +inf; DIRECT
 # needs finite values, and any finite value above every attainable one keeps the ordering.
 _WORST = 1e300
-_SQRT_2PI = math.sqrt(2.0 * math.pi)
-# Spawn keys of the independent random streams (SeedSequence(seed, spawn_key=(stream, n))).
-_STREAM_DESIGN, _STREAM_GP, _STREAM_RANDOM = 0, 1, 2
+_SQRT3, _SQRT5 = math.sqrt(3.0), math.sqrt(5.0)
 
 
 class OptimizeResult(scipy.optimize.OptimizeResult):
@@ -60,26 +104,39 @@ class OptimizeResult(scipy.optimize.OptimizeResult):
     x_iters : ndarray of shape (n, d)
         Evaluated points with a finite cost, in the order told.
     func_vals : ndarray of shape (n,)
-        Their costs.
+        Their costs (raw: never transformed).
     nit : int
         Number of ``tell`` calls (batches of evaluations).
     nfev : int
-        Number of costs told, skipped ones included.
+        Number of costs told, failed ones included.
     model : GaussianProcess
-        The surrogate fitted to all finite costs.
+        The surrogate fitted to all costs (on the transformed scale, failed points at their
+        stand-in value). Absent from a :class:`~activepolicy.optimize.random_search.RandomSearch`.
+    output_transform : OutputTransform
+        The transform fitted to the finite costs, that the model's outputs are in.
     x_mean : ndarray of shape (d,)
         Evaluated point of lowest posterior mean: the answer to report when the cost is noisy.
     fun_mean : float
-        The posterior mean at ``x_mean``.
+        The posterior mean at ``x_mean``, mapped back to cost units by the inverse transform
+        (with a transform, the posterior median of the cost there).
     x_skipped : ndarray of shape (m, d)
-        Points whose cost was NaN or infinite and was skipped (``skip_nonfinite=True``).
+        Points whose cost was NaN or infinite (``skip_nonfinite=True``).
     func_vals_skipped : ndarray of shape (m,)
         Those costs.
     """
 
 
-def _seed_sequence(seed: int, *key: int) -> np.random.SeedSequence:
-    return np.random.SeedSequence(seed, spawn_key=key)
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    # Inspecting the loaded libraries takes milliseconds: once per process.
+    return ThreadpoolController()
+
+
+def _blas_threads(n: int) -> contextlib.AbstractContextManager[Any]:
+    """One BLAS thread while fitting or searching a model of at most SINGLE_THREAD_MAX_N points."""
+    if n <= SINGLE_THREAD_MAX_N:
+        return _blas_controller().limit(limits=1, user_api="blas")
+    return contextlib.nullcontext()
 
 
 def _validate_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
@@ -107,6 +164,58 @@ def _positive_int(value: Any, name: str) -> int:
     return int(value)
 
 
+def _validate_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def _validate_tell(
+    bounds: NDArray[np.float64], x: ArrayLike, y: ArrayLike, skip_nonfinite: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Points of shape (k, d) and costs (k,) of a tell, or ValueError naming the bad input."""
+    d = bounds.shape[0]
+    X_arr = np.asarray(x, dtype=float)
+    y_arr = np.asarray(y, dtype=float)
+    if X_arr.ndim == 1:
+        if X_arr.shape != (d,) or y_arr.ndim != 0:
+            raise ValueError(
+                f"a single point x must have shape ({d},) with a scalar y, got x of "
+                f"shape {X_arr.shape} and y of shape {y_arr.shape}"
+            )
+        X_arr, y_arr = X_arr[None, :], y_arr[None]
+    elif X_arr.ndim != 2 or X_arr.shape[1] != d or y_arr.shape != (X_arr.shape[0],):
+        raise ValueError(
+            f"x must have shape (k, {d}) and y shape (k,), got x of shape "
+            f"{X_arr.shape} and y of shape {y_arr.shape}"
+        )
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    for xi_, yi in zip(X_arr, y_arr, strict=True):
+        if not np.all(np.isfinite(xi_)):
+            raise ValueError(f"x must be finite, got x = {xi_.tolist()}")
+        if np.any(xi_ < lo) or np.any(xi_ > hi):
+            raise ValueError(f"x = {xi_.tolist()} is outside bounds {bounds.tolist()}")
+        if not np.isfinite(yi) and not skip_nonfinite:
+            raise ValueError(
+                f"cost at x = {xi_.tolist()} is {yi}, not finite; pass skip_nonfinite=True "
+                "to skip such costs"
+            )
+    return X_arr, y_arr
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """The surrogate of the first ``n`` costs told, and the data it was fitted to."""
+
+    n: int
+    model: GaussianProcess | None  # None while no cost is finite
+    transform: OutputTransform | None
+    X: NDArray[np.float64]  # (n', d): the finite and the failed points, in the order told
+    z: NDArray[np.float64]  # (n',): transformed costs, failed points at the stand-in
+    finite: NDArray[np.bool_]  # (n',): which costs were finite
+    full: bool  # a full multi-start fit (else warm-started)
+
+
 class BayesianOptimizer:
     """Ask/tell Bayesian optimiser of a cost over a box (minimisation).
 
@@ -115,28 +224,46 @@ class BayesianOptimizer:
     bounds : array-like of shape (d, 2)
         (low, high) of each parameter.
     n_init : int or None
-        Size of the Latin-hypercube initial design; default 2 d + 1.
+        Size of the Latin-hypercube initial design; default 2 d + 1. The design point asked
+        after n costs were told is row n of the design, so when k < ``n_init`` points were told
+        before the first ask (a warm start), ``n_init - k`` design points follow, and none when
+        k >= ``n_init``.
     acquisition : {"ei", "pi", "lcb"}
         Expected improvement, probability of improvement or lower confidence bound.
     seed : int
         Seed (>= 0) of every random draw: design, hyper-parameter restarts, fallbacks.
     xi : float
-        Improvement margin of EI and PI, in cost units (>= 0).
+        Improvement margin of EI and PI, in cost units (>= 0). With an output transform it is
+        converted to the transformed scale by the ratio std(transformed costs) / std(costs).
     kappa : float
-        Exploration weight of LCB (>= 0).
+        Exploration weight of LCB (>= 0), in posterior standard deviations.
     gp : GaussianProcess or None
         Template surrogate whose settings are used (its ``bounds`` and ``random_state`` are
         replaced by the optimiser's); default ``GaussianProcess()``.
     skip_nonfinite : bool
-        A NaN or infinite cost passed to :meth:`tell` is skipped with a
-        :class:`NonFiniteCostWarning` and recorded in :attr:`skipped` (True), or raises
-        ``ValueError`` (False).
+        A NaN or infinite cost passed to :meth:`tell` is recorded in :attr:`skipped`, with a
+        :class:`NonFiniteCostWarning`, and enters the surrogate at the worst finite cost told so
+        far (True); or it raises ``ValueError`` (False).
     liar : {"min", "mean", "max"}
-        The constant lie of ``ask(n_points)``: the minimum, mean or maximum cost so far.
+        The constant lie of ``ask(n_points)``: the minimum, mean or maximum (transformed) cost.
     direct_maxfun : int or None
         Budget of acquisition evaluations of DIRECT; default 200 d.
     polish : bool
         Polish DIRECT's best point with L-BFGS-B.
+    output_transform : {"none", "log", "yeo-johnson", "auto"}
+        Monotone transform of the costs before the surrogate is fitted, refitted to the finite
+        costs at every fit (:mod:`activepolicy.optimize.transforms`). EI, PI and LCB are
+        computed on the transformed scale; :attr:`y` and the result keep the raw costs.
+    incumbent : {"observed", "posterior_mean", "auto"}
+        The C_min that EI and PI improve on: the lowest observed (transformed) cost, or the
+        lowest posterior mean at the evaluated points (robust to a lucky noisy draw); "auto"
+        takes the posterior mean when the model's nugget exceeds ``NUGGET_NEGLIGIBLE`` (1e-4,
+        relative to the variance of the standardised costs), else the observed minimum.
+    full_fit_every : int
+        Period of the full hyper-parameter fit in the loop. The first fit once the design is
+        told is a full one (every start of the template ``gp``); each later fit is warm-started
+        from the previous fit's optimum plus one random restart, except every
+        ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
     """
 
     def __init__(
@@ -152,6 +279,9 @@ class BayesianOptimizer:
         liar: str = "min",
         direct_maxfun: int | None = None,
         polish: bool = True,
+        output_transform: str = "none",
+        incumbent: str = "auto",
+        full_fit_every: int = FULL_FIT_EVERY,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
         d = self.bounds.shape[0]
@@ -159,9 +289,7 @@ class BayesianOptimizer:
         if acquisition not in _ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {_ACQUISITIONS}, got {acquisition!r}")
         self.acquisition = acquisition
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        self.seed = int(seed)
+        self.seed = _validate_seed(seed)
         for name, value in (("xi", xi), ("kappa", kappa)):
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
@@ -177,17 +305,21 @@ class BayesianOptimizer:
             200 * d if direct_maxfun is None else _positive_int(direct_maxfun, "direct_maxfun")
         )
         self.polish = bool(polish)
+        if output_transform not in TRANSFORMS:
+            raise ValueError(
+                f"output_transform must be one of {TRANSFORMS}, got {output_transform!r}"
+            )
+        self.output_transform = output_transform
+        if incumbent not in INCUMBENTS:
+            raise ValueError(f"incumbent must be one of {INCUMBENTS}, got {incumbent!r}")
+        self.incumbent = incumbent
+        self.full_fit_every = _positive_int(full_fit_every, "full_fit_every")
 
-        sampler = qmc.LatinHypercube(d=d, rng=np.random.default_rng(
-            _seed_sequence(self.seed, _STREAM_DESIGN)))  # fmt: skip
-        self._design = qmc.scale(sampler.random(self.n_init), self.bounds[:, 0], self.bounds[:, 1])
-        self._X: list[NDArray[np.float64]] = []
-        self._y: list[float] = []
-        self._X_skipped: list[NDArray[np.float64]] = []
-        self._y_skipped: list[float] = []
-        self._n_told = 0
-        self._n_tells = 0
-        self._model: tuple[int, GaussianProcess | None] = (-1, None)
+        self._design = initial_design(self.bounds, self.n_init, self.seed)
+        self._X_all: list[NDArray[np.float64]] = []  # every point told, in order
+        self._y_all: list[float] = []  # its raw cost, non-finite ones included
+        self._ends: list[int] = []  # number of costs told after each tell
+        self._fits: dict[int, _Fit] = {}  # memo of _fit_at, by number of tells
 
     # ------------------------------------------------------------------ state
     @property
@@ -195,46 +327,132 @@ class BayesianOptimizer:
         """Number of parameters d."""
         return int(self.bounds.shape[0])
 
+    def _finite_mask(self) -> NDArray[np.bool_]:
+        return np.isfinite(np.array(self._y_all, dtype=float))
+
     @property
     def X(self) -> NDArray[np.float64]:
         """Points told with a finite cost, shape (n, d) (a copy)."""
-        return np.array(self._X, dtype=float).reshape(-1, self.dim)
+        X_all = np.array(self._X_all, dtype=float).reshape(-1, self.dim)
+        return X_all[self._finite_mask()]
 
     @property
     def y(self) -> NDArray[np.float64]:
-        """Their costs, shape (n,) (a copy)."""
-        return np.array(self._y, dtype=float)
+        """Their raw costs, shape (n,) (a copy)."""
+        y_all = np.array(self._y_all, dtype=float)
+        return y_all[np.isfinite(y_all)]
 
     @property
     def skipped(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Points of shape (m, d) and their non-finite costs (m,) that were skipped."""
-        return (
-            np.array(self._X_skipped, dtype=float).reshape(-1, self.dim),
-            np.array(self._y_skipped, dtype=float),
-        )
+        """Points of shape (m, d) whose cost was non-finite, and those costs (m,).
+
+        They are not in :attr:`X` and :attr:`y`; the surrogate sees them at the stand-in value.
+        """
+        X_all = np.array(self._X_all, dtype=float).reshape(-1, self.dim)
+        y_all = np.array(self._y_all, dtype=float)
+        bad = ~np.isfinite(y_all)
+        return X_all[bad], y_all[bad]
 
     @property
     def n_told(self) -> int:
-        """Number of costs told so far, skipped ones included."""
-        return self._n_told
+        """Number of costs told so far, failed ones included."""
+        return len(self._y_all)
 
     @property
     def model(self) -> GaussianProcess | None:
-        """Surrogate fitted to every finite cost told so far (None before the first)."""
-        n, gp = self._model
-        if n != self._n_told:
-            gp = self._fit(self.X, self.y, optimize=True) if self._y else None
-            self._model = (self._n_told, gp)
-        return gp
+        """Surrogate of every cost told so far (None while no cost is finite).
 
-    def _fit(
-        self, X: NDArray[np.float64], y: NDArray[np.float64], optimize: bool, **fixed: Any
-    ) -> GaussianProcess:
-        random_state = int(_seed_sequence(self.seed, _STREAM_GP, self._n_told).generate_state(1)[0])
+        It is fitted to the transformed costs, failed points at the stand-in value.
+        """
+        return self._current().model if self._ends else None
+
+    def _current(self) -> _Fit:
+        return self._fit_at(len(self._ends))
+
+    # ------------------------------------------------------------------ fitting
+    def _training_data(
+        self, n: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], OutputTransform] | None:
+        """Points (n, d), transformed costs with stand-ins (n,), finite mask, fitted transform."""
+        X = np.array(self._X_all[:n], dtype=float).reshape(-1, self.dim)
+        y = np.array(self._y_all[:n], dtype=float)
+        finite = np.isfinite(y)
+        if not finite.any():
+            return None
+        transform = make_transform(self.output_transform).fit(y[finite])
+        z = np.empty(n)
+        z[finite] = transform.transform(y[finite])
+        z[~finite] = np.max(z[finite])  # the stand-in of a failed point: the worst cost so far
+        return X, z, finite, transform
+
+    def _is_full_fit(self, j: int) -> bool:
+        """Whether the fit after the j-th tell is a full multi-start one (else warm-started)."""
+        first = next((i + 1 for i, n in enumerate(self._ends) if n >= self.n_init), None)
+        if self.full_fit_every == 1 or first is None or j <= first:
+            return True
+        return (j - first) % self.full_fit_every == 0
+
+    def _fit_at(self, j: int) -> _Fit:
+        """The fit after the j-th tell (j >= 1), computing the warm-start chain it needs."""
+        chain = [j]
+        while (
+            chain[-1] not in self._fits
+            and not self._is_full_fit(chain[-1])
+            and chain[-1] - 1 not in self._fits
+        ):
+            chain.append(chain[-1] - 1)
+        for i in reversed(chain):
+            if i not in self._fits:
+                self._fits[i] = self._new_fit(i, self._fits.get(i - 1))
+        for old in [i for i in self._fits if i < j - 1]:
+            del self._fits[old]  # the chain only needs the previous fit
+        return self._fits[j]
+
+    def _new_fit(self, j: int, previous: _Fit | None) -> _Fit:
+        n = self._ends[j - 1]
+        data = self._training_data(n)
+        if data is None:
+            return _Fit(n, None, None, np.empty((0, self.dim)), np.empty(0),
+                        np.empty(0, dtype=bool), True)  # fmt: skip
+        X, z, finite, transform = data
+        full = self._is_full_fit(j) or previous is None or previous.model is None
+        random_state = int(seed_sequence(self.seed, STREAM_GP, n).generate_state(1)[0])
         params = {**self._gp_params, "bounds": self.bounds, "random_state": random_state}
-        if not optimize:
-            params.update(optimize=False, **fixed)
-        return GaussianProcess(**params).fit(X, y)
+        theta0 = None
+        if not full and params["optimize"]:
+            # Warm start (DESIGN section 6): the previous optimum plus one random restart.
+            params["n_restarts"] = min(1, int(params["n_restarts"]))
+            theta0 = previous.model.theta_
+        with _blas_threads(X.shape[0]):
+            model = GaussianProcess(**params).fit(X, z, theta0=theta0)
+        return _Fit(n, model, transform, X, z, finite, full)
+
+    def _refit_held(
+        self, model: GaussianProcess, X: NDArray[np.float64], z: NDArray[np.float64]
+    ) -> GaussianProcess:
+        """The model re-conditioned on (X, z) with its hyper-parameters held (constant liar)."""
+        params = {**self._gp_params, "bounds": self.bounds, "random_state": 0, "optimize": False,
+                  "length_scale": model.length_scale_, "nugget": model.nugget_}  # fmt: skip
+        return GaussianProcess(**params).fit(X, z)
+
+    def _incumbent(self, fit: _Fit) -> float:
+        """C_min on the model's (transformed) scale, as the ``incumbent`` setting says."""
+        assert fit.model is not None
+        mode = self.incumbent
+        if mode == "auto":
+            mode = "posterior_mean" if fit.model.nugget_ > NUGGET_NEGLIGIBLE else "observed"
+        if mode == "observed":
+            return float(np.min(fit.z[fit.finite]))
+        return float(np.min(fit.model.predict(fit.X[fit.finite])))
+
+    def _xi_scaled(self, fit: _Fit) -> float:
+        """``xi`` converted from cost units to the transformed scale."""
+        if self.xi == 0.0 or self.output_transform == "none":
+            return self.xi
+        y = np.array(self._y_all[: fit.n], dtype=float)
+        y_std = float(np.std(y[np.isfinite(y)]))
+        z_std = float(np.std(fit.z[fit.finite]))
+        return self.xi * (z_std / y_std) if y_std > 0.0 else self.xi
 
     # ------------------------------------------------------------------ ask
     def ask(self, n_points: int | None = None) -> NDArray[np.float64]:
@@ -251,7 +469,7 @@ class BayesianOptimizer:
             Points inside ``bounds``.
         """
         q = 1 if n_points is None else _positive_int(n_points, "n_points")
-        t = self._n_told
+        t = self.n_told
         points = [row for row in self._design[t : t + q]] if t < self.n_init else []
         if len(points) < q:
             points += self._infill(points, q - len(points))
@@ -260,29 +478,38 @@ class BayesianOptimizer:
 
     def _infill(self, pending: list[NDArray[np.float64]], k: int) -> list[NDArray[np.float64]]:
         """k points chosen by the acquisition, after the pending (not yet told) points."""
-        if not self._y:
-            # Nothing to model yet (every cost skipped): uniform random points.
-            rng = np.random.default_rng(_seed_sequence(self.seed, _STREAM_RANDOM, self._n_told))
-            return list(rng.uniform(self.bounds[:, 0], self.bounds[:, 1], size=(k, self.dim)))
-        model = self.model
-        X, y = self.X, self.y
-        lie = {"min": np.min, "mean": np.mean, "max": np.max}[self.liar](y)
-        held = {"length_scale": model.length_scale_, "nugget": model.nugget_}
-        best = float(np.min(y))
+        fit = self._current() if self._ends else None
+        if fit is None or fit.model is None:
+            # Nothing to model yet (no cost told, or every cost failed): seeded random points,
+            # a new stream after each tell, so a failed point is not proposed again.
+            return list(uniform_points(self.bounds, k, self.seed, self.n_told))
+        model = fit.model
+        z_finite = fit.z[fit.finite]
+        lie = {"min": np.min, "mean": np.mean, "max": np.max}[self.liar](z_finite)
+        best = self._incumbent(fit)
+        xi = self._xi_scaled(fit)
         chosen: list[NDArray[np.float64]] = []
-        for _ in range(k):
-            fake = pending + chosen
-            if fake:
-                X_all = np.vstack([X, np.array(fake)])
-                y_all = np.append(y, np.full(len(fake), lie))
-                model = self._fit(X_all, y_all, optimize=False, **held)
-            chosen.append(self._maximise(model, best))
+        with _blas_threads(fit.X.shape[0] + len(pending) + k):
+            for _ in range(k):
+                fake = pending + chosen
+                if fake:
+                    X_all = np.vstack([fit.X, np.array(fake)])
+                    z_all = np.append(fit.z, np.full(len(fake), lie))
+                    model = self._refit_held(fit.model, X_all, z_all)
+                chosen.append(self._maximise(model, best, xi))
         return chosen
 
-    def _criterion(self, model: GaussianProcess, best: float) -> Callable[[np.ndarray], np.ndarray]:
-        """Vectorised criterion to minimise over unit-box points of shape (m, d)."""
+    def _criterion(
+        self, model: GaussianProcess, best: float, xi: float | None = None
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        """Vectorised criterion to minimise over unit-box points of shape (m, d).
+
+        ``best`` and ``xi`` are in the model's output units (the transformed costs); ``xi``
+        defaults to the optimiser's.
+        """
+        xi = self.xi if xi is None else xi
         best_std = (best - model.y_mean_) / model.y_std_
-        xi_std = self.xi / model.y_std_
+        xi_std = xi / model.y_std_
 
         def criterion(U: np.ndarray) -> np.ndarray:
             mean, std = model._predict_unit(U, return_std=True)
@@ -297,49 +524,75 @@ class BayesianOptimizer:
         return criterion
 
     def _scalar_criterion(
-        self, model: GaussianProcess, best: float
+        self, model: GaussianProcess, best: float, xi: float | None = None
     ) -> Callable[[np.ndarray], float]:
         """The criterion at one unit-box point, as DIRECT and L-BFGS-B call it.
 
         DIRECT evaluates one point at a time, hundreds of times per proposal, so the
         array-validating path of :meth:`_criterion` costs more in overhead than in arithmetic.
-        For EI this evaluates the same formulas with scalar arithmetic and a precomputed
-        L^-1 (a matrix-vector product instead of a triangular solve per call), and falls back
-        to the validated vector path wherever the closed form needs care (std = 0, or a
-        standardised improvement u <= -1, the tail where log EI needs erfcx).
+        This evaluates the same formulas with scalar arithmetic: the Matérn correlations as
+        scikit-learn's kernel computes them (distances of the inputs divided by the length
+        scales), a precomputed L^-1 (a matrix-vector product instead of a triangular solve
+        per call), and the scalar log-EI, log-PI or LCB of
+        :mod:`activepolicy.optimize.acquisition`, with no fallback to the array path: it is
+        equal to :meth:`_criterion` to rounding everywhere.
         """
-        vector = self._criterion(model, best)
-        if self.acquisition != "ei" or not isinstance(model, GaussianProcess):
+        if not isinstance(model, GaussianProcess):
+            vector = self._criterion(model, best, xi)
             return lambda u: float(vector(u[None, :])[0])
-        threshold = (best - model.y_mean_) / model.y_std_ - self.xi / model.y_std_
+        xi = self.xi if xi is None else xi
+        threshold = (best - model.y_mean_) / model.y_std_ - xi / model.y_std_
         L_inv = solve_triangular(model.L_, np.eye(model.L_.shape[0]), lower=True,
-                                 check_finite=False)
-        kernel, X_train, alpha, mu = model.kernel_, model.X_train_, model.alpha_, model.mu_
+                                 check_finite=False)  # fmt: skip
+        length_scale = np.asarray(model.kernel_.length_scale, dtype=float)
+        X_scaled = model.X_train_ / length_scale
+        nu = model.kernel_.nu
+        alpha, mu = model.alpha_, model.mu_
         nig = model.mean == "nig"
         one = model.K_inv_one_ if nig else None
         denom, sigma2 = (model.denom_ if nig else 1.0), model.sigma2_
+        acquisition, kappa = self.acquisition, self.kappa
 
         def scalar(u: np.ndarray) -> float:
-            k = kernel(u[None, :], X_train)[0]
-            mean = mu + float(k @ alpha)
+            diff = X_scaled - u / length_scale
+            dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
+            # sklearn.gaussian_process.kernels.Matern.__call__, term by term.
+            if nu == 0.5:
+                k = np.exp(-dist)
+            elif nu == 1.5:
+                r = dist * _SQRT3
+                k = (1.0 + r) * np.exp(-r)
+            else:
+                r = dist * _SQRT5
+                k = (1.0 + r + r**2 / 3.0) * np.exp(-r)
+            mean = mu + float(k @ alpha)  # (5.3)
             v = L_inv @ k
             var = 1.0 - float(v @ v)
             if nig:
-                var += (1.0 - float(k @ one)) ** 2 / denom
+                var += (1.0 - float(k @ one)) ** 2 / denom  # (5.4)
             var = sigma2 * max(var, 0.0)
-            if not var > 0.0 or not math.isfinite(mean):
-                return float(vector(u[None, :])[0])
+            if not math.isfinite(mean):
+                return _WORST
             std = math.sqrt(var)
-            z = (threshold - mean) / std
-            if z <= -1.0:
-                return float(vector(u[None, :])[0])
-            log_ei = math.log(math.exp(-0.5 * z * z) / _SQRT_2PI + z * float(ndtr(z)))
-            return min(-(log_ei + math.log(std)), _WORST)
+            if acquisition == "lcb":
+                return mean - kappa * std
+            if std > 0.0:
+                z = (threshold - mean) / std
+                log_acq = _log_h_scalar(z) + math.log(std) if acquisition == "ei" else (
+                    _log_ndtr_scalar(z))  # fmt: skip
+                return min(-log_acq, _WORST)
+            # A point mass: EI = max(threshold - mean, 0), PI = 1 or 0.
+            gap = threshold - mean
+            if gap <= 0.0:
+                return _WORST
+            return min(-math.log(gap), _WORST) if acquisition == "ei" else 0.0
 
         return scalar
 
-    def _maximise(self, model: GaussianProcess, best: float) -> NDArray[np.float64]:
-        scalar = self._scalar_criterion(model, best)
+    def _maximise(
+        self, model: GaussianProcess, best: float, xi: float | None = None
+    ) -> NDArray[np.float64]:
+        scalar = self._scalar_criterion(model, best, xi)
 
         unit = [(0.0, 1.0)] * self.dim
         res = scipy.optimize.direct(scalar, unit, maxfun=self.direct_maxfun, locally_biased=True)
@@ -361,52 +614,25 @@ class BayesianOptimizer:
             Evaluated point(s), inside ``bounds``.
         y : float or array-like of shape (k,)
             Their costs. NaN or infinite costs raise ``ValueError`` naming the point, unless
-            ``skip_nonfinite`` (then they are skipped with a warning and kept in ``skipped``).
-            Nothing is recorded when any input is rejected.
+            ``skip_nonfinite`` (then they are kept in :attr:`skipped`, with a warning, and the
+            surrogate sees the worst finite cost there). Nothing is recorded when any input is
+            rejected.
         warn : bool, default True
-            Warn about each skipped non-finite cost (a caller that has reported them already
-            passes False).
+            Warn about each non-finite cost (a caller that has reported them already passes
+            False).
         """
-        X_arr = np.asarray(x, dtype=float)
-        y_arr = np.asarray(y, dtype=float)
-        if X_arr.ndim == 1:
-            if X_arr.shape != (self.dim,) or y_arr.ndim != 0:
-                raise ValueError(
-                    f"a single point x must have shape ({self.dim},) with a scalar y, got x of "
-                    f"shape {X_arr.shape} and y of shape {y_arr.shape}"
-                )
-            X_arr, y_arr = X_arr[None, :], y_arr[None]
-        elif X_arr.ndim != 2 or X_arr.shape[1] != self.dim or y_arr.shape != (X_arr.shape[0],):
-            raise ValueError(
-                f"x must have shape (k, {self.dim}) and y shape (k,), got x of shape "
-                f"{X_arr.shape} and y of shape {y_arr.shape}"
-            )
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        X_arr, y_arr = _validate_tell(self.bounds, x, y, self.skip_nonfinite)
         for xi_, yi in zip(X_arr, y_arr, strict=True):
-            if not np.all(np.isfinite(xi_)):
-                raise ValueError(f"x must be finite, got x = {xi_.tolist()}")
-            if np.any(xi_ < lo) or np.any(xi_ > hi):
-                raise ValueError(f"x = {xi_.tolist()} is outside bounds {self.bounds.tolist()}")
-            if not np.isfinite(yi) and not self.skip_nonfinite:
-                raise ValueError(
-                    f"cost at x = {xi_.tolist()} is {yi}, not finite; pass skip_nonfinite=True "
-                    "to skip such costs"
+            if not np.isfinite(yi) and warn:
+                warnings.warn(
+                    f"skipped non-finite cost {yi} at x = {xi_.tolist()}: kept in `skipped`, "
+                    "the surrogate sees the worst finite cost there",
+                    NonFiniteCostWarning,
+                    stacklevel=2,
                 )
-        for xi_, yi in zip(X_arr, y_arr, strict=True):
-            if np.isfinite(yi):
-                self._X.append(xi_.copy())
-                self._y.append(float(yi))
-            else:
-                if warn:
-                    warnings.warn(
-                        f"skipped non-finite cost {yi} at x = {xi_.tolist()}",
-                        NonFiniteCostWarning,
-                        stacklevel=2,
-                    )
-                self._X_skipped.append(xi_.copy())
-                self._y_skipped.append(float(yi))
-        self._n_told += X_arr.shape[0]
-        self._n_tells += 1
+            self._X_all.append(xi_.copy())
+            self._y_all.append(float(yi))
+        self._ends.append(len(self._y_all))
 
     # ------------------------------------------------------------------ result
     def result(self) -> OptimizeResult:
@@ -417,13 +643,15 @@ class BayesianOptimizer:
         ValueError
             If no finite cost has been told yet.
         """
-        if not self._y:
-            raise ValueError(
-                f"no finite cost told yet ({self._n_told} told, all skipped); nothing to report"
-            )
         X, y = self.X, self.y
-        model = self.model
-        posterior_mean = model.predict(X)
+        if not y.size:
+            raise ValueError(
+                f"no finite cost told yet ({self.n_told} told, all skipped); nothing to report"
+            )
+        fit = self._current()
+        assert fit.model is not None and fit.transform is not None
+        with _blas_threads(fit.X.shape[0]):
+            posterior_mean = fit.model.predict(X)
         i_best, i_mean = int(np.argmin(y)), int(np.argmin(posterior_mean))
         X_skip, y_skip = self.skipped
         return OptimizeResult(
@@ -431,11 +659,12 @@ class BayesianOptimizer:
             fun=float(y[i_best]),
             x_iters=X,
             func_vals=y,
-            nit=self._n_tells,
-            nfev=self._n_told,
-            model=model,
+            nit=len(self._ends),
+            nfev=self.n_told,
+            model=fit.model,
+            output_transform=fit.transform,
             x_mean=X[i_mean].copy(),
-            fun_mean=float(posterior_mean[i_mean]),
+            fun_mean=float(fit.transform.inverse(posterior_mean[i_mean])),
             x_skipped=X_skip,
             func_vals_skipped=y_skip,
         )
@@ -443,6 +672,48 @@ class BayesianOptimizer:
 
 def _serial(fun: Callable[[np.ndarray], float], points: Sequence[np.ndarray]) -> list[float]:
     return [fun(p) for p in points]
+
+
+# Keywords of BayesianOptimizer that minimize() passes on (the others are its own arguments).
+_OPTIMIZER_OPTIONS = tuple(
+    name
+    for name in inspect.signature(BayesianOptimizer.__init__).parameters
+    if name not in ("self", "bounds", "n_init", "acquisition", "seed")
+)
+
+
+def _warm_start(
+    x0: ArrayLike, y0: ArrayLike | None, box: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """x0 as points of shape (k, d) inside the box, y0 as costs of shape (k,), or ValueError."""
+    d = box.shape[0]
+    try:
+        X0 = np.array(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"x0 must be a point or a list of points, got {x0!r}") from None
+    if X0.ndim == 1:
+        X0 = X0[None, :]
+    if X0.ndim != 2 or X0.shape[1] != d or X0.shape[0] == 0:
+        raise ValueError(
+            f"x0 must be a point of shape ({d},) or a list of points, shape (k, {d}), got shape "
+            f"{np.shape(x0)}"
+        )
+    for i, point in enumerate(X0):
+        if not np.all(np.isfinite(point)) or np.any(point < box[:, 0]) or np.any(
+            point > box[:, 1]
+        ):
+            raise ValueError(f"x0[{i}] = {point.tolist()} is not inside bounds {box.tolist()}")
+    if y0 is None:
+        return X0, None
+    try:
+        Y0 = np.array(y0, dtype=float).reshape(-1) if np.ndim(y0) <= 1 else None
+    except (TypeError, ValueError):
+        Y0 = None
+    if Y0 is None or Y0.shape != (X0.shape[0],):
+        raise ValueError(
+            f"y0 must hold one cost per point of x0 ({X0.shape[0]}), got {y0!r}"
+        )
+    return X0, Y0
 
 
 def minimize(
@@ -455,6 +726,8 @@ def minimize(
     callback: Callable[[OptimizeResult], bool | None] | None = None,
     q: int = 1,
     batch_evaluator: Callable[[Callable, list[np.ndarray]], Sequence[float]] | None = None,
+    x0: ArrayLike | None = None,
+    y0: ArrayLike | None = None,
     **optimizer_options: Any,
 ) -> OptimizeResult:
     """Minimise a black-box cost over a box by Bayesian optimisation.
@@ -466,9 +739,12 @@ def minimize(
     bounds : array-like of shape (d, 2)
         (low, high) of each parameter.
     n_calls : int
-        Total number of cost evaluations, the initial design included.
+        Total number of evaluations of ``fun``: the design, the infill and an evaluated ``x0``
+        included (as scikit-optimize's ``gp_minimize``).
     n_init : int or None
-        Size of the Latin-hypercube design; default min(2 d + 1, n_calls).
+        Number of points known before the model is used: the warm-start points plus
+        ``n_init - len(x0)`` Latin-hypercube design points (none if ``len(x0) >= n_init``);
+        default min(2 d + 1, ``n_calls`` + the number of points told with ``y0``).
     acquisition : {"ei", "pi", "lcb"}
         Infill criterion.
     seed : int
@@ -481,35 +757,73 @@ def minimize(
     batch_evaluator : callable or None
         ``batch_evaluator(fun, points) -> costs`` evaluates a batch, e.g. in parallel; the
         default evaluates the points one after the other.
+    x0 : array-like of shape (d,) or (k, d), or None
+        Warm start: points told first. Without ``y0`` they are evaluated, as the first batch,
+        and count toward ``n_calls``; with ``y0`` they are told without evaluation and do not
+        count (as ``gp_minimize``).
+    y0 : float or array-like of shape (k,), or None
+        Costs of the points of ``x0``.
     **optimizer_options
         Passed on to :class:`BayesianOptimizer` (``xi``, ``kappa``, ``gp``,
-        ``skip_nonfinite``, ``liar``, ``direct_maxfun``, ``polish``).
+        ``skip_nonfinite``, ``liar``, ``direct_maxfun``, ``polish``, ``output_transform``,
+        ``incumbent``, ``full_fit_every``); any other keyword is a ``TypeError``.
 
     Returns
     -------
     OptimizeResult
     """
+    for name in optimizer_options:
+        if name not in _OPTIMIZER_OPTIONS:
+            raise TypeError(f"minimize() got an unexpected keyword argument {name!r}")
+    if not callable(fun):
+        raise ValueError(f"fun must be callable, got {type(fun).__name__}")
     n_calls = _positive_int(n_calls, "n_calls")
     q = _positive_int(q, "q")
     box = _validate_bounds(bounds)
+    if y0 is not None and x0 is None:
+        raise ValueError("y0 was given without x0: pass the points of the costs as x0")
+    X0, Y0 = (None, None) if x0 is None else _warm_start(x0, y0, box)
+    n_known = 0 if X0 is None else X0.shape[0]
+    n_told_free = n_known if Y0 is not None else 0  # told with y0: not evaluations
+    if X0 is not None and Y0 is None and n_known > n_calls:
+        raise ValueError(f"x0 has {n_known} points to evaluate, more than n_calls = {n_calls}")
     if n_init is None:
-        n_init = min(2 * box.shape[0] + 1, n_calls)
-    elif _positive_int(n_init, "n_init") > n_calls:
-        raise ValueError(f"n_init must be <= n_calls = {n_calls}, got {n_init}")
+        n_init = min(2 * box.shape[0] + 1, n_calls + n_told_free)
+    elif _positive_int(n_init, "n_init") > n_calls + n_told_free:
+        told = f" plus the {n_told_free} points told with y0" if n_told_free else ""
+        raise ValueError(f"n_init must be <= n_calls = {n_calls}{told}, got {n_init}")
     optimizer = BayesianOptimizer(
         box, n_init=n_init, acquisition=acquisition, seed=seed, **optimizer_options
     )
     evaluate = _serial if batch_evaluator is None else batch_evaluator
-    while optimizer.n_told < n_calls:
-        k = min(q, n_calls - optimizer.n_told)
-        points = optimizer.ask(n_points=k)
+
+    def evaluate_batch(points: NDArray[np.float64]) -> NDArray[np.float64]:
         costs = np.asarray(evaluate(fun, list(points)), dtype=float)
-        if costs.shape != (k,):
+        if costs.shape != (len(points),):
             raise ValueError(
-                f"the evaluator must return {k} scalar costs for {k} points, got shape "
-                f"{costs.shape}"
+                f"the evaluator must return {len(points)} scalar costs for {len(points)} "
+                f"points, got shape {costs.shape}"
             )
-        optimizer.tell(points, costs)
-        if callback is not None and optimizer.y.size and callback(optimizer.result()) is True:
+        return costs
+
+    def stop() -> bool:
+        if callback is None or optimizer.y.size == 0:
+            return False
+        return callback(optimizer.result()) is True
+
+    n_evaluated = 0
+    if X0 is not None:
+        if Y0 is None:
+            Y0 = evaluate_batch(X0)
+            n_evaluated += n_known
+        optimizer.tell(X0, Y0)
+        if stop():
+            return optimizer.result()
+    while n_evaluated < n_calls:
+        k = min(q, n_calls - n_evaluated)
+        points = optimizer.ask(n_points=k)
+        optimizer.tell(points, evaluate_batch(points))
+        n_evaluated += k
+        if stop():
             break
     return optimizer.result()

@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from activepolicy.exceptions import NonFiniteCostWarning
+from activepolicy.optimize import RandomSearch
 from activepolicy.optimize.bayesopt import BayesianOptimizer, OptimizeResult, minimize
 from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.optimize.transforms import LogTransform, make_transform
 
 BOX = [(-5.0, 10.0), (0.0, 15.0)]
 
@@ -265,3 +267,245 @@ def test_bad_tells_and_calls_raise_value_error():
         minimize(quadratic, BOX, n_calls=3, n_init=5)
     with pytest.raises(ValueError, match="must return 2 scalar costs"):
         minimize(quadratic, BOX, n_calls=2, q=2, batch_evaluator=lambda f, p: [1.0])
+
+
+# ---------------------------------------------------------------- transforms, incumbent, failures
+def _told(n: int = 10, **kwargs) -> BayesianOptimizer:
+    opt = BayesianOptimizer(BOX, n_init=n, seed=2, **kwargs)
+    for _ in range(n):
+        x = opt.ask()
+        opt.tell(x, np.exp(branin(x) / 50.0))
+    return opt
+
+
+@pytest.mark.parametrize("name", ["log", "yeo-johnson", "auto"])
+def test_the_model_sees_transformed_costs_and_the_records_keep_raw_ones(name):
+    opt = _told(output_transform=name, gp=GaussianProcess(nugget=1e-8, random_state=0))
+    raw = np.array([np.exp(branin(x) / 50.0) for x in opt.X])
+    np.testing.assert_array_equal(opt.y, raw)
+    model = opt.model
+    z = make_transform(name).fit(raw).transform(raw)
+    np.testing.assert_allclose(model.y_train_ * model.y_std_ + model.y_mean_, z, rtol=1e-12)
+    res = opt.result()
+    np.testing.assert_array_equal(res.func_vals, raw)
+    assert res.output_transform.name == name
+    fun_mean = float(res.output_transform.inverse(model.predict(res.x_mean[None]))[0])
+    assert res.fun_mean == pytest.approx(fun_mean, rel=1e-12)
+    # EI improves on the lowest transformed cost (the nugget is negligible).
+    fit = opt._current()
+    assert opt._incumbent(fit) == pytest.approx(z.min(), rel=1e-15)
+
+
+def test_incumbent_is_the_lowest_posterior_mean_when_the_nugget_is_not_negligible():
+    noisy = GaussianProcess(nugget=0.2, random_state=0)
+    exact = GaussianProcess(nugget=1e-8, random_state=0)
+    for gp, incumbent, expect_mean in [
+        (noisy, "auto", True), (exact, "auto", False),
+        (noisy, "observed", False), (exact, "posterior_mean", True),
+    ]:  # fmt: skip
+        opt = _told(gp=gp, incumbent=incumbent)
+        fit = opt._current()
+        mean_min = float(np.min(opt.model.predict(opt.X)))
+        expected = mean_min if expect_mean else float(opt.y.min())
+        assert opt._incumbent(fit) == pytest.approx(expected, rel=1e-15)
+    assert mean_min != pytest.approx(float(opt.y.min()), rel=1e-9)  # the two differ
+
+
+def _disc_nan(x: np.ndarray) -> float:
+    # NaN on a disc of radius 2.5 around the minimiser (1, 7) of the quadratic.
+    return np.nan if np.hypot(x[0] - 1.0, x[1] - 7.0) < 2.5 else quadratic(x)
+
+
+def test_a_failed_point_is_never_proposed_again():
+    with pytest.warns(NonFiniteCostWarning):
+        res = minimize(_disc_nan, BOX, n_calls=30, n_init=8, seed=0, skip_nonfinite=True)
+    points = np.vstack([res.x_iters, res.x_skipped])
+    assert len(points) == 30 and len(res.x_skipped) >= 1
+    distinct = np.unique(points, axis=0)
+    assert len(distinct) == 30  # no point twice, so at least 25 distinct
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=-1)[np.triu_indices(30, 1)]
+    assert gaps.min() > 1e-6
+
+
+def test_a_failed_point_enters_the_model_at_the_worst_transformed_cost():
+    opt = BayesianOptimizer(BOX, n_init=4, seed=0, skip_nonfinite=True, output_transform="log")
+    X = np.array([[0.0, 0.0], [1.0, 7.0], [5.0, 5.0], [-4.0, 14.0], [2.0, 3.0]])
+    y = np.array([quadratic(x) for x in X])
+    y[1] = np.nan
+    opt.tell(X, y, warn=False)
+    model = opt.model
+    z = model.y_train_ * model.y_std_ + model.y_mean_
+    finite = np.isfinite(y)
+    expected = LogTransform().fit(y[finite]).transform(y[finite])
+    np.testing.assert_allclose(z[finite], expected, rtol=1e-12)
+    assert z[1] == pytest.approx(expected.max(), rel=1e-15)
+    np.testing.assert_array_equal(opt.skipped[0], X[[1]])
+    assert opt.X.shape == (4, 2) and np.isnan(opt.skipped[1][0])
+
+
+def test_before_any_finite_cost_failed_points_are_not_proposed_again():
+    opt = BayesianOptimizer(BOX, n_init=1, seed=0, skip_nonfinite=True)
+    seen = []
+    for _ in range(4):
+        x = opt.ask()
+        assert np.array_equal(x, opt.ask())  # pure
+        seen.append(x)
+        opt.tell(x, np.nan, warn=False)
+    assert len(np.unique(np.array(seen), axis=0)) == 4
+
+
+# ---------------------------------------------------------------- scalar criterion, warm fits
+@pytest.mark.parametrize("acquisition", ["ei", "pi", "lcb"])
+@pytest.mark.parametrize("shift", [0.0, -3.0, -40.0])
+def test_scalar_criterion_has_no_array_fallback_and_equals_it(acquisition, shift, monkeypatch):
+    # A well-conditioned K (nugget 1e-2): the two paths' L^-1 k, by a product and by a solve,
+    # then differ by far less than 1e-12 (the test above bounds the ill-conditioned case).
+    gp = GaussianProcess(nugget=1e-2, random_state=4)
+    opt = BayesianOptimizer(BOX, seed=4, acquisition=acquisition, gp=gp)
+    for _ in range(9):
+        x = opt.ask()
+        opt.tell(x, branin(x))
+    model = opt.model
+    # best far below every mean puts u deep in EI's lower tail (u < -1, down to about -40).
+    best = float(opt.y.min()) + shift * float(np.std(opt.y))
+    vector = opt._criterion(model, best)
+    U = np.random.default_rng(1).uniform(size=(300, 2))
+    expected = vector(U)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the scalar criterion fell back to the array path")
+
+    monkeypatch.setattr(opt, "_criterion", refuse)
+    scalar = opt._scalar_criterion(model, best)
+    got = np.array([scalar(u) for u in U])
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_warm_started_fits_follow_the_period_and_stay_reproducible():
+    run = minimize(branin, BOX, n_calls=20, n_init=5, seed=3)
+    again = minimize(branin, BOX, n_calls=20, n_init=5, seed=3)
+    np.testing.assert_array_equal(run.x_iters, again.x_iters)
+    opt = BayesianOptimizer(BOX, n_init=5, seed=3)
+    fulls = []
+    for x, y in zip(run.x_iters, run.func_vals, strict=True):
+        opt.tell(x, y)
+        if opt.n_told >= 5:
+            fulls.append(opt._current().full)
+    # The first fit after the design is full, then four warm ones, then full again.
+    assert fulls[:11] == [True, False, False, False, False, True, False, False, False, False, True]
+    # Replayed one tell at a time, the next point is the run's, bit for bit; so it is when the
+    # chain of warm fits has to be rebuilt from the last full fit.
+    replay = BayesianOptimizer(BOX, n_init=5, seed=3)
+    for x, y in zip(run.x_iters[:13], run.func_vals[:13], strict=True):
+        replay.tell(x, y)
+    assert np.array_equal(replay.ask(), run.x_iters[13])
+    every = minimize(branin, BOX, n_calls=12, n_init=5, seed=3, full_fit_every=1)
+    np.testing.assert_array_equal(every.x_iters[:6], run.x_iters[:6])  # the first fit is full
+
+
+def test_small_fits_run_on_one_blas_thread():
+    from threadpoolctl import threadpool_info
+
+    from activepolicy.optimize.bayesopt import SINGLE_THREAD_MAX_N, _blas_threads
+
+    with _blas_threads(SINGLE_THREAD_MAX_N):
+        inside = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    assert inside and all(n == 1 for n in inside)
+    before = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    with _blas_threads(SINGLE_THREAD_MAX_N + 1):
+        outside = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    assert outside == before
+
+
+# ---------------------------------------------------------------- warm start of minimize
+def test_x0_is_evaluated_first_and_counts_toward_n_calls():
+    x0 = [[0.0, 0.0], [2.0, 6.0], [9.0, 1.0]]
+    calls: list[np.ndarray] = []
+
+    def fun(x):
+        calls.append(np.array(x))
+        return quadratic(x)
+
+    res = minimize(fun, BOX, n_calls=8, n_init=5, seed=1, x0=x0)
+    assert len(calls) == 8 and res.nfev == 8
+    np.testing.assert_array_equal(res.x_iters[:3], np.array(x0))
+    # n_init - len(x0) = 2 design points follow: rows 3 and 4 of the seed's design.
+    design = BayesianOptimizer(BOX, n_init=5, seed=1)._design
+    np.testing.assert_array_equal(res.x_iters[3:5], design[3:5])
+    assert not any(np.array_equal(x, row) for x in res.x_iters[5:] for row in design)
+
+
+def test_x0_with_y0_is_told_without_evaluation_and_does_not_count():
+    x0 = np.array([[0.0, 0.0], [2.0, 6.0], [9.0, 1.0], [1.0, 8.0], [-3.0, 12.0], [5.0, 5.0]])
+    y0 = [quadratic(x) for x in x0]
+    calls: list[int] = []
+    res = minimize(lambda x: calls.append(1) or quadratic(x), BOX, n_calls=4, n_init=5, seed=1,
+                   x0=x0, y0=y0)  # fmt: skip
+    assert len(calls) == 4 and res.nfev == 10
+    design = BayesianOptimizer(BOX, n_init=5, seed=1)._design
+    # Six known points >= n_init: no design point is drawn.
+    assert not any(np.array_equal(x, row) for x in res.x_iters[6:] for row in design)
+    one = minimize(quadratic, BOX, n_calls=2, n_init=1, seed=1, x0=[1.0, 7.0], y0=0.0)
+    assert one.x_iters.shape == (3, 2) and one.fun == 0.0
+
+
+def test_minimize_reports_unknown_keywords_against_itself():
+    with pytest.raises(TypeError) as info:
+        minimize(quadratic, BOX, n_calls=3, foo=1)
+    assert str(info.value) == "minimize() got an unexpected keyword argument 'foo'"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"x0": [1.0, 2.0, 3.0]}, r"x0 must be a point of shape \(2,\)"),
+        ({"x0": [[1.0, 2.0], [20.0, 2.0]]}, r"x0\[1\] = \[20\.0, 2\.0\] is not inside bounds"),
+        ({"x0": [[1.0, 2.0]], "y0": [1.0, 2.0]}, r"y0 must hold one cost per point of x0 \(1\)"),
+        ({"y0": [1.0]}, "y0 was given without x0"),
+        ({"x0": [[1.0, 2.0]] * 4}, "x0 has 4 points to evaluate, more than n_calls = 3"),
+        ({"output_transform": "boxcox"}, "output_transform must be one of"),
+        ({"incumbent": "best"}, "incumbent must be one of"),
+        ({"full_fit_every": 0}, "full_fit_every must be an integer >= 1"),
+        ({"n_calls": 0}, "n_calls must be an integer >= 1"),
+    ],
+)
+def test_bad_warm_starts_and_options_name_the_argument(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        minimize(quadratic, BOX, **{"n_calls": 3, **kwargs})
+
+
+# ---------------------------------------------------------------- random search
+def test_random_search_starts_with_the_bayesian_design_then_uniform_points():
+    rs = RandomSearch(BOX, seed=9, n_init=5)
+    bo = BayesianOptimizer(BOX, seed=9, n_init=5)
+    batch = rs.ask(n_points=12)
+    np.testing.assert_array_equal(batch[:5], bo._design)
+    single = RandomSearch(BOX, seed=9, n_init=5)
+    for row in batch:  # the same points one at a time, whatever the batch sizes
+        x = single.ask()
+        np.testing.assert_array_equal(x, row)
+        single.tell(x, quadratic(x))
+    lo, hi = np.array(BOX).T
+    assert np.all((batch >= lo) & (batch <= hi))
+    assert not np.array_equal(RandomSearch(BOX, seed=10, n_init=5).ask(12), batch)
+    # The uniform points: U(lo, hi) from the seed's stream, by the index of the point.
+    u = np.random.default_rng(np.random.SeedSequence(9, spawn_key=(2, 7))).uniform(lo, hi)
+    np.testing.assert_array_equal(batch[7], u)
+    res = single.result()
+    assert {"x", "fun", "x_iters", "func_vals", "nit", "nfev"} <= set(res)
+    assert res.nit == 12 and res.fun == res.func_vals.min()
+    np.testing.assert_array_equal(res.x_iters, batch)
+
+
+def test_random_search_skips_non_finite_costs_only_when_asked():
+    rs = RandomSearch(BOX, seed=0)
+    with pytest.raises(ValueError, match="not finite"):
+        rs.tell([1.0, 2.0], np.nan)
+    skipping = RandomSearch(BOX, seed=0, skip_nonfinite=True)
+    with pytest.warns(NonFiniteCostWarning):
+        skipping.tell([[1.0, 2.0], [3.0, 4.0]], [np.nan, 2.0])
+    assert skipping.result().func_vals.tolist() == [2.0]
+    assert skipping.result().x_skipped.tolist() == [[1.0, 2.0]]
+    assert np.array_equal(skipping.ask(), RandomSearch(BOX, seed=0).ask(n_points=3)[2])
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        RandomSearch(BOX, seed=-1)
