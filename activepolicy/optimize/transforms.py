@@ -185,10 +185,12 @@ class YeoJohnsonTransform:
         """Fit ``loc_``, ``scale_`` and ``lambda_`` to costs ``y`` of shape (n,); returns self."""
         arr = _as_costs(y)
         self.loc_ = float(np.mean(arr))
+        # Equal costs can have a rounding-error std (1e-16) that would blow them apart.
+        spread = float(np.ptp(arr)) > 0.0
         std = float(np.std(arr))
-        self.scale_ = std if std > 0.0 else 1.0
+        self.scale_ = std if spread and std > 0.0 else 1.0
         s = (arr - self.loc_) / self.scale_
-        if std > 0.0 and arr.size >= 2:
+        if spread and std > 0.0:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # overflow probes of the search
                 self.lambda_ = float(stats.yeojohnson_normmax(s))
