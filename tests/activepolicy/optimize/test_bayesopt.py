@@ -309,6 +309,9 @@ def test_incumbent_is_the_lowest_posterior_mean_when_the_nugget_is_not_negligibl
         expected = mean_min if expect_mean else float(opt.y.min())
         assert opt._incumbent(fit) == pytest.approx(expected, rel=1e-15)
     assert mean_min != pytest.approx(float(opt.y.min()), rel=1e-9)  # the two differ
+    # With n <= d + 1 costs the nugget is not identified: "auto" keeps the observed minimum.
+    few = _told(n=3, gp=noisy)
+    assert few._incumbent(few._current()) == pytest.approx(float(few.y.min()), rel=1e-15)
 
 
 def _disc_nan(x: np.ndarray) -> float:
