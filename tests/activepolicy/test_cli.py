@@ -89,6 +89,7 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
     assert cfg.controller.kind == "olc" and cfg.policy.kind == "fixed_endpoints"
     per_trial = {
         "search": cfg.optimizer.n_calls,
+        "final": cfg.optimizer.final_candidates,
         "baseline": 1,
         "validation": 3 if cfg.cost.validation_samples > 0 else 0,
     }
@@ -479,7 +480,7 @@ def test_verbose_prints_a_line_per_evaluation(quiet_config, tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if " evaluation " in ln]
     roles = [re.search(r"\((.*)\): cost", ln).group(1) for ln in lines]
     assert roles == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                     + ["baseline: straight path", "validation: chosen plan",
+                     + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
                         "validation: straight path", "validation: best initial design"])
 
 
@@ -518,5 +519,5 @@ def test_every_log_row_says_what_it_is(finished_run):
     rows = records.read_evaluations(finished_run["out"] / records.EVALUATIONS_FILE)
     labels = [r["label"] for r in rows]
     assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                      + ["baseline: straight path", "validation: chosen plan",
+                      + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
                          "validation: straight path", "validation: best initial design"])

@@ -90,7 +90,7 @@ def test_olfc_replans_from_the_real_robots_posterior():
         # Each plan starts from the belief the real robot's filter had at that step.
         np.testing.assert_array_equal(p.belief.mean, result.estimates[p.step])
         np.testing.assert_array_equal(p.belief.cov, result.covariances[p.step])
-        assert len(p.evaluations) == 4
+        assert [e.role for e in p.evaluations] == ["search"] * 4 + ["final"] * 3
     for p, nxt in zip(result.plans, result.plans[1:], strict=False):
         # OLFC drives only the first way-point: the estimate reached it before the re-plan.
         reached = np.hypot(*(result.estimates[nxt.step, :2] - p.waypoints[0]))
