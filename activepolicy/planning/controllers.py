@@ -196,13 +196,14 @@ def run_trial(
             current = policy.shortened(n_free)
         else:
             current = policy
+        cost = make_cost(derive_seed(seed, trial, STREAM_COST, len(plans)))
         final = None
         if optimizer.final_candidates > 0 and current.bounds.shape[0] > 0:
             final = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_FINAL,
                                                                len(plans)))
         record = plan(
             current,
-            make_cost(derive_seed(seed, trial, STREAM_COST, len(plans))),
+            cost,
             real.belief,
             optimizer,
             seed=derive_seed(seed, trial, STREAM_OPTIMIZER, len(plans)),

@@ -143,7 +143,7 @@ def test_one_log_line_per_evaluation(finished_run):
     cfg = load(out / records.CONFIG_FILE)
     lines = (out / records.EVALUATIONS_FILE).read_bytes().splitlines(keepends=True)
     expected = expected_evaluations(cfg)
-    assert len(lines) == sum(expected.values()) == N_CALLS + 1 + 3
+    assert len(lines) == sum(expected.values()) == N_CALLS + 3 + 1 + 3
     assert all(line.endswith(b"\n") for line in lines)
     rows = [json.loads(line) for line in lines]
     roles = {role: sum(1 for r in rows if r["role"] == role) for role in expected}
@@ -202,7 +202,7 @@ def test_a_directory_of_another_config_is_refused_unless_forced(finished_run, tm
     assert forced.returncode == 0, forced.stderr
     assert load(out / records.CONFIG_FILE).seed == 4
     lines = (out / records.EVALUATIONS_FILE).read_bytes().splitlines()
-    assert len(lines) == N_CALLS + 4  # replaced, not appended to
+    assert len(lines) == N_CALLS + 3 + 4  # replaced, not appended to
 
 
 def test_resume_finishes_an_interrupted_run_with_the_same_summary(finished_run, tmp_path):

@@ -96,7 +96,8 @@ def test_olfc_replans_from_the_real_robots_posterior():
         reached = np.hypot(*(result.estimates[nxt.step, :2] - p.waypoints[0]))
         assert reached <= scenario.robot.reach_radius + 1e-9
     # Plans draw fresh cost noise: every plan got its own seed.
-    assert len({c.seed for c in costs}) == len(costs) == len(result.plans)
+    # each plan: its search's cost, then its final stage's, each with a seed of its own
+    assert len({c.seed for c in costs}) == len(costs) == 2 * len(result.plans)
 
 
 def test_olc_drives_every_way_point_before_replanning():
