@@ -8,9 +8,11 @@ exploration_olfc3.toml (the same random maps: trial k draws map k from the seed)
 ``OUT/exploration.png``.
 
 ``fixed-horizon`` runs configs/fixed_horizon.toml (or ``--config``) with seeds 0 .. S-1
-(``--seeds S``) into ``OUT/NAME_seedK`` and prints, for each, the first plan's cost against the
-straight path's and the best initial-design point's, on the planning noise and re-scored with
-fresh noise.
+(``--seeds S``) through the ablation of ``benchmarks/planning_quality.py``: per seed, the chosen
+plan, the straight path, the best initial-design point and random search with the same budget,
+all re-scored on the same 500 fresh journeys, one row per change to the planner. Results are
+kept in ``OUT/planning_quality_NAME.json`` (an interrupted command resumes) and the table in
+``OUT/planning_quality_NAME.md``.
 
 ``investigation`` runs benchmarks/configs/exploration_investigation.toml (variants of OLC-1 and
 OLFC-3 with shorter way-point steps and a larger optimisation budget) into
@@ -23,7 +25,6 @@ Extra arguments after ``--`` go to every ``activepolicy run``.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -47,23 +48,10 @@ def _run(config: Path, out: Path, args: argparse.Namespace, *more: str) -> None:
 
 
 def fixed_horizon(args: argparse.Namespace) -> None:
-    rows = []
-    for seed in range(args.seeds):
-        out = args.out / f"{args.config.stem}_seed{seed}"
-        _run(args.config, out, args, "--seed", str(seed))
-        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-        fp = summary["trials"][0]["first_plan"]
-        rows.append(
-            f"| {seed} | {fp['chosen_cost']:.2f} (evaluation {fp['best_cost_evaluation']}) "
-            f"| {fp['best_initial_design_cost']:.2f} | {fp['straight_cost']:.2f} "
-            f"| {fp['validation_chosen_cost']:.2f} "
-            f"| {fp['validation_best_initial_design_cost']:.2f} "
-            f"| {fp['validation_straight_cost']:.2f} |"
-        )
-    print("| seed | chosen | best initial design | straight | chosen, fresh noise "
-          "| best initial, fresh noise | straight, fresh noise |")
-    print("|---|---|---|---|---|---|---|")
-    print("\n".join(rows))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import planning_quality
+
+    print(planning_quality.run(args.config, list(range(args.seeds)), args.jobs, args.out))
 
 
 def main() -> None:

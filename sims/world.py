@@ -132,8 +132,11 @@ class FilterSettings:
     Attributes
     ----------
     iterations : int
-        1 is the EKF (default); k > 1 is the iterated EKF, each update re-linearised k times
-        around its own result.
+        k > 1 is the iterated EKF, each update re-linearised k times around its own result
+        (default 3); 1 is the plain EKF of the reference. At the reference's vague priors the
+        plain EKF is over-confident by an order of magnitude (it linearises a 0.5 degree bearing
+        around a landmark uncertain by metres), so its Monte Carlo error measures which journeys
+        diverge more than what a path teaches; three iterations keep it consistent.
     sensor_noise_scale : float
         The filter assumes sensor standard deviations ``sensor_noise_scale`` times the
         simulator's (default 1.0: the true model).
@@ -141,7 +144,7 @@ class FilterSettings:
         Same for the odometry standard deviations (default 1.0).
     """
 
-    iterations: int = 1
+    iterations: int = 3
     sensor_noise_scale: float = 1.0
     odometry_noise_scale: float = 1.0
 

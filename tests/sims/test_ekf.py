@@ -20,6 +20,8 @@ from sims.world import (
 
 
 def _compare_with_filterpy(scenario, waypoints, seed, reference_filter, belief=None):
+    # filterpy's ExtendedKalmanFilter is the plain EKF: one linearisation per update.
+    scenario = replace(scenario, filter=replace(scenario.filter, iterations=1))
     r = rollout(scenario, waypoints, 1, seed, belief=belief, keep_covariances=True)
     steps = int(r.steps[0])
     assert steps > 10

@@ -29,7 +29,7 @@ def test_defaults_are_those_of_the_design():
     assert s.half_fov == pytest.approx(math.radians(45))
     assert s.bearing_std == pytest.approx(math.radians(0.5))
     f = FilterSettings()
-    assert (f.iterations, f.sensor_noise_scale, f.odometry_noise_scale) == (1, 1.0, 1.0)
+    assert (f.iterations, f.sensor_noise_scale, f.odometry_noise_scale) == (3, 1.0, 1.0)
 
 
 @pytest.mark.parametrize(

@@ -151,10 +151,10 @@ replay = false
 
 [[variants]]
 name = "ekf"
+scenario = { filter = { iterations = 1 } }
 
 [[variants]]
 name = "iekf"
-scenario = { filter = { iterations = 3 } }
 cost = { n_samples = 5 }
 """
 

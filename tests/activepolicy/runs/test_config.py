@@ -100,7 +100,11 @@ def test_every_bundled_config_loads_and_round_trips(path):
         for section, table in said.items():
             if isinstance(table, dict):
                 for key, value in table.items():
-                    assert cfg[section][key] == value, f"{section}.{key}"
+                    if isinstance(value, dict):  # a sub-table: what it says is what was resolved
+                        for sub, v in value.items():
+                            assert cfg[section][key][sub] == v, f"{section}.{key}.{sub}"
+                    else:
+                        assert cfg[section][key] == value, f"{section}.{key}"
             else:
                 assert cfg[section] == table
         text = dumps(cfg)
@@ -386,3 +390,27 @@ def test_load_reports_bad_keys_too(tmp_path):
     path.write_text("[optimizer]\nacquisition = 'foo'\n", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"^optimizer\.acquisition: expected one of"):
         load(path)
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_every_shipped_config_writes_its_filter_and_search_settings(path):
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    resolved = ([cfg for _, cfg in config.split_variants(raw)] if "variants" in raw
+                else [config.load(path)])
+    for cfg in resolved:
+        doc = tomllib.loads(dumps(cfg))
+        assert set(doc["scenario"]["filter"]) == {"iterations", "sensor_noise_scale",
+                                                   "odometry_noise_scale"}
+        assert {"method", "output_transform", "incumbent", "final_candidates",
+                "final_samples"} <= set(doc["optimizer"])
+        said = raw.get("scenario", {}).get("filter", {}).get("iterations")
+        assert doc["scenario"]["filter"]["iterations"] == (3 if said is None else said)
+
+
+def test_the_reference_config_is_the_reference_as_it_was():
+    cfg = config.load(Path(__file__).parents[3] / "configs" / "reference.toml")
+    assert cfg.scenario.filter.iterations == 1
+    assert (cfg.optimizer.output_transform, cfg.optimizer.incumbent,
+            cfg.optimizer.final_candidates) == ("none", "observed", 0)
+    default = config.load(Path(__file__).parents[3] / "configs" / "fixed_horizon.toml")
+    assert default.scenario.filter.iterations == 3 and default.optimizer.final_candidates == 3

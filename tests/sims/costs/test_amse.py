@@ -65,8 +65,8 @@ def test_weights_select_the_coordinates(world):
 
 
 def test_iterations_override_the_scenario_filter(world):
-    cost = AMSECost(world, n_samples=2, iterations=3)
-    assert cost.scenario.filter.iterations == 3 and world.filter.iterations == 1
+    cost = AMSECost(world, n_samples=2, iterations=1)
+    assert cost.scenario.filter.iterations == 1 and world.filter.iterations == 3
     assert cost(DETOUR).value != AMSECost(world, n_samples=2)(DETOUR).value
 
 
