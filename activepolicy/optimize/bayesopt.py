@@ -258,8 +258,9 @@ class BayesianOptimizer:
         The C_min that EI and PI improve on: the lowest observed (transformed) cost, or the
         lowest posterior mean at the evaluated points (robust to a lucky noisy draw); "auto"
         takes the posterior mean when the model's nugget exceeds ``NUGGET_NEGLIGIBLE`` (1e-4,
-        relative to the variance of the standardised costs) and more than d + 1 costs are
-        finite (so that the nugget is identified), else the observed minimum.
+        relative to the variance of the standardised costs) and is identified: more than d + 1
+        costs are finite and a fitted nugget is below its upper bound (a fit at the bound
+        calls every difference noise); else the observed minimum.
     full_fit_every : int
         Period of the full hyper-parameter fit in the loop. The first fit once the design is
         told is a full one (every start of the template ``gp``); each later fit is warm-started
@@ -441,10 +442,14 @@ class BayesianOptimizer:
         assert fit.model is not None
         mode = self.incumbent
         if mode == "auto":
-            # With n <= d + 1 costs an ARD fit has as many hyper-parameters as data, and its
-            # nugget (often at its upper bound) says nothing about the noise.
+            # With n <= d + 1 costs an ARD fit has as many hyper-parameters as data, and a
+            # fitted nugget at its upper bound is a degenerate fit (every difference called
+            # noise, a flat posterior mean): neither says anything about the noise.
+            model = fit.model
             identified = int(fit.finite.sum()) > self.dim + 1
-            noisy = identified and fit.model.nugget_ > NUGGET_NEGLIGIBLE
+            if model.nugget is None:
+                identified &= model.nugget_ < (1.0 - 1e-6) * float(model.nugget_bounds[1])
+            noisy = identified and model.nugget_ > NUGGET_NEGLIGIBLE
             mode = "posterior_mean" if noisy else "observed"
         if mode == "observed":
             return float(np.min(fit.z[fit.finite]))
