@@ -12,6 +12,11 @@ The stages are separate functions so that other estimators can reuse them:
 
 :func:`rollout` runs all five; :func:`simulate_truth` runs 1-4 with the follower on the true
 pose and no filter, which is what the posterior Cramer-Rao bound needs.
+
+This batched numpy code is the reference implementation. Both functions also take
+``backend="numba"`` (the default ``"auto"`` picks it when numba can be imported), which runs the
+same stages one sample at a time in compiled kernels (:mod:`sims.compiled`), and ``noise``, a
+:class:`SampleNoise` drawn once and reused, as a cost does for every path it scores.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
 from sims import ekf
+from sims.compiled import resolve_backend
 from sims.geometry import wrap_angle
 from sims.robot import advance_waypoints, follower_controls, motion, odometry_std
 from sims.sensor import in_view, measurement_std, observe, view_mask
@@ -43,6 +49,7 @@ __all__ = [
     "sample_generators",
     "draw_initial_truth",
     "NoiseStreams",
+    "SampleNoise",
     "true_motion",
     "observe_landmarks",
 ]
@@ -197,6 +204,7 @@ def draw_initial_truth(
     belief: Belief,
     generators: list[np.random.Generator],
     initial_truth: ArrayLike | None = None,
+    normals: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Stage 1: the true initial state of each sample, x_0^(i) ~ N(m, P).
 
@@ -210,6 +218,9 @@ def draw_initial_truth(
     generators : list of Generator, length N
     initial_truth : array_like of shape (N, n), optional
         Use these true states instead of drawing them.
+    normals : ndarray of shape (N, n), optional
+        The n standard normals of each sample, already drawn (:attr:`SampleNoise.initial`);
+        ``generators`` are then not read.
 
     Returns
     -------
@@ -217,15 +228,16 @@ def draw_initial_truth(
         Headings wrapped to (-pi, pi].
     """
     n = belief.n
-    normals = np.stack([g.standard_normal(n) for g in generators])
+    if normals is None:
+        normals = np.stack([g.standard_normal(n) for g in generators])
     if initial_truth is None:
         chol = np.linalg.cholesky(belief.cov)
         x0 = belief.mean + normals @ chol.T
     else:
         x0 = np.array(initial_truth, dtype=float)
-        if x0.shape != (len(generators), n) or not np.all(np.isfinite(x0)):
+        if x0.shape != (normals.shape[0], n) or not np.all(np.isfinite(x0)):
             raise ValueError(
-                f"initial_truth must be a finite array of shape ({len(generators)}, {n}), "
+                f"initial_truth must be a finite array of shape ({normals.shape[0]}, {n}), "
                 f"got shape {x0.shape}"
             )
     x0[:, 2] = wrap_angle(x0[:, 2])
@@ -276,6 +288,74 @@ class NoiseStreams:
         normals = self._normals[:, k]
         L = self.n_landmarks
         return normals[:, :2], normals[:, 2:].reshape(-1, L, 2), self._uniforms[:, k]
+
+
+class SampleNoise:
+    """All the standard noise of N samples, drawn once and kept, to be reused by every journey.
+
+    The noise of a sample does not depend on the path, so a cost draws it once for all the
+    paths it scores. Sample i reads, from ``SeedSequence(seed, spawn_key=(i,))``, exactly what
+    :func:`draw_initial_truth` and :class:`NoiseStreams` read: n normals for its true world,
+    then per chunk of ``NOISE_CHUNK`` steps the (chunk, 2 + 2L) odometry and sensor normals and
+    the (chunk, L) detection uniforms. The steps are drawn on demand (:meth:`ensure`), in whole
+    chunks, so a bank grown for a long path holds the same numbers as a fresh one.
+
+    Parameters
+    ----------
+    seed : int >= 0
+    n_samples : int >= 1
+    n_landmarks : int >= 0
+
+    Attributes
+    ----------
+    initial : ndarray of shape (N, n)
+        The standard normals of each sample's true world.
+    normals : ndarray of shape (N, S, 2 + 2L)
+        Per step, 2 odometry normals then L pairs of sensor normals; S grows by chunks.
+    uniforms : ndarray of shape (N, S, L)
+        Per step, the detection uniforms.
+    """
+
+    def __init__(self, seed: int, n_samples: int, n_landmarks: int) -> None:
+        self.seed = _check_seed(seed)
+        self.n_samples = _check_count("n_samples", n_samples)
+        self.n_landmarks = _check_count("n_landmarks", n_landmarks, minimum=0)
+        self._generators = sample_generators(self.seed, self.n_samples)
+        L = self.n_landmarks
+        self.initial = np.stack([g.standard_normal(3 + 2 * L) for g in self._generators])
+        self.normals = np.empty((self.n_samples, 0, 2 + 2 * L))
+        self.uniforms = np.empty((self.n_samples, 0, L))
+
+    @property
+    def steps(self) -> int:
+        """Steps of noise drawn so far (a multiple of ``NOISE_CHUNK``)."""
+        return int(self.normals.shape[1])
+
+    def ensure(self, steps: int) -> None:
+        """Draw whole chunks until at least ``steps`` steps of noise are held."""
+        chunks = -(-int(steps) // NOISE_CHUNK) - self.steps // NOISE_CHUNK
+        if chunks <= 0:
+            return
+        N, L, size = self.n_samples, self.n_landmarks, chunks * NOISE_CHUNK
+        normals = np.empty((N, self.steps + size, 2 + 2 * L))
+        uniforms = np.empty((N, self.steps + size, L))
+        normals[:, : self.steps] = self.normals
+        uniforms[:, : self.steps] = self.uniforms
+        for i, g in enumerate(self._generators):
+            for c in range(self.steps, self.steps + size, NOISE_CHUNK):
+                g.standard_normal(out=normals[i, c : c + NOISE_CHUNK])
+                g.random(out=uniforms[i, c : c + NOISE_CHUNK])
+        self.normals, self.uniforms = normals, uniforms
+
+    def matches(self, seed: int, n_samples: int, n_landmarks: int) -> bool:
+        """Whether this is the noise of (seed, n_samples) in a world of n_landmarks."""
+        return (self.seed, self.n_samples, self.n_landmarks) == (seed, n_samples, n_landmarks)
+
+    def step(self, t: int) -> tuple[NDArray, NDArray, NDArray]:
+        """Noise of step t, as :meth:`NoiseStreams.step` (views, drawn on demand)."""
+        self.ensure(t + 1)
+        normals = self.normals[:, t]
+        return normals[:, :2], normals[:, 2:].reshape(-1, self.n_landmarks, 2), self.uniforms[:, t]
 
 
 def true_motion(
@@ -422,13 +502,25 @@ def _simulate(
     keep_covariances: bool,
     initial_truth: ArrayLike | None,
     steer_on: str,
+    backend: str = "auto",
+    noise: SampleNoise | None = None,
 ) -> dict[str, NDArray | None]:
+    backend = resolve_backend(backend)
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     if steer_on not in ("estimate", "truth"):
         raise ValueError(f"steer_on must be 'estimate' or 'truth', got {steer_on!r}")
     wp = validate_waypoints(waypoints)
-    generators = sample_generators(seed, n_samples)
+    seed = _check_seed(seed)
+    n_samples = _check_count("n_samples", n_samples)
+    if noise is not None and not (
+        isinstance(noise, SampleNoise)
+        and noise.matches(seed, n_samples, scenario.n_landmarks)
+    ):
+        raise ValueError(
+            f"noise must be None or the SampleNoise of seed {seed}, {n_samples} samples and "
+            f"{scenario.n_landmarks} landmarks, got {noise!r}"
+        )
     if belief is None:
         belief = scenario.prior
     if not isinstance(belief, Belief):
@@ -441,11 +533,26 @@ def _simulate(
         max_steps = default_max_steps(belief.mean[:2], wp, robot)
     max_steps = _check_count("max_steps", max_steps)
     run_filter = steer_on == "estimate"
-    N, K = len(generators), wp.shape[0]
+    N, K = n_samples, wp.shape[0]
 
-    truth = draw_initial_truth(belief, generators, initial_truth)
+    if noise is None and backend == "numba":
+        noise = SampleNoise(seed, N, L)
+    if noise is None:
+        generators = sample_generators(seed, N)
+        truth = draw_initial_truth(belief, generators, initial_truth)
+        streams: NoiseStreams | SampleNoise = NoiseStreams(generators, L)
+    else:
+        truth = draw_initial_truth(belief, [], initial_truth, normals=noise.initial)
+        streams = noise
+    if backend == "numba":
+        from sims.compiled.journeys import simulate
+
+        noise.ensure(max_steps)
+        return simulate(
+            truth, belief.mean, belief.cov, coupled_landmarks(belief.cov), wp, noise.normals,
+            noise.uniforms, robot, sensor, settings, max_steps, run_filter, keep_covariances,
+        )
     true_landmarks = truth[:, 3:].reshape(N, L, 2)
-    noise = NoiseStreams(generators, L)
     mean = np.tile(belief.mean, (N, 1))
     cov = np.tile(belief.cov, (N, 1, 1))
     # Landmarks uncorrelated with everything else keep their prior blocks exactly until someone
@@ -472,7 +579,7 @@ def _simulate(
         if not running.any():
             break
         steps[running] = t + 1
-        odometry_normals, sensor_normals, detection_uniforms = noise.step(t)
+        odometry_normals, sensor_normals, detection_uniforms = streams.step(t)
         controls = follower_controls(steer_pose(), wp[np.minimum(index, K - 1)], robot)
         controls[~running] = 0.0
         truth[running, :3] = true_motion(
@@ -540,6 +647,8 @@ def rollout(
     max_steps: int | None = None,
     keep_covariances: bool = False,
     initial_truth: ArrayLike | None = None,
+    backend: str = "auto",
+    noise: SampleNoise | None = None,
 ) -> Rollout:
     """Simulate N journeys along the way-points with the EKF-SLAM filter (DESIGN section 3).
 
@@ -569,6 +678,13 @@ def rollout(
         the final ones, O(N n^2).
     initial_truth : array_like of shape (N, n), optional
         The true initial states, instead of draws from the belief (the real robot's run).
+    backend : {"auto", "numpy", "numba"}, default "auto"
+        ``"numpy"``: this module's batched reference; ``"numba"``: the compiled per-sample
+        kernels of :mod:`sims.compiled` (the same results to rounding); ``"auto"``: numba when
+        it can be imported.
+    noise : SampleNoise, optional
+        The noise of (seed, n_samples), drawn earlier and reused; default drawn here. The
+        results are the same bits either way.
 
     Returns
     -------
@@ -582,7 +698,7 @@ def rollout(
     """
     out = _simulate(
         scenario, waypoints, n_samples, seed, belief, max_steps, keep_covariances,
-        initial_truth, steer_on="estimate",
+        initial_truth, steer_on="estimate", backend=backend, noise=noise,
     )
     return Rollout(**out)  # type: ignore[arg-type]
 
@@ -595,6 +711,8 @@ def simulate_truth(
     belief: Belief | None = None,
     max_steps: int | None = None,
     initial_truth: ArrayLike | None = None,
+    backend: str = "auto",
+    noise: SampleNoise | None = None,
 ) -> Trajectories:
     """Simulate N true journeys steering on the true pose, with no filter.
 
@@ -605,7 +723,7 @@ def simulate_truth(
 
     Parameters
     ----------
-    scenario, waypoints, n_samples, seed, belief, max_steps, initial_truth
+    scenario, waypoints, n_samples, seed, belief, max_steps, initial_truth, backend, noise
         As for :func:`rollout`.
 
     Returns
@@ -614,7 +732,7 @@ def simulate_truth(
     """
     out = _simulate(
         scenario, waypoints, n_samples, seed, belief, max_steps, False, initial_truth,
-        steer_on="truth",
+        steer_on="truth", backend=backend, noise=noise,
     )
     return Trajectories(**out)  # type: ignore[arg-type]
 

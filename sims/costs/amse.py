@@ -38,6 +38,8 @@ class AMSECost(Cost):
         Passed to :func:`sims.rollout.rollout`.
     iterations : int, optional
         Overrides ``scenario.filter.iterations`` (1 EKF, k > 1 iterated EKF).
+    backend : {"auto", "numpy", "numba"}, default "auto"
+        Passed to :func:`sims.rollout.rollout`: the compiled path when numba can be imported.
     """
 
     def __init__(
@@ -51,19 +53,20 @@ class AMSECost(Cost):
         landmark_weight: float = 1.0,
         max_steps: int | None = None,
         iterations: int | None = None,
+        backend: str = "auto",
     ) -> None:
         if iterations is not None:
             if not isinstance(scenario, Scenario):
                 raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
             scenario = replace(scenario, filter=replace(scenario.filter, iterations=iterations))
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps)
+                         landmark_weight, max_steps, backend)
 
     def rollout(self, waypoints: ArrayLike, belief: Belief | None = None) -> Rollout:
-        """The simulation behind the cost (same seed, same samples)."""
+        """The simulation behind the cost (same seed, same samples, the cost's own noise)."""
         return rollout(
             self.scenario, waypoints, self.n_samples, self.seed, belief=belief,
-            max_steps=self.max_steps,
+            max_steps=self.max_steps, backend=self.backend, noise=self.noise,
         )
 
     def __call__(self, waypoints: ArrayLike, belief: Belief | None = None) -> CostReport:

@@ -14,6 +14,8 @@ from numbers import Integral, Real
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.compiled import resolve_backend
+from sims.rollout import SampleNoise
 from sims.world import Belief, Scenario
 
 __all__ = ["CostReport", "Cost", "state_weights"]
@@ -84,6 +86,11 @@ class Cost(ABC):
     """A cost of way-points: ``cost(waypoints, belief=None) -> CostReport``.
 
     Subclasses implement :meth:`__call__`; :meth:`value` returns the float alone.
+
+    A Monte Carlo cost keeps the noise of its N journeys (:attr:`noise`): it does not depend on
+    the way-points, so it is drawn once, on first use, and reused by every evaluation (common
+    random numbers without redrawing). It is not pickled: a copy sent to a worker process draws
+    the same numbers again there.
     """
 
     scenario: Scenario
@@ -106,6 +113,7 @@ class Cost(ABC):
         heading_weight: float,
         landmark_weight: float,
         max_steps: int | None,
+        backend: str = "auto",
     ) -> None:
         """Validate and keep the settings every Monte Carlo cost has (ValueError naming one)."""
         if not isinstance(scenario, Scenario):
@@ -132,3 +140,18 @@ class Cost(ABC):
             scenario.n_landmarks, position_weight, heading_weight, landmark_weight
         )
         self.max_steps = max_steps
+        resolve_backend(backend)  # refuse a bad value now, not at the first evaluation
+        self.backend = backend
+        self._noise: SampleNoise | None = None
+
+    @property
+    def noise(self) -> SampleNoise:
+        """The standard noise of this cost's N journeys, drawn on first use and grown on demand."""
+        if self._noise is None:
+            self._noise = SampleNoise(self.seed, self.n_samples, self.scenario.n_landmarks)
+        return self._noise
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_noise"] = None
+        return state

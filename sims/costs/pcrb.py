@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.compiled import resolve_backend
 from sims.costs.base import Cost, CostReport
 from sims.ekf import symmetrise
 from sims.robot import motion_jacobian_state, process_noise
@@ -388,6 +389,10 @@ class PCRBCost(Cost):
         The diagonal of W (defaults 1, 0, 1).
     max_steps : int, optional
         Passed to :func:`sims.rollout.simulate_truth`.
+    backend : {"auto", "numpy", "numba"}, default "auto"
+        ``"numpy"``: the batched recursions of this module (the reference); ``"numba"``: the
+        journeys and both recursions compiled (:mod:`sims.compiled`), one sample at a time;
+        ``"auto"``: numba when it can be imported.
     """
 
     def __init__(
@@ -401,18 +406,19 @@ class PCRBCost(Cost):
         heading_weight: float = 0.0,
         landmark_weight: float = 1.0,
         max_steps: int | None = None,
+        backend: str = "auto",
     ) -> None:
         if not isinstance(variant, str) or variant not in VARIANTS:
             raise ValueError(f"variant must be 'nl' or 'jml', got {variant!r}")
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps)
+                         landmark_weight, max_steps, backend)
         self.variant = variant
 
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
-        """The journeys behind the cost (same seed, same samples)."""
+        """The journeys behind the cost (same seed, same samples, the cost's own noise)."""
         return simulate_truth(
             self.scenario, waypoints, self.n_samples, self.seed, belief=belief,
-            max_steps=self.max_steps,
+            max_steps=self.max_steps, backend=self.backend, noise=self.noise,
         )
 
     def bound(self, waypoints: ArrayLike, belief: Belief | None = None) -> PCRBBound:
@@ -457,11 +463,51 @@ class PCRBCost(Cost):
                 f"n = {trajectories.true_states.shape[-1]}"
             )
         P0 = np.asarray(P0, dtype=float)
+        if resolve_backend(self.backend) == "numba":
+            return self._compiled_bound(trajectories, P0)
         terms = _Terms(self.scenario, trajectories, P0)
         if self.variant == "nl":
             traces, final = terms.nl(self.weights)
         else:
             traces, final = terms.jml(self.weights)
+        return PCRBBound(traces=traces, final=final, trajectories=trajectories)
+
+    def _compiled_bound(self, trajectories: Trajectories, P0: NDArray[np.float64]) -> PCRBBound:
+        """:meth:`bound_of` by the compiled recursions (the same bound, to rounding)."""
+        from sims.compiled.journeys import jml_bound, nl_bound
+
+        n, scenario, w = self.scenario.n_state, self.scenario, self.weights
+        if P0.shape != (n, n):
+            raise ValueError(f"P0 must have shape ({n}, {n}), got shape {P0.shape}")
+        landmarks, index = _working_state(P0, trajectories.detections)
+        _cholesky(P0[np.ix_(index, index)], "P0")
+        N, T = trajectories.controls.shape[:2]
+        if self.variant == "jml":
+            traces, final, failed = jml_bound(
+                trajectories, P0, coupled_landmarks(P0), scenario.robot, scenario.sensor, w
+            )
+            if failed:
+                raise SingularMatrixError(
+                    f"I + U^T P U (the covariance P must be positive semi-definite) is not "
+                    f"positive definite (sample {failed - 1})"
+                )
+            return PCRBBound(traces=traces, final=final, trajectories=trajectories)
+        trace, work = nl_bound(
+            trajectories, P0[np.ix_(index, index)], landmarks, scenario.robot, scenario.sensor,
+            w[index],
+        )
+        if not np.all(np.isfinite(trace)):
+            step = int(np.argmax(~np.isfinite(trace))) - 1
+            raise SingularMatrixError(
+                f"at step t = {step}: the information of the averaged model is not positive "
+                "semi-definite"
+            )
+        outside = np.ones(n, dtype=bool)
+        outside[index] = False
+        trace = trace + float(np.sum(w[outside] * np.diag(P0)[outside]))
+        final = np.array(P0, dtype=float)
+        final[np.ix_(index, index)] = work
+        traces = np.broadcast_to(trace, (N, T + 1)).copy()
         return PCRBBound(traces=traces, final=final, trajectories=trajectories)
 
     def __call__(self, waypoints: ArrayLike, belief: Belief | None = None) -> CostReport:
@@ -503,6 +549,21 @@ class PCRBCost(Cost):
             path_length=float(np.mean(driven)),
             seconds=float(seconds),
         )
+
+
+def _working_state(
+    P0: NDArray[np.float64], detections: NDArray[np.bool_]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The working landmarks of :class:`_Terms` (coupled first, then by first detection), and
+    the state index of the robot and those landmarks."""
+    T, L = detections.shape[1], detections.shape[2]
+    seen = detections.any(axis=0)  # (T, L)
+    first = np.where(seen.any(axis=0), np.argmax(seen, axis=0), T) if T else np.full(L, T)
+    first = np.where(coupled_landmarks(P0), -1, first)
+    working = np.flatnonzero(first < T)
+    landmarks = working[np.argsort(first[working], kind="stable")]
+    index = np.concatenate([np.arange(3), (3 + 2 * landmarks[:, None] + np.arange(2)).ravel()])
+    return landmarks, index
 
 
 class _Terms:

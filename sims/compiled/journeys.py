@@ -1,0 +1,184 @@
+"""Drivers of the compiled journeys and bounds: settings to arrays, outputs back to numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sims.compiled import _kernels
+from sims.world import FilterSettings, RobotSettings, SensorSettings
+
+__all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl_bound", "NO_WALLS"]
+
+#: An empty (0, 4) array of wall segments [x1, y1, x2, y2]: today's worlds have none.
+NO_WALLS = np.zeros((0, 4))
+
+
+def robot_parameters(robot: RobotSettings) -> NDArray[np.float64]:
+    """The robot settings as the kernels read them, shape (9,)."""
+    return np.array([robot.dt, robot.v_max, robot.omega_max, robot.reach_radius,
+                     robot.heading_gain, robot.a_v, robot.b_v, robot.a_omega, robot.b_omega])
+
+
+def sensor_parameters(sensor: SensorSettings) -> NDArray[np.float64]:
+    """The sensor settings as the kernels read them, shape (5,)."""
+    return np.array([sensor.max_range, sensor.half_fov, sensor.range_noise_fraction,
+                     sensor.bearing_std, sensor.p_detect])
+
+
+def simulate(
+    x0: NDArray[np.float64],
+    mean: NDArray[np.float64],
+    cov: NDArray[np.float64],
+    active: NDArray[np.bool_],
+    waypoints: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    uniforms: NDArray[np.float64],
+    robot: RobotSettings,
+    sensor: SensorSettings,
+    settings: FilterSettings,
+    max_steps: int,
+    run_filter: bool,
+    keep_covariances: bool,
+    walls: NDArray[np.float64] = NO_WALLS,
+) -> dict[str, NDArray | None]:
+    """N journeys (and their filters) by the compiled kernels, as ``sims.rollout._simulate``.
+
+    Parameters
+    ----------
+    x0 : ndarray of shape (N, n)
+        True initial states.
+    mean, cov : ndarray of shape (n,) and (n, n)
+        The filter's starting belief.
+    active : ndarray of bool, shape (L,)
+        Landmarks the prior correlates with something (in the working state from the start).
+    waypoints : ndarray of shape (K, 2)
+    normals, uniforms : ndarray of shape (N, S, 2 + 2L) and (N, S, L), S >= max_steps
+        Each sample's standard noise per step (:class:`sims.rollout.SampleNoise`).
+    robot, sensor, settings : the scenario's settings
+    max_steps : int
+    run_filter : bool
+        False: steer on the truth, no filter, detections instead of observations.
+    keep_covariances : bool
+    walls : ndarray of shape (W, 4), default none
+
+    Returns
+    -------
+    dict
+        The fields of :class:`sims.rollout.Rollout` (``run_filter``) or
+        :class:`sims.rollout.Trajectories`.
+    """
+    N, n = x0.shape
+    L = (n - 3) // 2
+    args = (
+        np.ascontiguousarray(x0), np.ascontiguousarray(mean, dtype=float),
+        np.ascontiguousarray(cov, dtype=float), np.ascontiguousarray(active, dtype=np.bool_),
+        np.ascontiguousarray(waypoints), normals, uniforms, robot_parameters(robot),
+        sensor_parameters(sensor), int(settings.iterations), float(settings.sensor_noise_scale),
+        float(settings.odometry_noise_scale), int(max_steps), bool(run_filter),
+    )
+    S = max_steps + 1
+    true_out = np.empty((N, S, n))
+    controls = np.empty((N, max_steps, 2))
+    if run_filter:
+        est = np.empty((N, S, n))
+        final = np.empty((N, n, n))
+        obs = np.empty((N, max_steps, L, 2))
+        det = np.empty((1, 1, 1), dtype=np.bool_)
+    else:
+        est = np.empty((1, 1, 1))
+        final = np.empty((1, 1, 1))
+        obs = np.empty((1, 1, 1, 1))
+        det = np.empty((N, max_steps, L), dtype=np.bool_)
+    steps = np.empty(N, dtype=np.int64)
+    arrived = np.empty(N, dtype=np.bool_)
+    status = np.empty(N, dtype=np.int64)
+    no_cov = np.empty((1, 1, 1, 1))
+    _kernels.journeys(*args, False, walls, true_out, est, no_cov, final, controls, obs, det,
+                      steps, arrived, status)
+    T = int(steps.max(initial=0))
+    covariances = None
+    if keep_covariances:
+        # The step count is known only now: a second, identical run keeps the (N, T+1, n, n)
+        # covariances without reserving them for all max_steps.
+        covariances = np.empty((N, T + 1, n, n))
+        _kernels.journeys(*args, True, walls, true_out, est, covariances, final, controls, obs,
+                          det, steps, arrived, status)
+    if status.any():
+        i = int(np.argmax(status > 0))
+        raise np.linalg.LinAlgError(
+            f"the innovation covariance S of sample {i} at step t = {status[i] - 1} is not "
+            "positive definite"
+        )
+    cov_arg = covariances if covariances is not None else no_cov
+    _kernels.freeze(steps, T, bool(run_filter), covariances is not None, true_out, est, cov_arg,
+                    controls, obs, det)
+    out: dict[str, NDArray | None] = {
+        "true_states": true_out[:, : T + 1],
+        "controls": controls[:, :T],
+        "steps": steps,
+        "arrived": arrived,
+    }
+    if run_filter:
+        out["estimates"] = est[:, : T + 1]
+        out["covariances"] = covariances
+        out["final_covariances"] = final
+        out["observations"] = obs[:, :T]
+    else:
+        out["detections"] = det[:, :T]
+    return out
+
+
+def _contiguous(trajectories) -> tuple[NDArray, ...]:
+    return (
+        np.ascontiguousarray(trajectories.true_states, dtype=float),
+        np.ascontiguousarray(trajectories.controls, dtype=float),
+        np.ascontiguousarray(trajectories.detections, dtype=np.bool_),
+        np.ascontiguousarray(trajectories.steps, dtype=np.int64),
+    )
+
+
+def jml_bound(
+    trajectories, P0: NDArray[np.float64], active: NDArray[np.bool_], robot: RobotSettings,
+    sensor: SensorSettings, w: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """JML traces (N, T+1), the mean final bound (n, n), and the first failed sample + 1 (or 0).
+
+    The same recursion as ``sims.costs.pcrb._Terms.jml``, one sample per kernel call.
+    """
+    states, controls, detections, steps = _contiguous(trajectories)
+    N, T = controls.shape[:2]
+    n = P0.shape[0]
+    traces = np.empty((N, T + 1))
+    finals = np.empty((N, n, n))
+    status = np.zeros(N, dtype=np.int64)
+    _kernels.jml(states, controls, detections, steps, np.ascontiguousarray(P0, dtype=float),
+                 np.ascontiguousarray(active, dtype=np.bool_), robot_parameters(robot),
+                 sensor_parameters(sensor), np.ascontiguousarray(w, dtype=float), traces, finals,
+                 status)
+    failed = int(np.argmax(status > 0)) + 1 if status.any() else 0
+    return traces, finals.sum(axis=0) / N, failed
+
+
+def nl_bound(
+    trajectories, P0_work: NDArray[np.float64], landmarks: NDArray[np.int64],
+    robot: RobotSettings, sensor: SensorSettings, w_work: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """NL traces (T+1,) over the working coordinates, and the final working bound.
+
+    ``landmarks`` are the working landmarks in order; ``P0_work`` and ``w_work`` are over the
+    robot and those landmarks. Traces are NaN from a step whose factorisation failed.
+    """
+    states, controls, detections, steps = _contiguous(trajectories)
+    N, T = controls.shape[:2]
+    nw = P0_work.shape[0]
+    F = np.zeros((T, 3, 3))
+    Q = np.zeros((T, 3, 3))
+    info = np.zeros((T, nw, nw))
+    _kernels.nl_model(states, controls, detections, steps,
+                      np.ascontiguousarray(landmarks, dtype=np.int64), robot_parameters(robot),
+                      sensor_parameters(sensor), F, Q, info)
+    traces = np.empty(T + 1)
+    final = _kernels.nl_recursion(np.ascontiguousarray(P0_work, dtype=float), F / N, Q / N,
+                                  info / N, np.ascontiguousarray(w_work, dtype=float), traces)
+    return traces, final
