@@ -325,6 +325,28 @@ class SampleNoise:
         self.initial = np.stack([g.standard_normal(3 + 2 * L) for g in self._generators])
         self.normals = np.empty((self.n_samples, 0, 2 + 2 * L))
         self.uniforms = np.empty((self.n_samples, 0, L))
+        self._belief: Belief | None = None
+        self._truth: NDArray[np.float64] | None = None
+        self._coupled: NDArray[np.bool_] | None = None
+
+    def initial_truth(self, belief: Belief) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The true worlds x_0 ~ N(m, P) of the samples, and :func:`coupled_landmarks` of P.
+
+        :func:`draw_initial_truth` from :attr:`initial`, kept for the last belief asked for: a
+        cost starts most journeys from the same (immutable) prior, and its Cholesky factor and
+        the (N, n) product need not be recomputed for each path.
+
+        Returns
+        -------
+        x0 : ndarray of shape (N, n)
+            A fresh copy, which the caller may change.
+        coupled : ndarray of bool, shape (L,)
+        """
+        if belief is not self._belief:
+            self._truth = draw_initial_truth(belief, [], normals=self.initial)
+            self._coupled = coupled_landmarks(belief.cov)
+            self._belief = belief
+        return self._truth.copy(), self._coupled.copy()
 
     @property
     def steps(self) -> int:
@@ -537,20 +559,26 @@ def _simulate(
 
     if noise is None and backend == "numba":
         noise = SampleNoise(seed, N, L)
+    coupled = None
     if noise is None:
         generators = sample_generators(seed, N)
         truth = draw_initial_truth(belief, generators, initial_truth)
         streams: NoiseStreams | SampleNoise = NoiseStreams(generators, L)
     else:
-        truth = draw_initial_truth(belief, [], initial_truth, normals=noise.initial)
+        if initial_truth is None:
+            truth, coupled = noise.initial_truth(belief)
+        else:
+            truth = draw_initial_truth(belief, [], initial_truth, normals=noise.initial)
         streams = noise
+    if coupled is None:
+        coupled = coupled_landmarks(belief.cov)
     if backend == "numba":
         from sims.compiled.journeys import simulate
 
         noise.ensure(max_steps)
         return simulate(
-            truth, belief.mean, belief.cov, coupled_landmarks(belief.cov), wp, noise.normals,
-            noise.uniforms, robot, sensor, settings, max_steps, run_filter, keep_covariances,
+            truth, belief.mean, belief.cov, coupled, wp, noise.normals, noise.uniforms, robot,
+            sensor, settings, max_steps, run_filter, keep_covariances,
         )
     true_landmarks = truth[:, 3:].reshape(N, L, 2)
     mean = np.tile(belief.mean, (N, 1))
@@ -559,7 +587,7 @@ def _simulate(
     # observes them, so the filter works only on the robot and the "active" landmarks, and only
     # on the running samples: a compact working copy (m_w, P_w) that is rebuilt only when a
     # landmark is first observed or a sample arrives, never gathered and scattered every step.
-    work = _WorkingSet(mean, cov, coupled_landmarks(belief.cov)) if run_filter else None
+    work = _WorkingSet(mean, cov, coupled) if run_filter else None
 
     index = np.zeros(N, dtype=np.int64)
     steps = np.zeros(N, dtype=np.int64)

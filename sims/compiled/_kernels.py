@@ -223,41 +223,92 @@ def _backward(C, rows, B, nw):
 
 
 @njit(cache=True)
-def _joseph(P, nw, Kt, PHt, S, rows, D, acc):
-    """P <- P - K (P H^T)^T - (P H^T - K S) K^T, lower triangle, mirrored (Joseph form)."""
-    for r in range(rows):
-        for q in range(nw):
-            s = PHt[r, q]
-            for b in range(rows):
-                s -= S[r, b] * Kt[b, q]
-            D[r, q] = s
-    for i in range(nw):
-        for q in range(i + 1):
-            acc[q] = 0.0
+def _low_rank_downdate(P, nw, A, B, E, G, rows, acc):
+    """P <- P - A^T B - E^T G over the leading rows, lower triangle, mirrored.
+
+    The rows of the result are formed four at a time so that each loaded element of B and G
+    serves four rows (the product is bound by loads, not by multiplications); a block computes
+    a few entries above the diagonal that are then overwritten by the mirror.
+    """
+    i = 0
+    while i + 4 <= nw:
+        top = i + 4
+        for k in range(4):
+            for q in range(top):
+                acc[k, q] = 0.0
         for r in range(rows):
-            a = Kt[r, i]
-            b = D[r, i]
-            for q in range(i + 1):
-                acc[q] += a * PHt[r, q] + b * Kt[r, q]
+            a0, a1, a2, a3 = A[r, i], A[r, i + 1], A[r, i + 2], A[r, i + 3]
+            e0, e1, e2, e3 = E[r, i], E[r, i + 1], E[r, i + 2], E[r, i + 3]
+            for q in range(top):
+                b = B[r, q]
+                g = G[r, q]
+                acc[0, q] += a0 * b + e0 * g
+                acc[1, q] += a1 * b + e1 * g
+                acc[2, q] += a2 * b + e2 * g
+                acc[3, q] += a3 * b + e3 * g
+        for k in range(4):
+            for q in range(i + k + 1):
+                P[i + k, q] -= acc[k, q]
+        i += 4
+    while i < nw:
         for q in range(i + 1):
-            P[i, q] -= acc[q]
+            acc[0, q] = 0.0
+        for r in range(rows):
+            a = A[r, i]
+            e = E[r, i]
+            for q in range(i + 1):
+                acc[0, q] += a * B[r, q] + e * G[r, q]
+        for q in range(i + 1):
+            P[i, q] -= acc[0, q]
+        i += 1
     for i in range(nw):
         for q in range(i):
             P[q, i] = P[i, q]
 
 
 @njit(cache=True)
+def _joseph(P, nw, Kt, PHt, S, rows, D, acc):
+    """P <- P - K (P H^T)^T - (P H^T - K S) K^T, the Joseph form expanded (sims.ekf.update)."""
+    for r in range(rows):
+        for q in range(nw):
+            s = PHt[r, q]
+            for b in range(rows):
+                s -= S[r, b] * Kt[b, q]
+            D[r, q] = s
+    _low_rank_downdate(P, nw, Kt, PHt, D, Kt, rows, acc)
+
+
+@njit(cache=True)
 def _gram_downdate(P, nw, V, rows, acc):
-    """P <- P - V^T V over the leading rows of V, lower triangle, mirrored."""
-    for i in range(nw):
+    """P <- P - V^T V over the leading rows of V, as :func:`_low_rank_downdate` with one term."""
+    i = 0
+    while i + 4 <= nw:
+        top = i + 4
+        for k in range(4):
+            for q in range(top):
+                acc[k, q] = 0.0
+        for r in range(rows):
+            a0, a1, a2, a3 = V[r, i], V[r, i + 1], V[r, i + 2], V[r, i + 3]
+            for q in range(top):
+                b = V[r, q]
+                acc[0, q] += a0 * b
+                acc[1, q] += a1 * b
+                acc[2, q] += a2 * b
+                acc[3, q] += a3 * b
+        for k in range(4):
+            for q in range(i + k + 1):
+                P[i + k, q] -= acc[k, q]
+        i += 4
+    while i < nw:
         for q in range(i + 1):
-            acc[q] = 0.0
+            acc[0, q] = 0.0
         for r in range(rows):
             a = V[r, i]
             for q in range(i + 1):
-                acc[q] += a * V[r, q]
+                acc[0, q] += a * V[r, q]
         for q in range(i + 1):
-            P[i, q] -= acc[q]
+            P[i, q] -= acc[0, q]
+        i += 1
     for i in range(nw):
         for q in range(i):
             P[q, i] = P[i, q]
@@ -352,7 +403,7 @@ def _buffers(n, L):
     return (
         np.zeros((rows, 3)), np.zeros((rows, 2)), np.zeros((rows, n)), np.zeros((rows, n)),
         np.zeros((rows, n)), np.zeros((rows, rows)), np.zeros((rows, rows)), np.zeros(rows),
-        np.zeros(rows), np.zeros(n), np.zeros(n), np.zeros(rows, dtype=np.int64),
+        np.zeros(rows), np.zeros(n), np.zeros((4, n)), np.zeros(rows, dtype=np.int64),
     )
 
 
@@ -552,7 +603,7 @@ def _jml_sample(i, states, controls, detections, steps, P0, active0, robot, sens
     C = np.zeros((rows_max, rows_max))
     ones = np.ones(rows_max)
     cols = np.zeros(rows_max, dtype=np.int64)
-    acc = np.zeros(n)
+    acc = np.zeros((4, n))
     # trace(W P) over the coordinates outside the working state: their prior variances.
     outside = 0.0
     for k in range(n):
@@ -678,7 +729,7 @@ def nl_recursion(P0, F, Q, info, w, traces):
     P = P0.copy()
     support = np.empty(n, dtype=np.int64)
     V = np.zeros((n, n))
-    acc = np.zeros(n)
+    acc = np.zeros((4, n))
     tr = 0.0
     for k in range(n):
         tr += w[k] * P[k, k]

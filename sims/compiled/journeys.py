@@ -14,6 +14,12 @@ __all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl
 NO_WALLS = np.zeros((0, 4))
 
 
+def _plain(a, dtype=float) -> NDArray:
+    """``a`` as a C-contiguous, writeable array: numba compiles one version per array type
+    (layout and read-only flag included), so every call hands the kernels the same types."""
+    return np.require(a, dtype=dtype, requirements=["C", "W"])
+
+
 def robot_parameters(robot: RobotSettings) -> NDArray[np.float64]:
     """The robot settings as the kernels read them, shape (9,)."""
     return np.array([robot.dt, robot.v_max, robot.omega_max, robot.reach_radius,
@@ -71,9 +77,8 @@ def simulate(
     N, n = x0.shape
     L = (n - 3) // 2
     args = (
-        np.ascontiguousarray(x0), np.ascontiguousarray(mean, dtype=float),
-        np.ascontiguousarray(cov, dtype=float), np.ascontiguousarray(active, dtype=np.bool_),
-        np.ascontiguousarray(waypoints), normals, uniforms, robot_parameters(robot),
+        _plain(x0), _plain(mean), _plain(cov), _plain(active, np.bool_), _plain(waypoints),
+        _plain(normals), _plain(uniforms), robot_parameters(robot),
         sensor_parameters(sensor), int(settings.iterations), float(settings.sensor_noise_scale),
         float(settings.odometry_noise_scale), int(max_steps), bool(run_filter),
     )
@@ -94,6 +99,7 @@ def simulate(
     arrived = np.empty(N, dtype=np.bool_)
     status = np.empty(N, dtype=np.int64)
     no_cov = np.empty((1, 1, 1, 1))
+    walls = _plain(walls)
     _kernels.journeys(*args, False, walls, true_out, est, no_cov, final, controls, obs, det,
                       steps, arrived, status)
     T = int(steps.max(initial=0))
@@ -131,10 +137,10 @@ def simulate(
 
 def _contiguous(trajectories) -> tuple[NDArray, ...]:
     return (
-        np.ascontiguousarray(trajectories.true_states, dtype=float),
-        np.ascontiguousarray(trajectories.controls, dtype=float),
-        np.ascontiguousarray(trajectories.detections, dtype=np.bool_),
-        np.ascontiguousarray(trajectories.steps, dtype=np.int64),
+        _plain(trajectories.true_states),
+        _plain(trajectories.controls),
+        _plain(trajectories.detections, np.bool_),
+        _plain(trajectories.steps, np.int64),
     )
 
 
@@ -152,9 +158,8 @@ def jml_bound(
     traces = np.empty((N, T + 1))
     finals = np.empty((N, n, n))
     status = np.zeros(N, dtype=np.int64)
-    _kernels.jml(states, controls, detections, steps, np.ascontiguousarray(P0, dtype=float),
-                 np.ascontiguousarray(active, dtype=np.bool_), robot_parameters(robot),
-                 sensor_parameters(sensor), np.ascontiguousarray(w, dtype=float), traces, finals,
+    _kernels.jml(states, controls, detections, steps, _plain(P0), _plain(active, np.bool_),
+                 robot_parameters(robot), sensor_parameters(sensor), _plain(w), traces, finals,
                  status)
     failed = int(np.argmax(status > 0)) + 1 if status.any() else 0
     return traces, finals.sum(axis=0) / N, failed
@@ -175,10 +180,9 @@ def nl_bound(
     F = np.zeros((T, 3, 3))
     Q = np.zeros((T, 3, 3))
     info = np.zeros((T, nw, nw))
-    _kernels.nl_model(states, controls, detections, steps,
-                      np.ascontiguousarray(landmarks, dtype=np.int64), robot_parameters(robot),
-                      sensor_parameters(sensor), F, Q, info)
+    _kernels.nl_model(states, controls, detections, steps, _plain(landmarks, np.int64),
+                      robot_parameters(robot), sensor_parameters(sensor), F, Q, info)
     traces = np.empty(T + 1)
-    final = _kernels.nl_recursion(np.ascontiguousarray(P0_work, dtype=float), F / N, Q / N,
-                                  info / N, np.ascontiguousarray(w_work, dtype=float), traces)
+    final = _kernels.nl_recursion(_plain(P0_work), F / N, Q / N, info / N, _plain(w_work),
+                                  traces)
     return traces, final

@@ -480,7 +480,10 @@ class PCRBCost(Cost):
         if P0.shape != (n, n):
             raise ValueError(f"P0 must have shape ({n}, {n}), got shape {P0.shape}")
         landmarks, index = _working_state(P0, trajectories.detections)
-        _cholesky(P0[np.ix_(index, index)], "P0")
+        if P0.flags.writeable:
+            # A Belief's covariance (read-only) was checked when the Belief was made; numpy's
+            # threaded Cholesky of a large one costs more than the whole bound on a busy machine.
+            _cholesky(P0[np.ix_(index, index)], "P0")
         N, T = trajectories.controls.shape[:2]
         if self.variant == "jml":
             traces, final, failed = jml_bound(
