@@ -1,10 +1,12 @@
 """Time of one cost evaluation: AMSE against the NL and JML posterior Cramer-Rao bounds.
 
-All three costs use the same N, seed and path, in the fixed-horizon world and on a 20-landmark
-random exploration map (``random_exploration_map(np.random.default_rng(1))``). Each time is the
-best of a few repeats; the ratios are AMSE's time over the bound's, measured in the same run.
-The bounds' journeys come from ``simulate_truth``, whose own time is printed too, with the
-share of each bound's time that it takes (the rest is the recursion and its terms).
+All costs use the same N, seed and path, in the fixed-horizon world and on a 20-landmark random
+exploration map (``random_exploration_map(np.random.default_rng(1))``), each both compiled
+(``backend="numba"``) and batched (``backend="numpy"``, the reference). Each time is the best of
+a few repeats of a warm cost (its noise drawn by the first evaluation); the ratios are measured
+in the same run: against the per-sample filterpy EKF loop of ``bench_rollout.py`` (which
+simulates the AMSE's journeys and filters), against the numpy path, and AMSE's time over each
+bound's. The bounds' journeys come from ``simulate_truth``, whose own time is printed too.
 
     python benchmarks/bench_costs.py [--samples 100] [--repeats 5] [--seed 0]
 """
@@ -12,12 +14,16 @@ share of each bound's time that it takes (the rest is the recursion and its term
 from __future__ import annotations
 
 import argparse
+import os
+import time
+from dataclasses import replace
 
 import common
+from bench_rollout import filterpy_amse
 
 from sims.costs import AMSECost
 from sims.costs.pcrb import PCRBCost
-from sims.rollout import simulate_truth
+from sims.rollout import SampleNoise, simulate_truth
 
 
 def main() -> None:
@@ -26,36 +32,53 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    cases = common.cases()
     N, seed, repeats = args.samples, args.seed, args.repeats
-    print(f"N = {N} samples, seed {seed}, best of {repeats}")
-    for name, scenario, waypoints in cases:
-        costs = {
-            "AMSE": AMSECost(scenario, n_samples=N, seed=seed),
-            "NL": PCRBCost(scenario, "nl", n_samples=N, seed=seed),
-            "JML": PCRBCost(scenario, "jml", n_samples=N, seed=seed),
-        }
-        times, values = {}, {}
-        for label, cost in costs.items():
-            times[label], report = common.best_time(lambda c=cost, wp=waypoints: c(wp), repeats)
-            values[label] = report.value
-        truth, journeys = common.best_time(
-            lambda s=scenario, wp=waypoints: simulate_truth(s, wp, N, seed), repeats
-        )
+    print(f"N = {N} samples, seed {seed}, best of {repeats}; load average "
+          + ", ".join(f"{x:.1f}" for x in os.getloadavg()))
+    goals = {"NL": 100, "JML": 40, "AMSE": 30, "AMSE iterated": 30}
+    for name, scenario, waypoints in common.cases():
+        start = time.perf_counter()
+        filterpy_amse(scenario, waypoints, N, seed)
+        looped = time.perf_counter() - start
+        iterated = replace(scenario, filter=replace(scenario.filter, iterations=3))
+        times: dict[str, dict[str, float]] = {}
+        values: dict[str, dict[str, float]] = {}
+        for backend in ("numba", "numpy"):
+            costs = {
+                "AMSE": AMSECost(scenario, n_samples=N, seed=seed, backend=backend),
+                "AMSE iterated": AMSECost(iterated, n_samples=N, seed=seed, backend=backend),
+                "NL": PCRBCost(scenario, "nl", n_samples=N, seed=seed, backend=backend),
+                "JML": PCRBCost(scenario, "jml", n_samples=N, seed=seed, backend=backend),
+            }
+            times[backend], values[backend] = {}, {}
+            for label, cost in costs.items():
+                cost(waypoints)  # draws the cost's noise
+                times[backend][label], report = common.best_time(
+                    lambda c=cost, wp=waypoints: c(wp), repeats)
+                values[backend][label] = report.value
+            noise = SampleNoise(seed, N, scenario.n_landmarks)
+            times[backend]["simulate_truth"], journeys = common.best_time(
+                lambda s=scenario, wp=waypoints, b=backend, z=noise: simulate_truth(
+                    s, wp, N, seed, backend=b, noise=z), repeats)
         steps = int(journeys.steps.max())
-        print(f"{name}: {steps} steps")
-        print(
-            "  time  "
-            + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in times.items())
-            + f", simulate_truth {truth * 1e3:.0f} ms"
-        )
-        print(
-            f"  AMSE / NL x{times['AMSE'] / times['NL']:.1f} (goal x10), "
-            f"AMSE / JML x{times['AMSE'] / times['JML']:.1f} (goal x2); "
-            f"simulate_truth is {truth / times['NL']:.0%} of NL, {truth / times['JML']:.0%} of "
-            f"JML, and AMSE / simulate_truth x{times['AMSE'] / truth:.1f}"
-        )
-        print("  value " + ", ".join(f"{k} {v:.4g}" for k, v in values.items()))
+        print(f"{name}: {steps} steps; filterpy EKF loop {looped * 1e3:.0f} ms")
+        for backend in ("numba", "numpy"):
+            t = times[backend]
+            print(f"  {backend:5s} " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in t.items()))
+        nb, np_ = times["numba"], times["numpy"]
+        print("  numba vs filterpy loop " + ", ".join(
+            f"{k} x{looped / nb[k]:.0f} (goal x{g})" for k, g in goals.items()))
+        print("  numba vs numpy " + ", ".join(f"{k} x{np_[k] / nb[k]:.1f}" for k in goals))
+        for backend in ("numba", "numpy"):
+            t = times[backend]
+            truth = t["simulate_truth"]
+            print(
+                f"  {backend}: AMSE / NL x{t['AMSE'] / t['NL']:.1f}, AMSE / JML "
+                f"x{t['AMSE'] / t['JML']:.1f}; simulate_truth is {truth / t['NL']:.0%} of NL, "
+                f"{truth / t['JML']:.0%} of JML"
+            )
+        print("  value " + ", ".join(
+            f"{k} {values['numba'][k]:.6g} (numpy {values['numpy'][k]:.6g})" for k in goals))
 
 
 if __name__ == "__main__":
