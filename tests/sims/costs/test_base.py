@@ -10,7 +10,7 @@ from sims.rollout import NOISE_CHUNK, rollout, simulate_truth
 from sims.world import fixed_horizon_world
 
 SHORT = np.array([[6.0, 1.0]])
-LONG = np.array([[6.0, 3.0], [13.0, -2.0], [20.0, 0.0], [5.0, -4.0], [18.0, 4.0]])
+LONG = np.array([[6.0, 3.0], [13.0, -2.0], [20.0, 0.0]])  # a step cap of four chunks
 
 COSTS = {
     "AMSE": lambda **kw: AMSECost(fixed_horizon_world(), n_samples=5, seed=8, **kw),
