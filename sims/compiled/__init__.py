@@ -10,10 +10,11 @@ with numba (``@njit(cache=True)``), and is tested equal to it. Callers choose wi
 - ``"numba"``: the compiled path (ImportError when numba cannot be imported);
 - ``"numpy"``: the batched reference.
 
-Without numba the project installs and runs unchanged: this package then only reports
-:data:`AVAILABLE` = False and every ``"auto"`` resolves to ``"numpy"``. The kernels are compiled
-on first use and cached on disk beside their source (numba's ``__pycache__``; set
-``NUMBA_CACHE_DIR`` for a read-only install), so the one-off compile is paid once per machine.
+Without numba the project installs and runs unchanged: :func:`available` then reports False and
+every ``"auto"`` resolves to ``"numpy"``. numba is imported only when a backend is first resolved.
+The kernels are compiled on first use and cached on disk beside their source (numba's
+``__pycache__``; set ``NUMBA_CACHE_DIR`` for a read-only install), so the one-off compile is paid
+once per machine.
 The kernels run the samples one after the other on one core: each sample's numbers depend only on
 its own noise, and parallelism belongs to the callers (evaluations spread over worker processes),
 which threads inside each evaluation would oversubscribe.
@@ -21,17 +22,27 @@ which threads inside each evaluation would oversubscribe.
 
 from __future__ import annotations
 
-try:  # numba is optional: without it the numpy path is used.
-    import numba  # noqa: F401
-except ImportError:  # pragma: no cover - exercised by forcing AVAILABLE in the tests
-    AVAILABLE = False
-else:
-    AVAILABLE = True
+#: Whether numba can be imported: None until a backend is first resolved (numba is imported
+#: only then, so that ``import sims`` does not pay for it), then True or False.
+AVAILABLE: bool | None = None
 
-__all__ = ["AVAILABLE", "BACKENDS", "resolve_backend"]
+__all__ = ["AVAILABLE", "BACKENDS", "available", "resolve_backend"]
 
 #: The values of the ``backend`` keyword.
 BACKENDS = ("auto", "numpy", "numba")
+
+
+def available() -> bool:
+    """Whether numba can be imported (tried once, then remembered in :data:`AVAILABLE`)."""
+    global AVAILABLE
+    if AVAILABLE is None:
+        try:
+            import numba  # noqa: F401
+        except ImportError:  # pragma: no cover - exercised by setting AVAILABLE in the tests
+            AVAILABLE = False
+        else:
+            AVAILABLE = True
+    return AVAILABLE
 
 
 def resolve_backend(backend: str) -> str:
@@ -47,8 +58,8 @@ def resolve_backend(backend: str) -> str:
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "auto":
-        return "numba" if AVAILABLE else "numpy"
-    if backend == "numba" and not AVAILABLE:
+        return "numba" if available() else "numpy"
+    if backend == "numba" and not available():
         raise ImportError(
             "backend='numba' needs numba, which cannot be imported: install numba or use "
             "backend='numpy'"
