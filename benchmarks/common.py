@@ -8,18 +8,29 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from sims.world import Scenario, fixed_horizon_world, random_exploration_map
 
 
+def plain_ekf(scenario: Scenario) -> Scenario:
+    """``scenario`` with the plain EKF, the filter of the per-sample filterpy loop."""
+    return replace(scenario, filter=replace(scenario.filter, iterations=1))
+
+
 def cases() -> list[tuple[str, Scenario, np.ndarray]]:
-    """The fixed-horizon world and a 20-landmark exploration map, each with a path across it."""
+    """The fixed-horizon world and a 20-landmark exploration map, each with a path across it.
+
+    Both with the plain EKF, which the filterpy loop runs; a benchmark of the iterated EKF sets
+    ``filter.iterations`` itself.
+    """
     return [
-        ("fixed-horizon, 5 landmarks", fixed_horizon_world(),
+        ("fixed-horizon, 5 landmarks", plain_ekf(fixed_horizon_world()),
          np.array([[5.0, 5.0], [12.0, -5.0], [20.0, 0.0]])),
-        ("exploration map, 20 landmarks", random_exploration_map(np.random.default_rng(1)),
+        ("exploration map, 20 landmarks",
+         plain_ekf(random_exploration_map(np.random.default_rng(1))),
          np.array([[8.0, 5.0], [16.0, -5.0], [24.0, 3.0]])),
     ]
 
@@ -27,7 +38,7 @@ def cases() -> list[tuple[str, Scenario, np.ndarray]]:
 def exploration_case(n_landmarks: int) -> tuple[str, Scenario, np.ndarray]:
     """The exploration map of :func:`cases` with another number of landmarks (same path)."""
     return (f"exploration map, {n_landmarks} landmarks",
-            random_exploration_map(np.random.default_rng(1), n_landmarks=n_landmarks),
+            plain_ekf(random_exploration_map(np.random.default_rng(1), n_landmarks=n_landmarks)),
             np.array([[8.0, 5.0], [16.0, -5.0], [24.0, 3.0]]))
 
 
