@@ -157,6 +157,9 @@ class Evaluation:
     #: What the evaluation is, in words: "initial design", "search", "final stage",
     #: "baseline: straight path", "validation: chosen plan", ...
     label: str = ""
+    #: The per-journey values of the cost, kept where a scorer is asked to (the validation of
+    #: the first plan, so that its ratios get a standard error); None elsewhere.
+    samples: np.ndarray | None = None
 
     def to_record(self) -> dict[str, Any]:
         return {
@@ -174,6 +177,7 @@ class Evaluation:
             "status": self.status,
             "error": self.error,
             "label": self.label,
+            **({} if self.samples is None else {"samples": self.samples}),
         }
 
     @classmethod
@@ -197,6 +201,8 @@ class Evaluation:
             status=str(record["status"]),
             error=record.get("error"),
             label=str(record.get("label") or ""),
+            samples=None if record.get("samples") is None
+            else np.asarray(record["samples"], dtype=float),
         )
 
     @property
@@ -263,6 +269,7 @@ class Scorer:
         plan_index: int,
         cache: EvaluationCache | None,
         on_evaluation: Callable[[Evaluation], None] | None,
+        keep_samples: bool = False,
     ):
         self.policy = policy
         self.cost = cost
@@ -271,6 +278,7 @@ class Scorer:
         self.plan_index = plan_index
         self.cache = cache or {}
         self.on_evaluation = on_evaluation
+        self.keep_samples = keep_samples
 
     def compute(self, theta: np.ndarray, role: str, index: int, label: str = "") -> Evaluation:
         """Evaluate one theta; failures become an "error" Evaluation, never an exception."""
@@ -310,6 +318,7 @@ class Scorer:
                 seconds=float(report.seconds),
                 status="ok",
                 label=label,
+                samples=report.samples if self.keep_samples else None,
             )
         except PROGRAMMING_ERRORS:
             raise

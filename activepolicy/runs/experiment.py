@@ -65,6 +65,7 @@ __all__ = [
     "run_one_trial",
     "JoblibBatch",
     "summarise",
+    "paired_ratio",
     "run",
     "run_variants",
 ]
@@ -207,7 +208,8 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
         thetas.append(min(initial, key=lambda e: e.cost).theta)
     val_cost = build_cost(cfg, scenario,
                           derive_seed(cfg.seed, result.trial, STREAM_VALIDATION, 0), n_val)
-    scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record)
+    scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record,
+                    keep_samples=True)
     for index, theta in enumerate(thetas):
         keep(scorer.compute(theta, "validation", index, VALIDATION_LABELS[index]))
     return made
@@ -325,6 +327,40 @@ def _key(e: Mapping[str, Any]) -> tuple[int, int, str, int]:
     return (int(e["trial"]), int(e["plan"]), str(e["role"]), int(e["index"]))
 
 
+def paired_ratio(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """mean(a) / mean(b) and its standard error, for paired samples (the same journeys).
+
+    The delta method: with R = a_bar / b_bar, var(R) ~ (s_a^2 - 2 R s_ab + R^2 s_b^2) / (N b_bar^2).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape or a.size < 2:
+        raise ValueError(f"paired samples must have one shape of at least 2, got {a.shape} "
+                         f"and {b.shape}")
+    ratio = float(np.mean(a) / np.mean(b))
+    cov = np.cov(a, b, ddof=1)
+    var = (cov[0, 0] - 2 * ratio * cov[0, 1] + ratio**2 * cov[1, 1]) / (a.size * np.mean(b) ** 2)
+    return ratio, float(np.sqrt(max(var, 0.0)))
+
+
+def _validation_ratios(rows: list[dict]) -> dict[str, float]:
+    """The chosen plan's fresh-noise cost over each yardstick's, with a standard error."""
+    by_index = {int(e["index"]): e for e in rows if e["status"] == "ok"}
+    chosen = by_index.get(0)
+    out: dict[str, float] = {}
+    if chosen is None:
+        return out
+    for index, name in ((1, "straight"), (2, "best_initial_design")):
+        other = by_index.get(index)
+        if other is None or not other["cost"] > 0:
+            continue
+        if chosen.get("samples") is not None and other.get("samples") is not None:
+            out[f"ratio_to_{name}"], out[f"ratio_to_{name}_se"] = paired_ratio(
+                chosen["samples"], other["samples"])
+        else:  # a log written without the journeys' values
+            out[f"ratio_to_{name}"] = chosen["cost"] / other["cost"]
+    return out
+
+
 def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
               evaluations: list[dict]) -> dict[str, Any]:
     """The run's ``summary.json``: per-trial and aggregate results, from the records alone."""
@@ -370,6 +406,8 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
                     name = ("chosen", "straight", "best_initial_design")[int(e["index"])]
                     entry["first_plan"][f"validation_{name}_cost"] = e["cost"]
                     entry["first_plan"]["validation_samples"] = cfg.cost.validation_samples
+            entry["first_plan"].update(_validation_ratios(
+                [e for e in evals if e["plan"] == 0 and e["role"] == "validation"]))
         per_trial.append(entry)
     aggregate = {
         key: _stats([t[key] for t in per_trial])

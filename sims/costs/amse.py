@@ -112,5 +112,6 @@ class AMSECost(Cost):
             n_seen=float(np.mean(observed.any(axis=1).sum(axis=1))),
             path_length=float(np.mean(driven)),
             seconds=float(seconds),
+            samples=per_sample,
         )
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from numbers import Integral, Real
 
 import numpy as np
@@ -38,6 +38,10 @@ class CostReport:
         Mean over samples of the true distance driven, m.
     seconds : float
         Wall-clock time of the evaluation.
+    samples : ndarray of shape (N,) or None
+        The per-journey values whose mean is ``value`` (read-only), where the cost is such a
+        mean (the AMSE, the JML bound); None otherwise (the NL bound is one recursion). Two
+        reports on the same journeys give paired samples, hence a standard error of their ratio.
     """
 
     value: float
@@ -45,6 +49,13 @@ class CostReport:
     n_seen: float
     path_length: float
     seconds: float
+    samples: NDArray[np.float64] | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.samples is not None:
+            samples = np.array(self.samples, dtype=float).reshape(-1)
+            samples.setflags(write=False)
+            object.__setattr__(self, "samples", samples)
 
 
 def state_weights(

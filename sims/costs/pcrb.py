@@ -551,6 +551,9 @@ class PCRBCost(Cost):
             n_seen=float(np.mean(traj.detections.any(axis=1).sum(axis=1))),
             path_length=float(np.mean(driven)),
             seconds=float(seconds),
+            # JML is a mean over journeys of their own bounds; NL is one recursion.
+            samples=(result.traces[:, -1] if self.discount is None else per_sample)
+            if self.variant == "jml" else None,
         )
 
 

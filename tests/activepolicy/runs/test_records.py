@@ -382,3 +382,4 @@ def test_read_trial_missing_array(tmp_path):
     np.savez(path, trial=np.array(0))
     with pytest.raises(RecordsError, match="not a readable trial record"):
         read_trial(path)
+

@@ -45,8 +45,9 @@ def _with(scenario, **changes):
                    filter=replace(scenario.filter, **filt))
 
 
-FIXED = fixed_horizon_world()
-MAP = random_exploration_map(np.random.default_rng(1))
+# The plain EKF by default here: the cases named "iterated EKF" iterate.
+FIXED = _with(fixed_horizon_world(), iterations=1)
+MAP = _with(random_exploration_map(np.random.default_rng(1)), iterations=1)
 CASES = {
     "fixed-horizon EKF": (FIXED, DETOUR, {}),
     "fixed-horizon iterated EKF": (_with(FIXED, iterations=3), DETOUR, {}),

@@ -69,3 +69,17 @@ def test_a_pickled_cost_leaves_its_noise_behind_and_draws_the_same_again():
 def test_bad_backend_is_refused_when_the_cost_is_made():
     with pytest.raises(ValueError, match="backend"):
         AMSECost(fixed_horizon_world(), backend="gpu")
+
+
+def test_a_report_keeps_the_journeys_whose_mean_is_its_value():
+    from sims.costs import AMSECost, PCRBCost
+    from sims.world import fixed_horizon_world
+
+    world = fixed_horizon_world()
+    path = [[8.0, 3.0], [20.0, 0.0]]
+    for cost in (AMSECost(world, n_samples=12, seed=3), PCRBCost(world, "jml", n_samples=12),
+                 AMSECost(world, n_samples=12, seed=3, discount=0.9)):
+        report = cost(path)
+        assert report.samples.shape == (12,) and not report.samples.flags.writeable
+        assert float(np.mean(report.samples)) == report.value
+    assert PCRBCost(world, "nl", n_samples=12)(path).samples is None  # one recursion, no journeys
