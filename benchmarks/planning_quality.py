@@ -12,8 +12,9 @@ plan re-scored on the same journeys. The rows add one change at a time:
 1. the reference as it was: plain EKF, no output transform, the observed incumbent, no final stage;
 2. + the iterated EKF (3 iterations);
 3. + the log output transform;
-4. + the posterior-mean incumbent;
-5. + the final stage (the project's defaults).
+4. row 3 + the posterior-mean incumbent (``incumbent = "auto"``);
+5. row 3 + the final stage (the project's defaults);
+6. row 3 + both.
 
 Each row reports, over the seeds, the geometric mean of chosen / straight with its 95% interval
 (a t interval on the log ratios), the seeds where the chosen plan beats the straight path and
@@ -35,7 +36,7 @@ from scipy import stats
 
 import activepolicy as ap
 
-#: name, changes to the filter's iterations and to the optimizer settings.
+#: name, the filter's iterations and the optimizer settings of each row, in the order shown.
 ROWS: tuple[tuple[str, int, dict[str, Any]], ...] = (
     ("reference: EKF, no transform, observed incumbent, no final stage", 1,
      dict(output_transform="none", incumbent="observed", final_candidates=0)),
@@ -43,11 +44,22 @@ ROWS: tuple[tuple[str, int, dict[str, Any]], ...] = (
      dict(output_transform="none", incumbent="observed", final_candidates=0)),
     ("+ log output transform", 3,
      dict(output_transform="log", incumbent="observed", final_candidates=0)),
-    ("+ posterior-mean incumbent", 3,
+    ("+ log transform, posterior-mean incumbent (auto)", 3,
      dict(output_transform="log", incumbent="auto", final_candidates=0)),
-    ("+ final stage, 3 candidates (the defaults)", 3,
+    ("+ log transform, final stage of 3 (the defaults)", 3,
+     dict(output_transform="log", incumbent="observed", final_candidates=3)),
+    ("+ log transform, posterior-mean incumbent and final stage", 3,
      dict(output_transform="log", incumbent="auto", final_candidates=3)),
 )
+#: The row of the project's defaults, and of the reference.
+DEFAULTS, REFERENCE = 4, 0
+
+
+def row_key(row: int) -> str:
+    """A row's name in the results file: its settings, so that rows can be added or moved."""
+    _, iterations, o = ROWS[row]
+    return (f"i{iterations}_{o['output_transform']}_{o['incumbent']}"
+            f"_f{o['final_candidates']}")
 
 
 #: Fresh journeys of every validation score.
@@ -86,7 +98,7 @@ def jobs_of(cfg: ap.RunConfig, seeds: Sequence[int]) -> list[tuple[str, int, ap.
     out = []
     for seed in seeds:
         for row, (_, iterations, optimizer) in enumerate(ROWS):
-            out.append((f"row{row}", seed, variant(cfg, seed, iterations, optimizer)))
+            out.append((row_key(row), seed, variant(cfg, seed, iterations, optimizer)))
         # Random search sees no transform or incumbent: it differs only by filter and final stage.
         for iterations, final in ((1, 0), (3, 0), (3, 3)):
             out.append((f"random_i{iterations}_f{final}", seed,
@@ -114,7 +126,7 @@ def table(results: Mapping[tuple[str, int], Mapping[str, float]], seeds: Sequenc
              "| beats random search | chosen / random, geometric mean [95% interval] |",
              "|---|---|---|---|---|"]
     for row, (name, _, _) in enumerate(ROWS):
-        got = [results[(f"row{row}", s)] for s in seeds]
+        got = [results[(row_key(row), s)] for s in seeds]
         rnd = [results[(_random_key(row), s)] for s in seeds]
         straight = np.array([g["chosen"] / g["straight"] for g in got])
         vs_random = np.array([g["chosen"] / r["chosen"] for g, r in zip(got, rnd, strict=True)])
@@ -124,15 +136,14 @@ def table(results: Mapping[tuple[str, int], Mapping[str, float]], seeds: Sequenc
                      f"| {int(np.sum(straight < 1))}/{len(seeds)} "
                      f"| {int(np.sum(vs_random < 1))}/{len(seeds)} "
                      f"| {g2:.2f} [{lo2:.2f}, {hi2:.2f}] |")
-    lines += ["", "Per seed, the defaults (row 5) and the reference (row 1), on the same fresh "
-              "journeys:", "",
+    lines += ["", f"Per seed, the defaults (row {DEFAULTS + 1}) and the reference (row "
+              f"{REFERENCE + 1}), on the same fresh journeys:", "",
               "| seed | chosen | straight | best initial design | random search "
               "| reference: chosen | reference: straight | reference: random |",
               "|---|---|---|---|---|---|---|---|"]
-    last = len(ROWS) - 1
     for s in seeds:
-        d, r = results[(f"row{last}", s)], results[(_random_key(last), s)]
-        e, er = results[("row0", s)], results[(_random_key(0), s)]
+        d, r = results[(row_key(DEFAULTS), s)], results[(_random_key(DEFAULTS), s)]
+        e, er = results[(row_key(REFERENCE), s)], results[(_random_key(REFERENCE), s)]
         lines.append(f"| {s} | {d['chosen']:.2f} | {d['straight']:.2f} "
                      f"| {d['best_initial_design']:.2f} | {r['chosen']:.2f} "
                      f"| {e['chosen']:.2f} | {e['straight']:.2f} | {er['chosen']:.2f} |")

@@ -1,7 +1,15 @@
-"""Simulated worlds and robot belief: EKF-SLAM of a differential-drive robot with stereo sensing."""
+"""Simulated worlds and robot belief: EKF-SLAM of a differential-drive robot with stereo sensing.
 
-from sims.costs import AMSECost, Cost, CostReport, PCRBCost
-from sims.rollout import Rollout, Trajectories, rollout, simulate_truth
+The public names, one import away (``import sims``): the worlds (:func:`fixed_horizon_world`,
+:func:`random_exploration_map`, :class:`Scenario` and its settings), the journeys
+(:func:`rollout`, :func:`simulate_truth`, :func:`consistency`) and the costs (:class:`AMSECost`,
+:class:`PCRBCost`, their :class:`CostReport`).
+"""
+
+from importlib import metadata
+
+from sims.costs import AMSECost, Cost, CostReport, PCRBCost, SingularMatrixError, state_weights
+from sims.rollout import Consistency, Rollout, Trajectories, consistency, rollout, simulate_truth
 from sims.world import (
     Belief,
     FilterSettings,
@@ -12,9 +20,16 @@ from sims.world import (
     random_exploration_map,
 )
 
+try:
+    __version__: str = metadata.version("activepolicy")  # sims ships with activepolicy
+except metadata.PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
 __all__ = [
+    "__version__",
     "AMSECost",
     "Belief",
+    "Consistency",
     "Cost",
     "CostReport",
     "FilterSettings",
@@ -23,9 +38,12 @@ __all__ = [
     "Rollout",
     "Scenario",
     "SensorSettings",
+    "SingularMatrixError",
     "Trajectories",
+    "consistency",
     "fixed_horizon_world",
     "random_exploration_map",
     "rollout",
     "simulate_truth",
+    "state_weights",
 ]

@@ -85,7 +85,9 @@ class OptimizerSettings:
         acquisition works on that scale, the records keep the raw costs.
     incumbent : {"observed", "posterior_mean", "auto"}
         What EI and PI improve on: the lowest observed cost, the lowest posterior mean at the
-        evaluated points, or the latter whenever the GP has fitted a noise term.
+        evaluated points, or the latter whenever the GP has fitted a noise term. "observed" is
+        the default by measurement: on the fixed-horizon problems "auto" planned worse
+        (BENCHMARKS.md, plans under fresh noise).
     final_candidates : int >= 0
         The final stage: this many best candidates (by posterior mean; by cost for random
         search) are re-scored on fresh journeys and the best of those is the plan. 0 is off.
@@ -104,7 +106,7 @@ class OptimizerSettings:
     on_error: str = "skip"
     method: str = "bayesopt"
     output_transform: str = "log"
-    incumbent: str = "auto"
+    incumbent: str = "observed"
     final_candidates: int = 3
     final_samples: int = 0
 
