@@ -14,7 +14,8 @@ plan re-scored on the same journeys. The rows add one change at a time:
 3. + the log output transform;
 4. row 3 + the posterior-mean incumbent (``incumbent = "auto"``);
 5. row 3 + the final stage (the project's defaults);
-6. row 3 + both.
+6. row 3 + both;
+7. row 2 + the final stage (no output transform).
 
 Each row reports, over the seeds, the geometric mean of chosen / straight with its 95% interval
 (a t interval on the log ratios), the seeds where the chosen plan beats the straight path and
@@ -50,6 +51,8 @@ ROWS: tuple[tuple[str, int, dict[str, Any]], ...] = (
      dict(output_transform="log", incumbent="observed", final_candidates=3)),
     ("+ log transform, posterior-mean incumbent and final stage", 3,
      dict(output_transform="log", incumbent="auto", final_candidates=3)),
+    ("+ final stage of 3, no transform", 3,
+     dict(output_transform="none", incumbent="observed", final_candidates=3)),
 )
 #: The row of the project's defaults, and of the reference.
 DEFAULTS, REFERENCE = 4, 0

@@ -524,3 +524,29 @@ def test_random_search_skips_non_finite_costs_only_when_asked():
     assert np.array_equal(skipping.ask(), RandomSearch(BOX, seed=0).ask(n_points=3)[2])
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
         RandomSearch(BOX, seed=-1)
+
+
+@pytest.mark.parametrize("name", ["log", "yeo-johnson"])
+def test_ei_on_the_transformed_scale_ranks_as_ei_on_the_transformed_cost(name):
+    # A cost that is a monotone transform of a Gaussian-process sample: c = exp(3 z).
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import Matern
+
+    rng = np.random.default_rng(5)
+    X = np.column_stack([rng.uniform(-5.0, 10.0, 14), rng.uniform(0.0, 15.0, 14)])
+    prior = GaussianProcessRegressor(Matern(length_scale=4.0, nu=2.5))
+    z = prior.sample_y(X, random_state=3).ravel()
+    c = np.exp(3.0 * z)
+    transformed = make_transform(name).fit(c).transform(c)
+
+    def proposal(values, transform):
+        opt = BayesianOptimizer(BOX, n_init=len(X), seed=2, output_transform=transform)
+        opt.tell(X, values)
+        return opt.ask()
+
+    # Told the raw cost with the transform, the optimiser proposes what it proposes when told
+    # the transformed cost itself: its EI works on that scale ...
+    on_raw = proposal(c, name)
+    np.testing.assert_allclose(on_raw, proposal(transformed, "none"), rtol=0, atol=1e-6)
+    # ... and not on the raw scale, where the heavy tail leads it elsewhere.
+    assert np.linalg.norm(proposal(c, "none") - on_raw) > 0.1
