@@ -3,7 +3,7 @@
     python benchmarks/run_experiments.py fixed-horizon --seeds 10 [--config configs/quickstart.toml]
 
 For each seed and each row of the ablation, one fixed-horizon run plans the first plan (OLC,
-approaching horizon) and re-scores, on the same ``cost.validation_samples`` fresh journeys
+approaching horizon) and re-scores, on the same 500 fresh journeys
 (stream STREAM_VALIDATION of the seed, the same for every row of that seed), the chosen plan,
 the straight path and the best initial-design point; random search with the same number of
 evaluations on the same cost (``optimizer.method = "random"``) is run beside it and its chosen
@@ -11,11 +11,11 @@ plan re-scored on the same journeys. The rows add one change at a time:
 
 1. the reference as it was: plain EKF, no output transform, the observed incumbent, no final stage;
 2. + the iterated EKF (3 iterations);
-3. + the log output transform;
-4. row 3 + the posterior-mean incumbent (``incumbent = "auto"``);
-5. row 3 + the final stage (the project's defaults);
-6. row 3 + both;
-7. row 2 + the final stage (no output transform).
+3. + the final stage (the project's defaults);
+4. row 2 + the log output transform;
+5. row 4 + the posterior-mean incumbent (``incumbent = "auto"``);
+6. row 4 + the final stage;
+7. row 5 + the final stage.
 
 Each row reports, over the seeds, the geometric mean of chosen / straight with its 95% interval
 (a t interval on the log ratios), the seeds where the chosen plan beats the straight path and
@@ -43,19 +43,19 @@ ROWS: tuple[tuple[str, int, dict[str, Any]], ...] = (
      dict(output_transform="none", incumbent="observed", final_candidates=0)),
     ("+ iterated EKF (3 iterations)", 3,
      dict(output_transform="none", incumbent="observed", final_candidates=0)),
-    ("+ log output transform", 3,
-     dict(output_transform="log", incumbent="observed", final_candidates=0)),
-    ("+ log transform, posterior-mean incumbent (auto)", 3,
-     dict(output_transform="log", incumbent="auto", final_candidates=0)),
-    ("+ log transform, final stage of 3 (the defaults)", 3,
-     dict(output_transform="log", incumbent="observed", final_candidates=3)),
-    ("+ log transform, posterior-mean incumbent and final stage", 3,
-     dict(output_transform="log", incumbent="auto", final_candidates=3)),
-    ("+ final stage of 3, no transform", 3,
+    ("+ final stage of 3 candidates (the defaults)", 3,
      dict(output_transform="none", incumbent="observed", final_candidates=3)),
+    ("row 2 + log output transform", 3,
+     dict(output_transform="log", incumbent="observed", final_candidates=0)),
+    ("row 4 + posterior-mean incumbent (auto)", 3,
+     dict(output_transform="log", incumbent="auto", final_candidates=0)),
+    ("row 4 + final stage", 3,
+     dict(output_transform="log", incumbent="observed", final_candidates=3)),
+    ("row 5 + final stage", 3,
+     dict(output_transform="log", incumbent="auto", final_candidates=3)),
 )
 #: The row of the project's defaults, and of the reference.
-DEFAULTS, REFERENCE = 4, 0
+DEFAULTS, REFERENCE = 2, 0
 
 
 def row_key(row: int) -> str:

@@ -81,8 +81,10 @@ class OptimizerSettings:
         The search: Bayesian optimisation, or random search with the same budget (the same
         initial design, then uniform draws) as a baseline that isolates what the GP adds.
     output_transform : {"none", "log", "yeo-johnson", "auto"}
-        Applied to the costs before the GP is fitted (heavy-tailed Monte Carlo costs); the
-        acquisition works on that scale, the records keep the raw costs.
+        Applied to the costs before the GP is fitted (for heavy-tailed Monte Carlo costs); the
+        acquisition works on that scale, the records keep the raw costs. "none" is the default
+        by measurement: with the iterated EKF the AMSE is no longer heavy-tailed enough for the
+        log to help (BENCHMARKS.md, plans under fresh noise).
     incumbent : {"observed", "posterior_mean", "auto"}
         What EI and PI improve on: the lowest observed cost, the lowest posterior mean at the
         evaluated points, or the latter whenever the GP has fitted a noise term. "observed" is
@@ -105,7 +107,7 @@ class OptimizerSettings:
     choose: str = "best"
     on_error: str = "skip"
     method: str = "bayesopt"
-    output_transform: str = "log"
+    output_transform: str = "none"
     incumbent: str = "observed"
     final_candidates: int = 3
     final_samples: int = 0
