@@ -67,6 +67,15 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _directory(text: str) -> Path:
+    """A directory argument: an empty one would mean the current directory, so it is refused."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a directory, got an empty string")
+    if "\0" in text:
+        raise argparse.ArgumentTypeError(f"expected a directory, got {text!r} (a NUL)")
+    return Path(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="activepolicy",
@@ -80,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "config.toml, evaluations.jsonl, summary.json, figures and replay.rrd "
                          "to the output directory.")
     run.add_argument("config", type=Path, help="the TOML config file")
-    run.add_argument("--out", type=Path, default=None,
+    run.add_argument("--out", type=_directory, default=None,
                      help="the run directory (default: runs/NAME, NAME from the config)")
     run.add_argument("--seed", type=_non_negative_int, default=None,
                      help="override the config's seed")

@@ -21,7 +21,6 @@ resumed run ends with the same ``summary.json`` as one that was never interrupte
 from __future__ import annotations
 
 import contextlib
-import shutil
 import time
 import warnings
 from collections import defaultdict
@@ -43,7 +42,7 @@ from activepolicy.planning import (
     run_trial,
 )
 from activepolicy.runs import config as config_module
-from activepolicy.runs import provenance, records
+from activepolicy.runs import provenance, records, rundir
 from activepolicy.runs.config import RunConfig
 from activepolicy.runs.progress import Progress
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
@@ -77,9 +76,7 @@ VALIDATION_LABELS = ("validation: chosen plan", "validation: straight path",
                      "validation: best initial design")
 
 
-class RunDirectoryError(ValueError):
-    """The output directory holds results that this run must not overwrite."""
-
+RunDirectoryError = rundir.RunDirectoryError
 
 @dataclass(frozen=True)
 class RunResult:
@@ -273,11 +270,20 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                                                 on_evaluation)))
     wall = time.perf_counter() - start
     if out is not None:
-        records.write_trial(out, _to_record(result, scenario))
+        records.write_trial(out, _identified(_to_record(result, scenario), cfg, result))
         records.write_json(Path(out) / records.TRIALS_DIR / f"timing_{trial:03d}.json",
                            {"trial": trial, "seconds": wall,
                             "plans": len(result.plans)})
     return result
+
+
+def _identified(record: records.TrialRecord, cfg: RunConfig,
+                result: TrialResult) -> records.TrialRecord:
+    """The record stamped with its run's identity and the number of log records it made."""
+    rows = [e.to_record() for p in result.plans for e in p.evaluations]
+    rows += [e.to_record() for e in result.baselines]
+    return replace(record, run_id=records.run_identity(config_module.dumps(cfg)),
+                   n_records=len({_key(e) for e in rows}))
 
 
 def _to_record(result: TrialResult, scenario: Scenario) -> records.TrialRecord:
@@ -381,13 +387,13 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
 # ----------------------------------------------------------------------------------------------
 # The run
 # ----------------------------------------------------------------------------------------------
-_RESULT_FILES = (records.EVALUATIONS_FILE, records.SUMMARY_FILE, records.TIMING_FILE)
 
 
-def _prepare(out: Path, text: str, resume: bool, force: bool) -> None:
+def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -> None:
     config_path = out / records.CONFIG_FILE
     if out.exists() and not out.is_dir():
         raise RunDirectoryError(f"{out}: exists and is not a directory")
+    rundir.remove_temporaries(out)
     has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()
     if has_results and not force and not config_path.exists():
         raise RunDirectoryError(
@@ -406,14 +412,13 @@ def _prepare(out: Path, text: str, resume: bool, force: bool) -> None:
                 f"{out}: already holds results of this config; pass --resume to continue "
                 "them, or --force to start again"
             )
-    if force and has_results:
-        for name in (*_RESULT_FILES, records.CONFIG_FILE, "replay.rrd"):
-            with contextlib.suppress(FileNotFoundError):
-                (out / name).unlink()
-        shutil.rmtree(out / records.TRIALS_DIR, ignore_errors=True)
-        for png in out.glob("*.png"):
-            png.unlink()
+    listed = rundir.read_manifest(out) if out.is_dir() else None
+    if force and (has_results or listed is not None):
+        rundir.remove_run_files(out)
+        listed = None
     out.mkdir(parents=True, exist_ok=True)
+    # The manifest before any file it lists, so that a later --force may always remove them.
+    rundir.write_manifest(out, {*(listed or ()), *rundir.run_files(trials)})
     records.atomic_write_text(config_path, text)
 
 
@@ -448,6 +453,7 @@ def _backend(backend: str, address: str | None) -> Iterator[None]:
             yield
 
 
+@rundir.exclusive
 def run(
     cfg: RunConfig | Mapping[str, Any],
     out: str | Path | None = None,
@@ -496,7 +502,7 @@ def run(
     text = config_module.dumps(cfg)
     evaluations: list[dict] = []
     if out_path is not None:
-        _prepare(out_path, text, resume, force)
+        _prepare(out_path, text, resume, force, cfg.trials)
         if resume:
             evaluations = records.read_evaluations(out_path / records.EVALUATIONS_FILE,
                                                    repair=True)
@@ -510,7 +516,8 @@ def run(
     done: dict[int, records.TrialRecord] = {}
     if out_path is not None and resume:
         for rec in records.list_trials(out_path):
-            done[rec.trial] = rec
+            if _log_is_complete(out_path, rec, evaluations):
+                done[rec.trial] = rec
     pending = [k for k in range(cfg.trials) if k not in done]
     in_memory: dict[int, TrialResult] = {}
 
@@ -577,6 +584,22 @@ def run(
              out_path / records.TRIALS_DIR, out_path / records.SUMMARY_FILE,
              out_path / records.TIMING_FILE, *drawn, out_path / provenance.PROVENANCE_FILE)
     return RunResult(cfg, summary, tuple(trials), out_path, seconds, files)
+
+
+def _log_is_complete(out: Path, trial: records.TrialRecord, evaluations: list[dict]) -> bool:
+    """Whether the log holds every record trial ``trial`` made; if not, warn (it is run again).
+
+    The log is made durable before a trial file is written, but a log from an older version, or
+    one edited by hand, may lack a saved trial's records: the trial is then run again, reusing
+    the records that are there, so that its baselines and validation costs are not lost.
+    """
+    have = len({_key(e) for e in evaluations if int(e["trial"]) == trial.trial})
+    if trial.n_records < 0 or have >= trial.n_records:
+        return True
+    warnings.warn(f"{records.trial_path(out, trial.trial)}: {trial.n_records - have} of its "
+                  f"{trial.n_records} records are missing from {records.EVALUATIONS_FILE}; "
+                  "the trial is run again", stacklevel=3)
+    return False
 
 
 def _write_provenance(out: Path, started: str, seconds: float, resumed: bool) -> None:

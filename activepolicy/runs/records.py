@@ -53,6 +53,8 @@ __all__ = [
     "read_trial",
     "trial_path",
     "list_trials",
+    "run_identity",
+    "ForeignTrialWarning",
 ]
 
 CONFIG_FILE = "config.toml"
@@ -64,6 +66,10 @@ TRIALS_DIR = "trials"
 
 class RecordsError(ValueError):
     """A run directory's files are missing, corrupt, or belong to another run."""
+
+
+class ForeignTrialWarning(UserWarning):
+    """A trial file that does not belong to the run in its directory, and is ignored."""
 
 
 class TornRecordWarning(UserWarning):
@@ -177,8 +183,37 @@ class EvaluationLog:
         finally:
             os.close(fd)
 
+    def sync(self) -> None:
+        """Make every record appended so far durable (``fsync`` of the log and its folder).
+
+        Called before a trial file is written, so that after an OS crash a trial on disk never
+        outlives the log records it was made from.
+        """
+        if not self.path.exists():
+            return
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        _fsync_folder(self.path.parent)
+
     def __iter__(self) -> Iterator[dict]:
         return iter(read_evaluations(self.path))
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a file's creation or rename in ``folder`` durable."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - a folder we may write but not open
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - some file systems refuse fsync on a directory
+        pass
+    finally:
+        os.close(fd)
 
 
 def read_evaluations(path: str | os.PathLike, repair: bool = False) -> list[dict]:
@@ -255,6 +290,12 @@ class TrialRecord:
         The belief mean each plan started from.
     plan_covariances : array of shape (P, n, n)
         The belief covariance each plan started from.
+    run_id : str
+        The identity of the run it belongs to (:func:`run_identity` of its config); empty in
+        records written before trials carried one.
+    n_records : int
+        How many distinct evaluation-log records the trial made (-1: unknown), so that a
+        resume can tell a trial whose log records were lost.
     """
 
     trial: int
@@ -269,6 +310,8 @@ class TrialRecord:
     plan_costs: np.ndarray
     plan_means: np.ndarray
     plan_covariances: np.ndarray
+    run_id: str = ""
+    n_records: int = -1
 
     @property
     def n_steps(self) -> int:
@@ -287,6 +330,8 @@ def write_trial(run_dir: str | os.PathLike, record: TrialRecord) -> Path:
     arrays = {name: np.asarray(getattr(record, name)) for name in TrialRecord.__dataclass_fields__}
     np.savez_compressed(buffer, **arrays)
     path = trial_path(run_dir, record.trial)
+    # The log first: a trial must never be durable while the records it was made from are not.
+    EvaluationLog(Path(run_dir) / EVALUATIONS_FILE).sync()
     atomic_write_bytes(path, buffer.getvalue())
     return path
 
@@ -295,22 +340,132 @@ def read_trial(path: str | os.PathLike) -> TrialRecord:
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as data:
-            fields = {name: data[name] for name in TrialRecord.__dataclass_fields__}
+            fields = {name: data[name] for name in TrialRecord.__dataclass_fields__
+                      if name in data.files or name not in _OPTIONAL_FIELDS}
     except FileNotFoundError:
         raise RecordsError(f"{path}: no such file") from None
     except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as err:
         # A cut or damaged .npz is a zip archive that zipfile rejects (BadZipFile is not an
         # OSError), or whose members fail to inflate (zlib.error) or end early (EOFError).
         raise RecordsError(f"{path}: not a readable trial record ({err})") from None
-    fields["trial"] = int(fields["trial"])
-    return TrialRecord(**fields)
+    try:
+        fields["trial"] = int(fields["trial"])
+        if "run_id" in fields:
+            fields["run_id"] = str(fields["run_id"])
+        if "n_records" in fields:
+            fields["n_records"] = int(fields["n_records"])
+    except (TypeError, ValueError) as err:
+        raise RecordsError(f"{path}: not a readable trial record ({err})") from None
+    record = TrialRecord(**fields)
+    _check_trial_shapes(path, record)
+    return record
 
 
-def list_trials(run_dir: str | os.PathLike) -> list[TrialRecord]:
-    """Every saved trial of a run, in trial order."""
-    folder = Path(run_dir) / TRIALS_DIR
+_OPTIONAL_FIELDS = ("run_id", "n_records")
+
+
+def _check_trial_shapes(path: Path, t: TrialRecord) -> None:
+    """Refuse a trial whose arrays do not fit together (RecordsError naming the file)."""
+    problem = None
+    states = t.true_states
+    if states.ndim != 2 or states.shape[0] < 1:
+        problem = f"true_states has shape {states.shape}, expected (T+1, n)"
+    else:
+        steps, n = states.shape
+        L = (n - 3) // 2
+        p = t.plan_steps.shape[0] if t.plan_steps.ndim == 1 else -1
+        expected = {
+            "true_landmarks": (L, 2),
+            "estimates": (steps, n),
+            "covariances": (steps, n, n),
+            "observed": (steps - 1, L),
+            "plan_steps": (p,),
+            "plan_costs": (p,),
+            "plan_means": (p, n),
+            "plan_covariances": (p, n, n),
+        }
+        if n < 3 or (n - 3) % 2:
+            problem = f"true_states has {n} columns, expected 3 + 2 L"
+        for name, shape in expected.items():
+            if problem is None and getattr(t, name).shape != shape:
+                problem = f"{name} has shape {getattr(t, name).shape}, expected {shape}"
+        if problem is None and (t.plan_thetas.ndim != 2 or t.plan_thetas.shape[0] != p):
+            problem = f"plan_thetas has shape {t.plan_thetas.shape}, expected ({p}, d)"
+        if problem is None and (t.plan_waypoints.ndim != 3
+                                or t.plan_waypoints.shape[0] != p
+                                or t.plan_waypoints.shape[2] != 2):
+            problem = f"plan_waypoints has shape {t.plan_waypoints.shape}, expected ({p}, K, 2)"
+    if problem is not None:
+        raise RecordsError(f"{path}: inconsistent trial record ({problem})")
+
+
+def run_identity(config_text: str) -> str:
+    """The identity of a run: a hash of its resolved ``config.toml``, which its trials carry."""
+    import hashlib
+
+    return hashlib.sha256(config_text.encode("utf-8")).hexdigest()[:16]
+
+
+def _config_of(run_dir: Path) -> tuple[str, int | None] | None:
+    """(identity, trials) of the run's config.toml (trials None if it has none), or None."""
+    path = run_dir / CONFIG_FILE
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except (FileNotFoundError, IsADirectoryError):
+        return None
+    except (OSError, UnicodeDecodeError) as err:
+        raise RecordsError(f"{path}: cannot read the config ({err})") from None
+    try:
+        import tomllib
+    except ImportError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    try:
+        trials = tomllib.loads(text).get("trials")
+    except tomllib.TOMLDecodeError as err:
+        raise RecordsError(f"{path}: not valid TOML ({err})") from None
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        trials = None
+    return run_identity(text), trials
+
+
+def list_trials(run_dir: str | os.PathLike, warn: bool = True) -> list[TrialRecord]:
+    """The saved trials of a run, in trial order: exactly those its config asks for.
+
+    With a ``config.toml``, trial k is read from ``trials/trial_k.npz`` for k below the config's
+    ``trials``, and kept only if it carries the config's identity and says it is trial k; other
+    files (another run's, a stray copy) are ignored with a :class:`ForeignTrialWarning`.
+    Without a config every ``trial_*.npz`` is read, each under its own number.
+    """
+    run_dir = Path(run_dir)
+    folder = run_dir / TRIALS_DIR
+    identity, n = _config_of(run_dir) or (None, None)
+    if n is None:
+        paths = {}
+        for p in folder.glob("trial_*.npz"):
+            number = p.stem.removeprefix("trial_")
+            if number.isdigit():
+                paths[int(number)] = p
+    else:
+        paths = {k: trial_path(run_dir, k) for k in range(n)}
+    kept: list[TrialRecord] = []
     # By number, not by name: trial_1000.npz sorts between trial_100 and trial_101 as text.
-    return sorted((read_trial(p) for p in folder.glob("trial_*.npz")), key=lambda t: t.trial)
+    for k in sorted(paths):
+        path = paths[k]
+        if not path.exists():
+            continue
+        trial = read_trial(path)
+        reason = None
+        if trial.trial != k:
+            reason = f"it holds trial {trial.trial}"
+        elif identity is not None and trial.run_id != identity:
+            reason = "it belongs to another run (its config differs from config.toml)"
+        if reason is not None:
+            if warn:
+                warnings.warn(f"{path}: ignored, {reason}", ForeignTrialWarning, stacklevel=2)
+            continue
+        kept.append(trial)
+    return kept
 
 
 def trial_curves(trial: TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:

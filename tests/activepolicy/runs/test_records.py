@@ -315,7 +315,8 @@ def make_trial(trial: int, seed: int = 0, steps: int = 6, plans: int = 2) -> Tri
 def assert_same_trial(a: TrialRecord, b: TrialRecord) -> None:
     assert a.trial == b.trial and type(b.trial) is int
     for name in TrialRecord.__dataclass_fields__:
-        if name == "trial":
+        if name in ("trial", "run_id", "n_records"):
+            assert getattr(a, name) == getattr(b, name), name
             continue
         x, y = getattr(a, name), getattr(b, name)
         assert x.dtype == y.dtype, name

@@ -1,0 +1,230 @@
+"""The run directory as a whole: one writer at a time, the manifest of its files, clean-up.
+
+A run holds an exclusive lock on ``DIR/.lock`` (``fcntl.flock``) from before it looks at the
+directory until it has written its last file, so two runs never write into one directory: the
+second is refused with the process id of the first. The kernel drops the lock when its holder
+dies, however it dies, so a killed run never leaves a stale lock behind.
+
+``DIR/manifest.json`` lists every file the tool may write in the directory. ``--force`` deletes
+only the files it lists, and refuses a directory with results but no manifest: it cannot tell
+the tool's files from anybody else's. It deletes ``config.toml`` first, so that a kill inside
+the clean-up leaves either a directory that ``--resume`` refuses (a log without its config) or
+one whose remaining trial files carry another run's identity and are ignored
+(:func:`activepolicy.runs.records.list_trials`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import functools
+import inspect
+import os
+import re
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
+from typing import Any, TypeVar
+
+from activepolicy.runs import records
+
+__all__ = [
+    "LOCK_FILE",
+    "MANIFEST_FILE",
+    "RunDirectoryError",
+    "RunDirectoryBusyError",
+    "check_out",
+    "locked",
+    "exclusive",
+    "read_manifest",
+    "write_manifest",
+    "run_files",
+    "remove_run_files",
+    "remove_temporaries",
+]
+
+LOCK_FILE = ".lock"
+MANIFEST_FILE = "manifest.json"
+TOOL = "activepolicy"
+
+#: The files a run may write besides its trials (figures of :mod:`activepolicy.views.figures`).
+FIXED_FILES = (
+    records.CONFIG_FILE,
+    records.EVALUATIONS_FILE,
+    records.SUMMARY_FILE,
+    records.TIMING_FILE,
+    "provenance.json",
+    "cost.png",
+    "world.png",
+    "uncertainty.png",
+    "replay.rrd",
+)
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class RunDirectoryError(ValueError):
+    """The output directory holds results that this run must not overwrite."""
+
+
+class RunDirectoryBusyError(RunDirectoryError):
+    """Another live run holds the run directory's lock."""
+
+
+def check_out(out: str | os.PathLike) -> Path:
+    """The run directory ``out`` as a Path, refused if it is empty or names a file."""
+    if isinstance(out, str) and not out.strip():
+        raise RunDirectoryError("--out: must name a directory, got an empty string")
+    path = Path(out)
+    if "\0" in str(path):
+        raise RunDirectoryError(f"--out: must not contain a NUL character, got {str(out)!r}")
+    if path.exists() and not path.is_dir():
+        raise RunDirectoryError(f"{path}: exists and is not a directory")
+    return path
+
+
+# ----------------------------------------------------------------------------------------------
+# The lock
+# ----------------------------------------------------------------------------------------------
+def _holder(fd: int) -> str:
+    try:
+        text = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+    except OSError:  # pragma: no cover - a lock file we may lock but not read
+        text = ""
+    return f"process {text}" if text.isdigit() else "a process that has not yet written its id"
+
+
+@contextlib.contextmanager
+def locked(out: str | os.PathLike) -> Iterator[Path]:
+    """Hold the exclusive lock of run directory ``out`` (made if missing) for the block.
+
+    Raises
+    ------
+    RunDirectoryBusyError
+        If another process holds it; the message names that process's id.
+    """
+    out = check_out(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            if err.errno not in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
+                raise
+            raise RunDirectoryBusyError(
+                f"{out}: in use by another run ({_holder(fd)}); wait for it to end, "
+                "or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
+        yield out
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def exclusive(func: F) -> F:
+    """Run ``func`` holding the lock of the run directory its ``out`` argument names."""
+    signature = inspect.signature(func)
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        bound = signature.bind(*args, **kwargs)
+        out = bound.arguments.get("out")
+        if out is None:
+            return func(*args, **kwargs)
+        with locked(out):
+            return func(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
+# ----------------------------------------------------------------------------------------------
+# The manifest
+# ----------------------------------------------------------------------------------------------
+def run_files(trials: int) -> list[str]:
+    """Every file (relative to the run directory) a run of ``trials`` trials may write."""
+    names = list(FIXED_FILES)
+    for k in range(trials):
+        names.append(f"{records.TRIALS_DIR}/trial_{k:03d}.npz")
+        names.append(f"{records.TRIALS_DIR}/timing_{k:03d}.json")
+    return names
+
+
+def _safe_name(name: object) -> bool:
+    """A relative path inside the run directory, as the manifest may list it."""
+    if not isinstance(name, str) or not name or "\0" in name or name.startswith("/"):
+        return False
+    parts = name.split("/")
+    return all(part not in ("", ".", "..") for part in parts) and len(parts) <= 2
+
+
+def read_manifest(out: str | os.PathLike) -> list[str] | None:
+    """The files ``DIR/manifest.json`` lists, or None if the directory has no manifest of ours.
+
+    Raises
+    ------
+    RecordsError
+        If the manifest exists but is not one this tool wrote.
+    """
+    path = Path(out) / MANIFEST_FILE
+    if not path.exists():
+        return None
+    data = records.read_json(path)
+    if not isinstance(data, dict) or data.get("tool") != TOOL:
+        raise records.RecordsError(f"{path}: not a manifest of {TOOL}")
+    files = data.get("files")
+    if not isinstance(files, list) or not all(_safe_name(f) for f in files):
+        raise records.RecordsError(f"{path}: 'files' must be a list of names inside the "
+                                   "run directory")
+    return list(files)
+
+
+def write_manifest(out: str | os.PathLike, files: Iterable[str]) -> None:
+    """Write ``DIR/manifest.json`` listing ``files`` (and the manifest and lock themselves)."""
+    names = sorted({*files, MANIFEST_FILE, LOCK_FILE})
+    records.write_json(Path(out) / MANIFEST_FILE, {"tool": TOOL, "format": 1, "files": names})
+
+
+def remove_run_files(out: str | os.PathLike) -> None:
+    """Delete the files the manifest lists, config first, the manifest itself last.
+
+    Raises
+    ------
+    RunDirectoryError
+        If the directory has no manifest of this tool: nothing is deleted then.
+    """
+    out = Path(out)
+    listed = read_manifest(out)
+    if listed is None:
+        raise RunDirectoryError(
+            f"{out}: holds no {MANIFEST_FILE} of {TOOL}, so --force cannot tell its files "
+            "from others; remove them yourself, or choose another --out"
+        )
+    # config.toml first: without it the directory is no longer taken for a run of any config,
+    # and the trials left by a kill carry an identity no config.toml matches.
+    order = [records.CONFIG_FILE, *(n for n in listed if n != records.CONFIG_FILE)]
+    for name in order:
+        if name in (MANIFEST_FILE, LOCK_FILE):
+            continue
+        path = out / name
+        if path.is_file() or path.is_symlink():
+            path.unlink()
+    with contextlib.suppress(OSError):
+        (out / records.TRIALS_DIR).rmdir()  # only if empty: other files there are not ours
+
+
+_TEMPORARY = re.compile(r"\..+\.[0-9a-f]{12}\.tmp")
+
+
+def remove_temporaries(out: str | os.PathLike) -> None:
+    """Delete the temporary files of atomic writes (``.NAME.XXXXXXXXXXXX.tmp``) a kill left."""
+    out = Path(out)
+    for folder in (out, out / records.TRIALS_DIR):
+        if not folder.is_dir():
+            continue
+        for path in folder.iterdir():
+            if _TEMPORARY.fullmatch(path.name) and path.is_file():
+                with contextlib.suppress(FileNotFoundError):
+                    path.unlink()
+

@@ -1,0 +1,298 @@
+"""The run directory as a whole: its lock, its manifest, --force's clean-up, trial identity.
+
+Each test does what a careless or unlucky user would do to a run directory and checks that the
+outcome is the right summary or a one-line refusal, never a wrong summary.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from activepolicy.runs import config, experiment, records, rundir
+
+TINY = """
+name = "tiny"
+seed = {seed}
+trials = {trials}
+
+[scenario]
+kind = "random_map"
+n_landmarks = 4
+area = [10.0, 8.0]
+
+[policy]
+kind = "relative"
+n_waypoints = 1
+max_distance = 4.0
+
+[cost]
+n_samples = 2
+
+[optimizer]
+n_calls = 3
+n_init = 2
+
+[controller]
+kind = "olc"
+total_steps = 8
+
+[output]
+figures = false
+replay = false
+"""
+
+
+def _config(folder: Path, seed: int, trials: int = 3) -> Path:
+    path = folder / f"tiny_{seed}_{trials}.toml"
+    path.write_text(TINY.format(seed=seed, trials=trials), encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def configs(tmp_path_factory) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("configs")
+    return {"a": _config(folder, 1), "b": _config(folder, 2)}
+
+
+@pytest.fixture(scope="module")
+def references(configs, tmp_path_factory) -> dict[str, bytes]:
+    """The summary of an uninterrupted run of each config."""
+    out = {}
+    for key, path in configs.items():
+        run_dir = tmp_path_factory.mktemp(f"reference_{key}") / "run"
+        experiment.run(config.load(path), out=run_dir)
+        out[key] = (run_dir / records.SUMMARY_FILE).read_bytes()
+    return out
+
+
+def _cli(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
+    return subprocess.run([sys.executable, "-m", "activepolicy", *map(str, args)],
+                          capture_output=True, text=True, timeout=120, cwd=cwd, env=env)
+
+
+def _assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> str:
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("activepolicy: error: "), proc.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+    return lines[0]
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+# ----------------------------------------------------------------------------------------------
+# 1. Trials that belong to their log
+# ----------------------------------------------------------------------------------------------
+def test_trials_of_an_old_config_left_by_a_kill_are_not_taken(configs, references, tmp_path):
+    """config.toml and the log gone, the old config's trials left: --resume computes anew."""
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    for name in (records.CONFIG_FILE, records.EVALUATIONS_FILE, records.SUMMARY_FILE):
+        (out / name).unlink()
+    with pytest.warns(records.ForeignTrialWarning, match="another run"):
+        experiment.run(config.load(configs["b"]), out=out, resume=True)
+    assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
+
+
+def test_a_stray_copy_of_a_trial_is_not_taken_twice(configs, references, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    shutil.copy(records.trial_path(out, 0), records.trial_path(out, 7))
+    shutil.copy(records.trial_path(out, 0), records.trial_path(out, 2))
+    (out / records.SUMMARY_FILE).unlink()
+    with pytest.warns(records.ForeignTrialWarning, match="holds trial 0"):
+        result = experiment.run(config.load(configs["a"]), out=out, resume=True)
+    assert [t["trial"] for t in result.summary["trials"]] == [0, 1, 2]
+    assert (out / records.SUMMARY_FILE).read_bytes() == references["a"]
+
+
+def test_the_summary_lists_exactly_the_trials_of_the_config(configs, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    fewer = _config(tmp_path, 1, trials=2)
+    result = experiment.run(config.load(fewer), out=out, force=True)
+    assert [t["trial"] for t in result.summary["trials"]] == [0, 1]
+    assert not records.trial_path(out, 2).exists()
+
+
+_KILL_AT_UNLINK = """
+import os, pathlib, signal, sys
+count = [0]
+unlink = pathlib.Path.unlink
+def dying_unlink(self, *args, **kwargs):
+    if count[0] == int(sys.argv[1]):
+        os.kill(os.getpid(), signal.SIGKILL)
+    count[0] += 1
+    return unlink(self, *args, **kwargs)
+pathlib.Path.unlink = dying_unlink
+from activepolicy import cli
+sys.exit(cli.main(sys.argv[2:]))
+"""
+
+
+def test_sigkill_inside_force_then_resume_is_right_or_refused(configs, references, tmp_path):
+    """A real SIGKILL at a seeded random file of --force's clean-up, then --resume."""
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    n_files = len([p for p in out.rglob("*") if p.is_file()])
+    kill_at = int(np.random.default_rng(20261216).integers(0, n_files - 2))
+    killed = subprocess.run(
+        [sys.executable, "-c", _KILL_AT_UNLINK, str(kill_at), "run", str(configs["b"]),
+         "--out", str(out), "--force", "--quiet"], capture_output=True, timeout=120)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    resumed = _cli("run", configs["b"], "--out", out, "--resume", "--quiet")
+    if resumed.returncode == 0:
+        assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
+    else:
+        _assert_one_line_error(resumed, str(out), "--force")
+        forced = _cli("run", configs["b"], "--out", out, "--force", "--quiet")
+        assert forced.returncode == 0, forced.stderr
+        assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
+
+
+# ----------------------------------------------------------------------------------------------
+# 2. One writer at a time
+# ----------------------------------------------------------------------------------------------
+def test_a_second_run_on_a_locked_directory_is_refused_naming_the_holder(configs, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    before = _snapshot(out)
+    with rundir.locked(out):
+        for extra in ((), ("--force",)):
+            proc = _cli("run", configs["b"], "--out", out, *extra)
+            _assert_one_line_error(proc, str(out), f"process {os.getpid()}")
+    after = _snapshot(out)
+    assert after.pop(rundir.LOCK_FILE) and before.pop(rundir.LOCK_FILE)
+    assert after == before
+
+
+def test_sigkill_during_two_concurrent_starts_then_resume(configs, references, tmp_path):
+    """Two runs started at once on one --out, both killed at a seeded moment, then --resume."""
+    out = tmp_path / "run"
+    delay = float(np.random.default_rng(7).uniform(1.5, 3.5))
+    env = {**os.environ, "PYTHONWARNINGS": ""}
+    procs = [subprocess.Popen([sys.executable, "-m", "activepolicy", "run", str(configs[k]),
+                               "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True, env=env) for k in ("a", "b")]
+    time.sleep(delay)
+    for proc in procs:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+    outcomes = [(proc.wait(timeout=60), proc.stderr.read()) for proc in procs]
+    assert sum(code == 0 for code, _ in outcomes) <= 1, outcomes
+    for code, err in outcomes:
+        assert code in (0, 2, -signal.SIGKILL), outcomes
+        if code == 2:
+            assert len(err.splitlines()) == 1 and "activepolicy: error: " in err, err
+    if not (out / records.CONFIG_FILE).exists():
+        return  # killed before either wrote its config: nothing to resume
+    text = (out / records.CONFIG_FILE).read_text(encoding="utf-8")
+    key = "a" if "seed = 1" in text else "b"
+    resumed = _cli("run", configs[key], "--out", out, "--resume", "--quiet")
+    assert resumed.returncode == 0, resumed.stderr
+    assert (out / records.SUMMARY_FILE).read_bytes() == references[key]
+
+
+# ----------------------------------------------------------------------------------------------
+# 3. The log is durable before its trial; a trial whose records are lost is run again
+# ----------------------------------------------------------------------------------------------
+def test_the_log_is_synced_before_a_trial_is_written(tmp_path, monkeypatch):
+    order: list[str] = []
+    monkeypatch.setattr(records.EvaluationLog, "sync", lambda self: order.append("log"))
+    real = records.atomic_write_bytes
+    monkeypatch.setattr(records, "atomic_write_bytes",
+                        lambda path, data: (order.append(Path(path).name), real(path, data)))
+    n, steps = 5, 3
+    records.write_trial(tmp_path, records.TrialRecord(
+        trial=0, true_landmarks=np.zeros((1, 2)), true_states=np.zeros((steps, n)),
+        estimates=np.zeros((steps, n)), covariances=np.zeros((steps, n, n)),
+        observed=np.zeros((steps - 1, 1), bool), plan_steps=np.zeros(0, int),
+        plan_thetas=np.zeros((0, 2)), plan_waypoints=np.zeros((0, 1, 2)),
+        plan_costs=np.zeros(0), plan_means=np.zeros((0, n)),
+        plan_covariances=np.zeros((0, n, n))))
+    assert order == ["log", "trial_000.npz"]
+
+
+def test_a_trial_whose_log_tail_was_lost_is_run_again(configs, references, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    log = out / records.EVALUATIONS_FILE
+    lines = log.read_bytes().splitlines(keepends=True)
+    log.write_bytes(b"".join(lines[:-2]))  # an OS crash lost the log's tail, not the trial
+    (out / records.SUMMARY_FILE).unlink()
+    with pytest.warns(UserWarning, match="records are missing"):
+        experiment.run(config.load(configs["a"]), out=out, resume=True)
+    assert (out / records.SUMMARY_FILE).read_bytes() == references["a"]
+
+
+# ----------------------------------------------------------------------------------------------
+# 4. --force deletes only the tool's files
+# ----------------------------------------------------------------------------------------------
+def test_an_empty_out_is_refused(configs, tmp_path):
+    (tmp_path / records.CONFIG_FILE).write_text("mine = 1\n", encoding="utf-8")
+    (tmp_path / "holiday.png").write_bytes(b"png")
+    (tmp_path / records.TRIALS_DIR).mkdir()
+    (tmp_path / records.TRIALS_DIR / "data.csv").write_text("1,2\n", encoding="utf-8")
+    before = _snapshot(tmp_path)
+    for out in ("", " "):
+        proc = _cli("run", configs["a"], "--out", out, "--force", cwd=tmp_path)
+        _assert_one_line_error(proc, "--out", "empty")
+    assert _snapshot(tmp_path) == before
+    with pytest.raises(rundir.RunDirectoryError, match="empty"):
+        experiment.run(config.load(configs["a"]), out="", force=True)
+    assert _snapshot(tmp_path) == before
+
+
+def test_force_refuses_a_directory_without_a_manifest(configs, tmp_path):
+    (tmp_path / records.CONFIG_FILE).write_text("mine = 1\n", encoding="utf-8")
+    (tmp_path / records.EVALUATIONS_FILE).write_text("{}\n", encoding="utf-8")
+    (tmp_path / "holiday.png").write_bytes(b"png")
+    before = _snapshot(tmp_path)
+    proc = _cli("run", configs["a"], "--out", tmp_path, "--force")
+    _assert_one_line_error(proc, str(tmp_path), rundir.MANIFEST_FILE, "--force")
+    after = _snapshot(tmp_path)
+    after.pop(rundir.LOCK_FILE, None)
+    assert after == before
+
+
+def test_force_deletes_only_the_files_its_manifest_lists(configs, references, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    mine = {"holiday.png": b"png", "notes.md": b"notes", "trials/data.csv": b"1,2"}
+    for name, data in mine.items():
+        (out / name).write_bytes(data)
+    proc = _cli("run", configs["b"], "--out", out, "--force", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    for name, data in mine.items():
+        assert (out / name).read_bytes() == data
+    assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
+
+
+def test_a_kill_leaves_no_temporary_files_after_a_resume(configs, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    stale = [out / ".summary.json.0123456789ab.tmp",
+             out / records.TRIALS_DIR / ".trial_001.npz.ba9876543210.tmp"]
+    for path in stale:
+        path.write_bytes(b"half")
+    (out / ".my.tmp").write_bytes(b"not the tool's")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        experiment.run(config.load(configs["a"]), out=out, resume=True)
+    assert not any(path.exists() for path in stale)
+    assert (out / ".my.tmp").exists()
