@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from activepolicy.exceptions import CLIError
+from activepolicy.exceptions import CLIError, MissingExtraError
 from activepolicy.runs import records
 
 # The config module pulls in the optimiser (scipy, scikit-learn): it is imported only by the
@@ -248,7 +248,8 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     Config and run-directory errors can only have been raised if their modules were imported,
     so they are looked up without importing them (which would cost the optimiser's imports).
     """
-    errors: list[type[BaseException]] = [CLIError, records.RecordsError, OSError]
+    errors: list[type[BaseException]] = [CLIError, records.RecordsError, OSError,
+                                         MissingExtraError]
     config = sys.modules.get("activepolicy.runs.config")
     if config is not None:
         errors.append(config.ConfigError)

@@ -7,6 +7,7 @@ __all__ = [
     "CholeskyError",
     "FitWarning",
     "JitterWarning",
+    "MissingExtraError",
     "NonFiniteCostWarning",
 ]
 
@@ -29,3 +30,7 @@ class NonFiniteCostWarning(UserWarning):
 
 class CLIError(Exception):
     """An error of the command line to report on one line, with exit status 2."""
+
+
+class MissingExtraError(ImportError):
+    """An optional dependency (a joblib backend's package) is not installed."""

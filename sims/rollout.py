@@ -26,6 +26,7 @@ from scipy import stats
 
 from sims import ekf
 from sims.geometry import wrap_angle
+from sims.limits import MAX_JOURNEY_STEPS, journey_steps
 from sims.robot import advance_waypoints, follower_controls, motion, odometry_std
 from sims.sensor import in_view, measurement_std, observe, view_mask
 from sims.world import Belief, RobotSettings, Scenario, SensorSettings
@@ -143,7 +144,8 @@ def default_max_steps(
 
     Twice the steps needed to drive the polyline start -> way-points at v_max, plus a half turn
     on the spot at omega_max per way-point, plus 10:
-    ``ceil(2 length / (v_max dt)) + K ceil(pi / (omega_max dt)) + 10``.
+    ``ceil(2 length / (v_max dt)) + K ceil(pi / (omega_max dt)) + 10``, and never more than
+    :data:`sims.limits.MAX_JOURNEY_STEPS`.
 
     Parameters
     ----------
@@ -153,9 +155,8 @@ def default_max_steps(
     """
     path = np.vstack([np.asarray(start, dtype=float)[None, :2], waypoints])
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
-    drive = math.ceil(2.0 * length / (robot.v_max * robot.dt))
-    turns = waypoints.shape[0] * math.ceil(math.pi / (robot.omega_max * robot.dt))
-    return drive + turns + 10
+    steps = journey_steps(length, waypoints.shape[0], robot.dt, robot.v_max, robot.omega_max)
+    return min(math.ceil(steps), MAX_JOURNEY_STEPS) if math.isfinite(steps) else MAX_JOURNEY_STEPS
 
 
 def _check_seed(seed: object) -> int:

@@ -80,6 +80,35 @@ def _at_least(low: float, strict: bool = False) -> Callable[[Any], str | None]:
     return check
 
 
+#: The largest length (m) and the range of a prior std (m or rad) a config may give: beyond
+#: them the filter's covariances underflow or overflow in double precision.
+MAX_LENGTH = 1e6
+STD_RANGE = (1e-9, 1e6)
+#: TOML's integers are 64-bit signed.
+INT_RANGE = (-(2**63), 2**63 - 1)
+
+
+def _std(value: Any) -> str | None:
+    low, high = STD_RANGE
+    if value <= 0:
+        return "must be > 0.0"
+    return None if low <= value <= high else f"must lie in [{low:g}, {high:g}]"
+
+
+def _length(value: Any) -> str | None:
+    if value <= 0:
+        return "must be > 0.0"
+    return None if value <= MAX_LENGTH else f"must be <= {MAX_LENGTH:g}"
+
+
+def _path_component(value: Any) -> str | None:
+    """A run's name becomes a directory: one path component of safe characters."""
+    if re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}", value):
+        return None
+    return ("must be one path component of up to 100 letters, digits, '_', '-' or '.', "
+            "not starting with '.' or '-'")
+
+
 def _in_unit_interval(value: Any) -> str | None:
     return None if 0.0 < value <= 1.0 else "must lie in (0, 1]"
 
@@ -101,21 +130,21 @@ _DEG = math.pi / 180.0
 SCENARIO_KINDS: dict[str, dict[str, Key]] = {
     "fixed_horizon": {
         "landmark_prior_std": Key(2.0, "float", "prior std of each landmark coordinate, m",
-                                  check=_at_least(0.0, strict=True)),
+                                  check=_std),
         "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
-                                  check=_at_least(0.0, strict=True)),
+                                  check=_std),
         "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
-                                 check=_at_least(0.0, strict=True)),
+                                 check=_std),
     },
     "random_map": {
         "n_landmarks": Key(20, "int", "number of landmarks", check=_at_least(1)),
         "area": Key([30.0, 20.0], "floats", "width and height of the area, m", length=2),
         "map_prior_std": Key(1.0, "float", "prior map std per coordinate, m",
-                             check=_at_least(0.0, strict=True)),
+                             check=_std),
         "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
-                                  check=_at_least(0.0, strict=True)),
+                                  check=_std),
         "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
-                                 check=_at_least(0.0, strict=True)),
+                                 check=_std),
     },
 }
 
@@ -128,9 +157,9 @@ POLICY_KINDS: dict[str, dict[str, Key]] = {
     "relative": {
         "n_waypoints": Key(3, "int", "way-points per plan (K)", check=_at_least(1)),
         "max_distance": Key(10.0, "float", "largest distance between way-points, m",
-                            check=_at_least(0.0, strict=True)),
+                            check=_length),
         "min_distance": Key(1.0, "float", "smallest distance between way-points, m",
-                            check=_at_least(0.0, strict=True)),
+                            check=_length),
         "max_turn": Key(0.75 * math.pi, "float", "largest heading change, rad",
                         check=_at_least(0.0, strict=True)),
     },
@@ -194,7 +223,8 @@ SETTINGS_SECTIONS: dict[str, type] = {
 }
 
 TOP_LEVEL: dict[str, Key] = {
-    "name": Key("run", "str", "a name for the run"),
+    "name": Key("run", "str", "a name for the run (the directory runs/NAME)",
+                check=_path_component),
     "seed": Key(0, "int", "the run seed: every random stream is derived from it",
                 check=_at_least(0)),
     "trials": Key(1, "int", "independent trials (random maps are drawn per trial)",
@@ -397,6 +427,14 @@ def _describe(value: Any) -> str:
     return f"{value!r} ({kind})"
 
 
+def _float(path: str, value: int | float) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ConfigError(f"{path}: expected a finite number, got an integer of "
+                          f"{len(str(abs(value)))} digits") from None
+
+
 def _coerce(path: str, key: Key, value: Any) -> Any:
     """Check one value against its key; return it in canonical form."""
     if key.kind == "bool":
@@ -406,10 +444,12 @@ def _coerce(path: str, key: Key, value: Any) -> Any:
     if key.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"{path}: expected an integer, got {_describe(value)}")
+        if not INT_RANGE[0] <= value <= INT_RANGE[1]:
+            raise ConfigError(f"{path}: expected a 64-bit integer (TOML's range), got {value}")
     elif key.kind == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {_describe(value)}")
-        value = float(value)
+        value = _float(path, value)
         if not math.isfinite(value):
             raise ConfigError(f"{path}: expected a finite number, got {value!r}")
     elif key.kind == "str":
@@ -427,9 +467,10 @@ def _coerce(path: str, key: Key, value: Any) -> Any:
             raise ConfigError(
                 f"{path}: expected a list of {key.length} numbers, got {_describe(value)}"
             )
-        value = [float(v) for v in value]
-        if not all(math.isfinite(v) and v > 0 for v in value):
-            raise ConfigError(f"{path}: every entry must be a finite number > 0, got {value}")
+        value = [_float(path, v) for v in value]
+        if not all(math.isfinite(v) and 0 < v <= MAX_LENGTH for v in value):
+            raise ConfigError(f"{path}: every entry must be a finite number > 0 and <= "
+                              f"{MAX_LENGTH:g}, got {value}")
     elif key.kind == "box":
         ok = (
             isinstance(value, list)
@@ -445,9 +486,10 @@ def _coerce(path: str, key: Key, value: Any) -> Any:
             raise ConfigError(
                 f"{path}: expected [[x_min, x_max], [y_min, y_max]], got {_describe(value)}"
             )
-        value = [[float(v) for v in row] for row in value]
-        if not all(math.isfinite(lo) and math.isfinite(hi) and lo < hi for lo, hi in value):
-            raise ConfigError(f"{path}: each row must be [low, high] with low < high, got {value}")
+        value = [[_float(path, v) for v in row] for row in value]
+        if not all(-MAX_LENGTH <= lo < hi <= MAX_LENGTH for lo, hi in value):
+            raise ConfigError(f"{path}: each row must be [low, high] with low < high, both in "
+                              f"[-{MAX_LENGTH:g}, {MAX_LENGTH:g}], got {value}")
     if key.check is not None:
         problem = key.check(value)
         if problem:
@@ -609,10 +651,9 @@ def split_variants(raw: Mapping[str, Any]) -> list[tuple[str, RunConfig]] | None
     out: list[tuple[str, RunConfig]] = []
     for i, variant in enumerate(variants):
         name = variant.get("name")
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        if not isinstance(name, str) or _path_component(name):
             raise ConfigError(
-                f"variants[{i}].name: must be a name of letters, digits, '_', '-' or '.', "
-                f"got {_describe(name)}"
+                f"variants[{i}].name: {_path_component('')}, got {_describe(name)}"
             )
         if name in (n for n, _ in out):
             raise ConfigError(f"variants[{i}].name: {name!r} is used twice")

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import threadpoolctl
 
+from activepolicy.exceptions import MissingExtraError
 from activepolicy.planning import (
     Evaluation,
     FixedEndpoints,
@@ -42,7 +43,7 @@ from activepolicy.planning import (
     run_trial,
 )
 from activepolicy.runs import config as config_module
-from activepolicy.runs import provenance, records, rundir
+from activepolicy.runs import limits, provenance, records, rundir
 from activepolicy.runs.config import RunConfig
 from activepolicy.runs.progress import Progress
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
@@ -453,7 +454,35 @@ def _backend(backend: str, address: str | None) -> Iterator[None]:
             yield
 
 
-@rundir.exclusive
+def _check_arguments(arguments: dict[str, Any]) -> None:
+    """What :func:`run` refuses before it touches its directory."""
+    limits.check(config_module.resolve(arguments["cfg"]))
+    if arguments["jobs"] < 1:
+        raise ValueError(f"jobs must be >= 1, got {arguments['jobs']}")
+    if arguments["backend"] not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {arguments['backend']!r}")
+    _check_backend(arguments["backend"])
+
+
+def _check_backend(backend: str) -> None:
+    """Refuse a Dask or Ray backend whose package is not installed, saying what to install."""
+    import importlib.util
+
+    module = {"dask": "dask.distributed", "ray": "ray.util.joblib"}.get(backend)
+    if module is None:
+        return
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except ImportError:  # a missing parent package
+        found = False
+    if not found:
+        package = {"dask": "'dask[distributed]'", "ray": "ray"}[backend]
+        raise MissingExtraError(f"--backend {backend} needs the {backend} package: pip install "
+                                f"{package} (or pip install '.[{backend}]' in a checkout of "
+                                "activepolicy)")
+
+
+@rundir.exclusive(_check_arguments)
 def run(
     cfg: RunConfig | Mapping[str, Any],
     out: str | Path | None = None,

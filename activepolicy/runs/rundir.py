@@ -123,20 +123,31 @@ def locked(out: str | os.PathLike) -> Iterator[Path]:
         os.close(fd)  # closing the descriptor releases the lock
 
 
-def exclusive(func: F) -> F:
-    """Run ``func`` holding the lock of the run directory its ``out`` argument names."""
-    signature = inspect.signature(func)
+def exclusive(check: Callable[[dict[str, Any]], None] | None = None) -> Callable[[F], F]:
+    """Run the decorated function holding the lock of the directory its ``out`` names.
 
-    @functools.wraps(func)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        bound = signature.bind(*args, **kwargs)
-        out = bound.arguments.get("out")
-        if out is None:
-            return func(*args, **kwargs)
-        with locked(out):
-            return func(*args, **kwargs)
+    ``check``, given the call's arguments by name, runs first: what it refuses leaves no
+    directory behind.
+    """
 
-    return wrapper  # type: ignore[return-value]
+    def decorate(func: F) -> F:
+        signature = inspect.signature(func)
+
+        @functools.wraps(func)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            bound = signature.bind(*args, **kwargs)
+            bound.apply_defaults()
+            if check is not None:
+                check(dict(bound.arguments))
+            out = bound.arguments.get("out")
+            if out is None:
+                return func(*args, **kwargs)
+            with locked(out):
+                return func(*args, **kwargs)
+
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
 
 
 # ----------------------------------------------------------------------------------------------

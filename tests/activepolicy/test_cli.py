@@ -521,3 +521,39 @@ def test_every_log_row_says_what_it_is(finished_run):
     assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
                       + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
                          "validation: straight path", "validation: best initial design"])
+
+
+def _tree(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("name", ["/abs/path", "../../x", ""])
+def test_a_name_that_is_not_one_path_component_is_refused(tmp_path, name):
+    work = tmp_path / "work"
+    work.mkdir()
+    path = work / "named.toml"
+    path.write_text(toml_text(small_raw(name=name.replace("/abs", str(tmp_path / "abs")))),
+                    encoding="utf-8")
+    before = _tree(tmp_path)
+    assert_one_line_error(activepolicy("run", path, cwd=work), "name: must be one path component")
+    assert _tree(tmp_path) == before
+
+
+def test_a_variant_named_dot_dot_is_refused(tmp_path):
+    path = tmp_path / "variants.toml"
+    path.write_text(toml_text({**small_raw(), "variants": [{"name": ".."}]}), encoding="utf-8")
+    before = _tree(tmp_path)
+    assert_one_line_error(activepolicy("run", path, "--out", tmp_path / "out", cwd=tmp_path),
+                          "variants[0].name: must be one path component")
+    assert _tree(tmp_path) == before
+
+
+def test_a_backend_that_is_not_installed_is_refused_before_the_directory(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(toml_text(small_raw()), encoding="utf-8")
+    without_ray = ("import sys; sys.modules['ray'] = None; from activepolicy import cli; "
+                   "sys.exit(cli.main(sys.argv[1:]))")
+    proc = activepolicy("run", path, "--out", tmp_path / "out", "--backend", "ray", cwd=tmp_path,
+                        command=(sys.executable, "-c", without_ray))
+    assert_one_line_error(proc, "--backend ray", "pip install ray")
+    assert not (tmp_path / "out").exists()

@@ -386,3 +386,40 @@ def test_load_reports_bad_keys_too(tmp_path):
     path.write_text("[optimizer]\nacquisition = 'foo'\n", encoding="utf-8")
     with pytest.raises(ConfigError, match=r"^optimizer\.acquisition: expected one of"):
         load(path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Names that become paths, and values that pass the types but not the arithmetic
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["/abs/path", "../../x", "", ".", "..", "a/b", "x\0y",
+                                  "cost $\\undefinedcommand$", ".hidden", "-rf", "a" * 101])
+def test_a_name_is_one_safe_path_component(name):
+    with pytest.raises(ConfigError) as info:
+        resolve({"name": name})
+    message = str(info.value)
+    assert message.startswith("name: must be one path component") and "\n" not in message
+    with pytest.raises(ConfigError, match=r"^variants\[0\]\.name: must be one path component"):
+        config.split_variants({"variants": [{"name": name}]})
+
+
+def test_names_of_safe_characters_are_kept():
+    for name in ("run", "exploration_olfc3", "v1.2-b", "_x"):
+        assert resolve({"name": name})["name"] == name
+
+
+@pytest.mark.parametrize(("raw", "start"), [
+    ({"scenario": {"landmark_prior_std": 1e-300}}, "scenario.landmark_prior_std: must lie in"),
+    ({"scenario": {"landmark_prior_std": 1e200}}, "scenario.landmark_prior_std: must lie in"),
+    ({"scenario": {"kind": "random_map", "map_prior_std": 1e-12}},
+     "scenario.map_prior_std: must lie in"),
+    ({"policy": {"box": [[-1e308, 1e308], [-1.0, 1.0]]}}, "policy.box: each row must be"),
+    ({"scenario": {"kind": "random_map", "area": [1e308, 1.0]}}, "scenario.area: every entry"),
+    ({"seed": 2**64}, "seed: expected a 64-bit integer"),
+    ({"trials": -(2**63) - 1}, "trials: expected a 64-bit integer"),
+    ({"scenario": {"landmark_prior_std": 10**400}}, "scenario.landmark_prior_std: expected a "
+                                                   "finite number"),
+])
+def test_values_that_would_crash_later_are_config_errors(raw, start):
+    with pytest.raises(ConfigError) as info:
+        resolve(raw)
+    assert str(info.value).startswith(start), str(info.value)
