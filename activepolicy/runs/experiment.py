@@ -534,7 +534,7 @@ def run(
         _prepare(out_path, text, resume, force, cfg.trials)
         if resume:
             evaluations = records.read_evaluations(out_path / records.EVALUATIONS_FILE,
-                                                   repair=True)
+                                                   repair=True, check=True)
     # Logged successes are reused; logged failures are tried again (they may have been
     # transient, and a deterministic one fails again the same way).
     cache: dict[int, dict] = defaultdict(dict)
@@ -599,7 +599,7 @@ def run(
         return RunResult(cfg, summary, tuple(trials), None, time.perf_counter() - clock)
 
     trials = records.list_trials(out_path)
-    all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE)
+    all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE, check=True)
     summary = summarise(cfg, trials, all_evals)
     records.write_json(out_path / records.SUMMARY_FILE, summary)
     _write_timing(out_path, all_evals)

@@ -49,6 +49,7 @@ __all__ = [
     "write_json",
     "read_json",
     "read_evaluations",
+    "read_summary",
     "write_trial",
     "read_trial",
     "trial_path",
@@ -216,8 +217,13 @@ def _fsync_folder(folder: Path) -> None:
         os.close(fd)
 
 
-def read_evaluations(path: str | os.PathLike, repair: bool = False) -> list[dict]:
+def read_evaluations(path: str | os.PathLike, repair: bool = False,
+                     check: bool = False) -> list[dict]:
     """Read the evaluation log, dropping a torn last line.
+
+    With ``check=True`` each record must also be an evaluation record (integer ``trial``,
+    ``plan`` and ``index``, string ``role`` and ``status``, a number or null ``cost``), else
+    :class:`RecordsError` names the line: what the run, its summary and its views rely on.
 
     A last line without its newline (the write was cut by a kill) is dropped with a
     :class:`TornRecordWarning`; with ``repair=True`` it is also cut from the file so that new
@@ -255,8 +261,42 @@ def read_evaluations(path: str | os.PathLike, repair: bool = False) -> list[dict
             raise RecordsError(f"{path}: line {line_no} is not valid JSON ({err})") from None
         if not isinstance(record, dict):
             raise RecordsError(f"{path}: line {line_no} is not a JSON object")
+        problem = _record_problem(record) if check else None
+        if problem is not None:
+            raise RecordsError(f"{path}: line {line_no} is not an evaluation record ({problem})")
         records.append(record)
     return records
+
+
+def _record_problem(record: Mapping[str, Any]) -> str | None:
+    """What is wrong with a log record that parsed as a JSON object, or None."""
+    for key in ("trial", "plan", "index"):
+        value = record.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            return f"{key!r} must be an integer >= 0, got {value!r}"
+    for key in ("role", "status"):
+        if not isinstance(record.get(key), str):
+            return f"{key!r} must be a string, got {record.get(key)!r}"
+    for key in ("cost", "seconds"):
+        value = record.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            return f"{key!r} must be a number or null, got {value!r}"
+    if record["status"] == "ok" and record.get("cost") is None:
+        return "a record with status 'ok' must have a cost"
+    return None
+
+
+def read_summary(path: str | os.PathLike) -> dict:
+    """Read a run's ``summary.json``, refusing one that is not a summary (RecordsError)."""
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise RecordsError(f"{path}: not a run summary (a JSON {type(data).__name__}, "
+                           "expected an object)")
+    for key, kind in (("name", str), ("trials", list), ("aggregate", dict)):
+        if not isinstance(data.get(key), kind):
+            raise RecordsError(f"{path}: not a run summary ({key!r} must be a "
+                               f"{kind.__name__}, got {data.get(key)!r})")
+    return data
 
 
 # --------------------------------------------------------------------------------------------

@@ -32,7 +32,7 @@ def comparison_table(run_dirs: Sequence[str | Path]) -> str:
     ]
     for d in run_dirs:
         d = Path(d)
-        summary = records.read_json(d / records.SUMMARY_FILE)
+        summary = records.read_summary(d / records.SUMMARY_FILE)
         agg = summary["aggregate"]
         timing_path = d / records.TIMING_FILE
         per_plan = None
@@ -51,17 +51,30 @@ def comparison_table(run_dirs: Sequence[str | Path]) -> str:
     return "\n".join(rows) + "\n"
 
 
+def _labels(run_dirs: Sequence[str | Path], names: list[str]) -> list[str]:
+    """One distinct label per run: its name, then its directory, then its path if still shared.
+
+    Two runs of one config (say, two seeds) share a name; a/run and b/run share a directory name.
+    """
+    labels = [name if names.count(name) == 1 else f"{name} ({Path(d).name})"
+              for d, name in zip(run_dirs, names, strict=True)]
+    labels = [label if labels.count(label) == 1 else f"{name} ({d})"
+              for d, name, label in zip(run_dirs, names, labels, strict=True)]
+    # The same directory given twice: number the repeats.
+    return [label if labels[:i].count(label) == 0 else f"{label} #{labels[:i].count(label) + 1}"
+            for i, label in enumerate(labels)]
+
+
 def write_comparison(run_dirs: Sequence[str | Path], prefix: str | Path) -> tuple[Path, Path]:
     """Write ``PREFIX.md`` (the table) and ``PREFIX.png`` (uncertainty against steps)."""
     table = Path(f"{prefix}.md")  # appended, not with_suffix: "runs/exp.v2" keeps its ".v2"
     figure = Path(f"{prefix}.png")
     table.parent.mkdir(parents=True, exist_ok=True)
     records.atomic_write_text(table, comparison_table(run_dirs))
-    names = [records.read_json(Path(d) / records.SUMMARY_FILE)["name"] for d in run_dirs]
+    names = [records.read_summary(Path(d) / records.SUMMARY_FILE)["name"] for d in run_dirs]
+    labels = _labels(run_dirs, names)
     curves = {}
-    for d, name in zip(run_dirs, names, strict=True):
-        # Two runs of one config (say, two seeds) share a name: label them by directory.
-        label = name if names.count(name) == 1 else f"{name} ({Path(d).name})"
+    for d, label in zip(run_dirs, labels, strict=True):
         curves[label] = plots.run_curves(d)
     plots.plot_uncertainty(curves, figure)
     return table, figure

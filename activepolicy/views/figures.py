@@ -195,7 +195,7 @@ def make_figures(run_dir: str | Path) -> list[Path]:
     trials = records.list_trials(run_dir)
     if not trials:
         raise records.RecordsError(f"{run_dir}: no trial records in {records.TRIALS_DIR}/")
-    evaluations = records.read_evaluations(run_dir / records.EVALUATIONS_FILE)
+    evaluations = records.read_evaluations(run_dir / records.EVALUATIONS_FILE, check=True)
     written = [
         plot_cost(evaluations, run_dir / "cost.png", f"{cfg.name}: cost against iteration"),
         plot_world(trials[0], evaluations, run_dir / "world.png", cfg.scenario.sensor,

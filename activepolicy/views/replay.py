@@ -171,7 +171,10 @@ def ordered_evaluations(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, l
     does not depend on how the records of parallel trials interleave in the log.
     """
     by_trial: dict[int, list[dict]] = defaultdict(list)
-    for e in evaluations:
+    # A key logged twice (a failure retried on resume): the last try, as in the summary.
+    latest = {(int(e["trial"]), int(e["plan"]), str(e["role"]), int(e["index"])): e
+              for e in evaluations}
+    for e in latest.values():
         by_trial[int(e["trial"])].append(dict(e))
 
     def key(e: Mapping[str, Any]) -> tuple[int, int, int, int]:
@@ -547,7 +550,8 @@ def write_recording(run_dir: str | os.PathLike) -> Path:
     trials = records.list_trials(run_dir)
     if not trials:
         raise records.RecordsError(f"{run_dir}: no trial records in {records.TRIALS_DIR}/")
-    by_trial = ordered_evaluations(records.read_evaluations(run_dir / records.EVALUATIONS_FILE))
+    by_trial = ordered_evaluations(records.read_evaluations(run_dir / records.EVALUATIONS_FILE,
+                                                               check=True))
 
     out = run_dir / RECORDING_FILE
     rec = rr.RecordingStream(application_id=APPLICATION_ID, recording_id=recording_id(run_dir),

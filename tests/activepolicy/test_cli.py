@@ -557,3 +557,51 @@ def test_a_backend_that_is_not_installed_is_refused_before_the_directory(tmp_pat
                         command=(sys.executable, "-c", without_ray))
     assert_one_line_error(proc, "--backend ray", "pip install ray")
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("line", "problem"), [
+    (b"{}", "'trial' must be an integer"),
+    (b'{"trial": 0, "plan": 0, "index": 0, "role": "search"}', "'status' must be a string"),
+    (b'{"trial": "zero", "plan": 0, "index": 0, "role": "search", "status": "ok"}',
+     "'trial' must be an integer"),
+])
+def test_a_log_line_that_is_json_but_not_a_record_is_one_line(finished_run, tmp_path, line,
+                                                              problem):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    log = run / records.EVALUATIONS_FILE
+    n = log.read_bytes().count(b"\n")
+    log.write_bytes(log.read_bytes() + line + b"\n")
+    assert_one_line_error(activepolicy("plot", run, cwd=tmp_path),
+                          str(log), f"line {n + 1}", problem)
+
+
+def test_a_trial_file_with_inconsistent_arrays_is_one_line(finished_run, tmp_path):
+    import numpy as np
+
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    path = records.trial_path(run, 0)
+    with np.load(path) as data:
+        arrays = dict(data)
+    arrays["estimates"] = arrays["estimates"][:-1]
+    np.savez(path, **arrays)
+    assert_one_line_error(activepolicy("plot", run, cwd=tmp_path), str(path), "estimates")
+
+
+def test_compare_of_a_summary_that_is_a_list_is_one_line(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    (run / records.SUMMARY_FILE).write_text("[1, 2]\n", encoding="utf-8")
+    assert_one_line_error(activepolicy("compare", run, finished_run["out"], cwd=tmp_path),
+                          str(run / records.SUMMARY_FILE), "not a run summary")
+
+
+def test_compare_labels_runs_of_one_name_and_one_folder_name_apart(finished_run, tmp_path):
+    from activepolicy.views import compare
+
+    a, b = tmp_path / "a" / "out", tmp_path / "b" / "out"
+    for d in (a, b):
+        shutil.copytree(finished_run["out"], d)
+    labels = compare._labels([a, b, a], ["quickstart"] * 3)
+    assert len(set(labels)) == 3 and str(a) in labels[0] and str(b) in labels[1]
