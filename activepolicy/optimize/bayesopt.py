@@ -150,6 +150,12 @@ def _validate_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(f"bounds must have shape (d, 2) with d >= 1, got shape {box.shape}")
     if not np.all(np.isfinite(box)):
         raise ValueError(f"bounds must be finite, got {box.tolist()}")
+    with np.errstate(over="ignore"):
+        wide = ~np.isfinite(box[:, 1] - box[:, 0])
+    if wide.any():
+        row = int(np.flatnonzero(wide)[0])
+        raise ValueError(f"bounds must have a finite width high - low, got row {row} = "
+                         f"{box[row].tolist()}")
     bad = np.flatnonzero(box[:, 1] <= box[:, 0])
     if bad.size:
         raise ValueError(

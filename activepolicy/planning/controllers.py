@@ -13,6 +13,7 @@ with an *approaching* horizon the end is fixed and each plan has one way-point f
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -230,7 +231,12 @@ def run_trial(
             if drive_all:
                 break
             n_free -= 1
-        if taken == 0:  # the robot could not move towards its plan: stop rather than spin
+        if taken == 0 and controller.horizon != "approaching":
+            # The robot could not move towards its plan: stop rather than spin. (An approaching
+            # horizon goes on: its first way-point was within reach, and the next plan is
+            # shorter, so the loop ends.)
+            warnings.warn(f"trial {trial}: the robot did not move towards plan {len(plans) - 1} "
+                          f"at step {real.steps}; the trial ends there", stacklevel=2)
             break
     return TrialResult(
         trial=trial,

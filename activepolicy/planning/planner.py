@@ -109,6 +109,10 @@ class OptimizerSettings:
     final_samples: int = 0
 
     def __post_init__(self) -> None:
+        for name in ("n_calls", "n_init", "q"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
         if self.n_init < 1:
             raise ValueError(f"n_init must be >= 1, got {self.n_init}")
         if self.n_calls < self.n_init:

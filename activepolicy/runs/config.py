@@ -681,6 +681,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: is a directory, not a config file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: cannot read the config file ({err})") from None
+    if text.startswith("\ufeff"):
+        raise ConfigError(f"{path}: starts with a UTF-8 byte-order mark (BOM), which TOML does "
+                          "not allow; save the file as UTF-8 without a BOM")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:

@@ -21,6 +21,7 @@ resumed run ends with the same ``summary.json`` as one that was never interrupte
 from __future__ import annotations
 
 import contextlib
+import os
 import time
 import warnings
 from collections import defaultdict
@@ -233,7 +234,7 @@ class JoblibBatch:
 
 def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                   cache: Mapping | None = None, progress: Any = None,
-                  batch_evaluator: Any = None) -> TrialResult:
+                  batch_evaluator: Any = None, owner: int | None = None) -> TrialResult:
     """Run trial ``trial`` of a resolved config, logging to ``out`` and saving its record.
 
     ``batch_evaluator`` (e.g. :class:`JoblibBatch`) evaluates the q points of each batch
@@ -245,6 +246,7 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
 
     def on_evaluation(evaluation: Evaluation) -> None:
         row = evaluation.to_record()
+        rundir.end_if_orphaned(owner)
         if log is not None:
             log.append(row)
         if progress is not None:
@@ -271,6 +273,7 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                                                 on_evaluation)))
     wall = time.perf_counter() - start
     if out is not None:
+        rundir.end_if_orphaned(owner)
         records.write_trial(out, _identified(_to_record(result, scenario), cfg, result))
         records.write_json(Path(out) / records.TRIALS_DIR / f"timing_{trial:03d}.json",
                            {"trial": trial, "seconds": wall,
@@ -577,7 +580,8 @@ def run(
             with _backend(backend, address), reporter.sink(processes=True) as sink:
                 parallel = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")
                 for result in parallel(
-                    joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}), sink)
+                    joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}), sink,
+                                                  owner=os.getpid())
                     for k in pending
                 ):
                     in_memory[result.trial] = result

@@ -143,9 +143,14 @@ class Progress:
         if not processes:
             yield self.evaluation
             return
-        import multiprocessing
+        import os
+        from multiprocessing.managers import SyncManager
 
-        with multiprocessing.Manager() as manager:
+        from activepolicy.runs.rundir import watch_owner
+
+        manager = SyncManager()
+        manager.start(watch_owner, (os.getpid(),))  # it ends with this process, killed or not
+        with manager:
             events = manager.Queue()
             stop = threading.Event()
 

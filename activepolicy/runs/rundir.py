@@ -41,6 +41,8 @@ __all__ = [
     "run_files",
     "remove_run_files",
     "remove_temporaries",
+    "end_if_orphaned",
+    "watch_owner",
 ]
 
 LOCK_FILE = ".lock"
@@ -148,6 +150,36 @@ def exclusive(check: Callable[[dict[str, Any]], None] | None = None) -> Callable
         return wrapper  # type: ignore[return-value]
 
     return decorate
+
+
+def end_if_orphaned(owner: int | None) -> None:
+    """End this worker process if the run ``owner`` (a process id) that started it has died.
+
+    A worker of a run killed outright (SIGKILL: no handler runs) would otherwise go on
+    computing and writing into a directory that the run's ``--resume`` now holds. Called before
+    each record a worker writes; a no-op in the run's own process.
+    """
+    if owner is None or owner == os.getpid():
+        return
+    try:
+        os.kill(owner, 0)
+    except ProcessLookupError:
+        os._exit(70)  # no clean-up: nothing of this worker's must reach the run directory
+    except PermissionError:  # pragma: no cover - a process of another user took the id
+        os._exit(70)
+
+
+def watch_owner(owner: int, interval: float = 0.5) -> None:
+    """End this helper process (a queue's manager, say) soon after process ``owner`` dies."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval)
+            end_if_orphaned(owner)
+
+    threading.Thread(target=watch, name="watch-owner", daemon=True).start()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -512,3 +512,8 @@ def test_random_search_skips_non_finite_costs_only_when_asked():
     assert np.array_equal(skipping.ask(), RandomSearch(BOX, seed=0).ask(n_points=3)[2])
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
         RandomSearch(BOX, seed=-1)
+
+
+def test_bounds_whose_width_overflows_are_refused():
+    with pytest.raises(ValueError, match="finite width"):
+        BayesianOptimizer([(-1e308, 1e308)])

@@ -341,3 +341,12 @@ def test_run_trial_gives_each_plans_final_stage_a_seed_of_its_own():
     assert len(seeds) == 2 and seeds[0] != seeds[1]  # the search's cost, then the final one
     finals = [e for e in result.plans[0].evaluations if e.role == "final"]
     assert len(finals) == 2 and made[1].calls == 2
+
+
+@pytest.mark.parametrize("changes", [{"n_calls": 12.5}, {"q": 1.5}, {"n_init": True}])
+def test_optimizer_counts_must_be_integers(changes):
+    from activepolicy.planning import OptimizerSettings
+
+    name = next(iter(changes))
+    with pytest.raises(ValueError, match=f"^{name} must be an integer"):
+        OptimizerSettings(**changes)

@@ -423,3 +423,10 @@ def test_values_that_would_crash_later_are_config_errors(raw, start):
     with pytest.raises(ConfigError) as info:
         resolve(raw)
     assert str(info.value).startswith(start), str(info.value)
+
+
+def test_a_byte_order_mark_is_named(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfname = 'x'\n")
+    with pytest.raises(ConfigError, match=r"byte-order mark \(BOM\)"):
+        read_toml(path)

@@ -383,3 +383,32 @@ def test_read_trial_missing_array(tmp_path):
     np.savez(path, trial=np.array(0))
     with pytest.raises(RecordsError, match="not a readable trial record"):
         read_trial(path)
+
+
+def test_a_full_disk_names_the_file(tmp_path, monkeypatch):
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    log = EvaluationLog(tmp_path / records.EVALUATIONS_FILE)
+    monkeypatch.setattr(os, "write", full)
+    with pytest.raises(OSError, match="evaluations.jsonl") as info:
+        log.append({"trial": 0})
+    assert info.value.errno == errno.ENOSPC
+    monkeypatch.undo()
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match="summary.json"):
+        records.write_json(tmp_path / records.SUMMARY_FILE, {"name": "x"})
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_log_record_with_the_wrong_fields_names_its_line(tmp_path):
+    path = tmp_path / records.EVALUATIONS_FILE
+    good = '{"trial": 0, "plan": 0, "index": 0, "role": "search", "status": "ok", "cost": 1.0}'
+    for bad, problem in (("{}", "'trial'"), ('{"trial": 0, "plan": 0, "index": 0, '
+                                             '"role": "search"}', "'status'"),
+                         (good.replace("0,", '"zero",', 1), "'trial'")):
+        path.write_text(f"{good}\n{bad}\n", encoding="utf-8")
+        with pytest.raises(RecordsError, match=f"line 2 is not an evaluation record .*{problem}"):
+            read_evaluations(path, check=True)

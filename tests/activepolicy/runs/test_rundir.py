@@ -296,3 +296,58 @@ def test_a_kill_leaves_no_temporary_files_after_a_resume(configs, tmp_path):
         experiment.run(config.load(configs["a"]), out=out, resume=True)
     assert not any(path.exists() for path in stale)
     assert (out / ".my.tmp").exists()
+
+
+# ----------------------------------------------------------------------------------------------
+# Workers end with their run
+# ----------------------------------------------------------------------------------------------
+def _children(pid: int) -> set[int]:
+    found = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.add(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_workers_stop_writing_when_their_run_is_killed(tmp_path):
+    slow = tmp_path / "slow.toml"
+    slow.write_text(TINY.format(seed=5, trials=6).replace("n_samples = 2", "n_samples = 20")
+                    .replace("n_calls = 3", "n_calls = 8"), encoding="utf-8")
+    out = tmp_path / "run"
+    log = out / records.EVALUATIONS_FILE
+    proc = subprocess.Popen([sys.executable, "-m", "activepolicy", "run", str(slow), "--out",
+                             str(out), "--jobs", "2", "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if log.exists() and log.read_bytes().count(b"\n") >= 2:
+                break
+            time.sleep(0.01)
+        workers = {p for child in _children(proc.pid) for p in (child, *_children(child))}
+        proc.kill()
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert workers, "no worker processes were seen"
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(p) for p in workers):
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in workers)
+    size = log.stat().st_size
+    time.sleep(1.0)
+    assert log.stat().st_size == size
