@@ -9,6 +9,8 @@ Layout of a run directory ``DIR``::
     DIR/timing.json            wall times (kept apart so that summary.json is reproducible)
     DIR/*.png                  figures, redrawn from the files above by ``activepolicy plot DIR``
     DIR/replay.rrd             the rerun recording
+    DIR/manifest.json          every file above that the tool may write (what --force deletes)
+    DIR/.lock                  held by the live run (:mod:`activepolicy.runs.rundir`)
 
 Everything but the evaluation log is written atomically (write to a temporary file in the same
 folder, then rename), so a killed run never leaves a half-written summary or figure. The log is
