@@ -527,7 +527,7 @@ def _tree(folder: Path) -> list[str]:
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
 
-@pytest.mark.parametrize("name", ["/abs/path", "../../x", ""])
+@pytest.mark.parametrize("name", ["/abs/path"])  # the others: test_config.py, by the API
 def test_a_name_that_is_not_one_path_component_is_refused(tmp_path, name):
     work = tmp_path / "work"
     work.mkdir()
@@ -559,9 +559,7 @@ def test_a_backend_that_is_not_installed_is_refused_before_the_directory(tmp_pat
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize(("line", "problem"), [
-    (b"{}", "'trial' must be an integer"),
-    (b'{"trial": 0, "plan": 0, "index": 0, "role": "search"}', "'status' must be a string"),
+@pytest.mark.parametrize(("line", "problem"), [  # the others: test_records.py, by the API
     (b'{"trial": "zero", "plan": 0, "index": 0, "role": "search", "status": "ok"}',
      "'trial' must be an integer"),
 ])

@@ -173,7 +173,7 @@ def test_variants_merge_their_changes_into_the_rest_of_the_file():
 
 @pytest.mark.parametrize("variants, message", [
     ("variants = 3", "variants: must be a non-empty array"),
-    ('[[variants]]\nname = "a b"', "variants[0].name: must be a name"),
+    ('[[variants]]\nname = "a b"', "variants[0].name: must be one path component"),
     ('[[variants]]\nname = "a"\n[[variants]]\nname = "a"', "variants[1].name: 'a' is used twice"),
     ('[[variants]]\nname = "a"\ncost = { n_samples = 0 }',
      "variants[0] (a): cost.n_samples: must be >= 1"),
@@ -350,3 +350,24 @@ def test_optimizer_counts_must_be_integers(changes):
     name = next(iter(changes))
     with pytest.raises(ValueError, match=f"^{name} must be an integer"):
         OptimizerSettings(**changes)
+
+
+def test_an_approaching_olfc_plan_whose_first_way_point_is_in_reach_goes_on():
+    """Every first way-point lies within reach_radius: nothing is driven, the horizon shrinks."""
+    scenario = random_exploration_map(np.random.default_rng(4), n_landmarks=4, area=(15, 10))
+    assert scenario.robot.reach_radius > 0.3
+    policy = RelativeWaypoints(n_waypoints=3, max_distance=0.3, min_distance=0.1)
+
+    def make_cost(seed):
+        return AMSECost(scenario, n_samples=2, seed=seed)
+
+    settings = OptimizerSettings(n_calls=3, n_init=2, final_candidates=0)
+    approaching = run_trial(scenario, policy, make_cost, settings,
+                            ControllerSettings(kind="olfc", horizon="approaching",
+                                               total_steps=20), seed=5, trial=0)
+    assert len(approaching.plans) == 3
+    with pytest.warns(UserWarning, match="did not move towards plan 0"):
+        receding = run_trial(scenario, policy, make_cost, settings,
+                             ControllerSettings(kind="olfc", horizon="receding", total_steps=20),
+                             seed=5, trial=0)
+    assert len(receding.plans) == 1
