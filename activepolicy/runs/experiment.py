@@ -21,7 +21,7 @@ resumed run ends with the same ``summary.json`` as one that was never interrupte
 from __future__ import annotations
 
 import contextlib
-import shutil
+import os
 import time
 import warnings
 from collections import defaultdict
@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import threadpoolctl
 
+from activepolicy.exceptions import MissingExtraError
 from activepolicy.planning import (
     Evaluation,
     FixedEndpoints,
@@ -43,7 +44,7 @@ from activepolicy.planning import (
     run_trial,
 )
 from activepolicy.runs import config as config_module
-from activepolicy.runs import provenance, records
+from activepolicy.runs import limits, provenance, records, rundir
 from activepolicy.runs.config import RunConfig
 from activepolicy.runs.progress import Progress
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
@@ -78,9 +79,7 @@ VALIDATION_LABELS = ("validation: chosen plan", "validation: straight path",
                      "validation: best initial design")
 
 
-class RunDirectoryError(ValueError):
-    """The output directory holds results that this run must not overwrite."""
-
+RunDirectoryError = rundir.RunDirectoryError
 
 @dataclass(frozen=True)
 class RunResult:
@@ -237,7 +236,7 @@ class JoblibBatch:
 
 def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                   cache: Mapping | None = None, progress: Any = None,
-                  batch_evaluator: Any = None) -> TrialResult:
+                  batch_evaluator: Any = None, owner: int | None = None) -> TrialResult:
     """Run trial ``trial`` of a resolved config, logging to ``out`` and saving its record.
 
     ``batch_evaluator`` (e.g. :class:`JoblibBatch`) evaluates the q points of each batch
@@ -249,6 +248,7 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
 
     def on_evaluation(evaluation: Evaluation) -> None:
         row = evaluation.to_record()
+        rundir.end_if_orphaned(owner)
         if log is not None:
             log.append(row)
         if progress is not None:
@@ -275,11 +275,21 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                                                 on_evaluation)))
     wall = time.perf_counter() - start
     if out is not None:
-        records.write_trial(out, _to_record(result, scenario))
+        rundir.end_if_orphaned(owner)
+        records.write_trial(out, _identified(_to_record(result, scenario), cfg, result))
         records.write_json(Path(out) / records.TRIALS_DIR / f"timing_{trial:03d}.json",
                            {"trial": trial, "seconds": wall,
                             "plans": len(result.plans)})
     return result
+
+
+def _identified(record: records.TrialRecord, cfg: RunConfig,
+                result: TrialResult) -> records.TrialRecord:
+    """The record stamped with its run's identity and the number of log records it made."""
+    rows = [e.to_record() for p in result.plans for e in p.evaluations]
+    rows += [e.to_record() for e in result.baselines]
+    return replace(record, run_id=records.run_identity(config_module.dumps(cfg)),
+                   n_records=len({_key(e) for e in rows}))
 
 
 def _to_record(result: TrialResult, scenario: Scenario) -> records.TrialRecord:
@@ -419,13 +429,13 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
 # ----------------------------------------------------------------------------------------------
 # The run
 # ----------------------------------------------------------------------------------------------
-_RESULT_FILES = (records.EVALUATIONS_FILE, records.SUMMARY_FILE, records.TIMING_FILE)
 
 
-def _prepare(out: Path, text: str, resume: bool, force: bool) -> None:
+def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -> None:
     config_path = out / records.CONFIG_FILE
     if out.exists() and not out.is_dir():
         raise RunDirectoryError(f"{out}: exists and is not a directory")
+    rundir.remove_temporaries(out)
     has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()
     if has_results and not force and not config_path.exists():
         raise RunDirectoryError(
@@ -444,14 +454,13 @@ def _prepare(out: Path, text: str, resume: bool, force: bool) -> None:
                 f"{out}: already holds results of this config; pass --resume to continue "
                 "them, or --force to start again"
             )
-    if force and has_results:
-        for name in (*_RESULT_FILES, records.CONFIG_FILE, "replay.rrd"):
-            with contextlib.suppress(FileNotFoundError):
-                (out / name).unlink()
-        shutil.rmtree(out / records.TRIALS_DIR, ignore_errors=True)
-        for png in out.glob("*.png"):
-            png.unlink()
+    listed = rundir.read_manifest(out) if out.is_dir() else None
+    if force and (has_results or listed is not None):
+        rundir.remove_run_files(out)
+        listed = None
     out.mkdir(parents=True, exist_ok=True)
+    # The manifest before any file it lists, so that a later --force may always remove them.
+    rundir.write_manifest(out, {*(listed or ()), *rundir.run_files(trials)})
     records.atomic_write_text(config_path, text)
 
 
@@ -486,6 +495,35 @@ def _backend(backend: str, address: str | None) -> Iterator[None]:
             yield
 
 
+def _check_arguments(arguments: dict[str, Any]) -> None:
+    """What :func:`run` refuses before it touches its directory."""
+    limits.check(config_module.resolve(arguments["cfg"]))
+    if arguments["jobs"] < 1:
+        raise ValueError(f"jobs must be >= 1, got {arguments['jobs']}")
+    if arguments["backend"] not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {arguments['backend']!r}")
+    _check_backend(arguments["backend"])
+
+
+def _check_backend(backend: str) -> None:
+    """Refuse a Dask or Ray backend whose package is not installed, saying what to install."""
+    import importlib.util
+
+    module = {"dask": "dask.distributed", "ray": "ray.util.joblib"}.get(backend)
+    if module is None:
+        return
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except ImportError:  # a missing parent package
+        found = False
+    if not found:
+        package = {"dask": "'dask[distributed]'", "ray": "ray"}[backend]
+        raise MissingExtraError(f"--backend {backend} needs the {backend} package: pip install "
+                                f"{package} (or pip install '.[{backend}]' in a checkout of "
+                                "activepolicy)")
+
+
+@rundir.exclusive(_check_arguments)
 def run(
     cfg: RunConfig | Mapping[str, Any],
     out: str | Path | None = None,
@@ -534,10 +572,10 @@ def run(
     text = config_module.dumps(cfg)
     evaluations: list[dict] = []
     if out_path is not None:
-        _prepare(out_path, text, resume, force)
+        _prepare(out_path, text, resume, force, cfg.trials)
         if resume:
             evaluations = records.read_evaluations(out_path / records.EVALUATIONS_FILE,
-                                                   repair=True)
+                                                   repair=True, check=True)
     # Logged successes are reused; logged failures are tried again (they may have been
     # transient, and a deterministic one fails again the same way).
     cache: dict[int, dict] = defaultdict(dict)
@@ -548,7 +586,8 @@ def run(
     done: dict[int, records.TrialRecord] = {}
     if out_path is not None and resume:
         for rec in records.list_trials(out_path):
-            done[rec.trial] = rec
+            if _log_is_complete(out_path, rec, evaluations):
+                done[rec.trial] = rec
     pending = [k for k in range(cfg.trials) if k not in done]
     in_memory: dict[int, TrialResult] = {}
 
@@ -579,7 +618,8 @@ def run(
             with _backend(backend, address), reporter.sink(processes=True) as sink:
                 parallel = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")
                 for result in parallel(
-                    joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}), sink)
+                    joblib.delayed(run_one_trial)(cfg, k, out_path, cache.get(k, {}), sink,
+                                                  owner=os.getpid())
                     for k in pending
                 ):
                     in_memory[result.trial] = result
@@ -601,7 +641,7 @@ def run(
         return RunResult(cfg, summary, tuple(trials), None, time.perf_counter() - clock)
 
     trials = records.list_trials(out_path)
-    all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE)
+    all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE, check=True)
     summary = summarise(cfg, trials, all_evals)
     records.write_json(out_path / records.SUMMARY_FILE, summary)
     _write_timing(out_path, all_evals)
@@ -615,6 +655,22 @@ def run(
              out_path / records.TRIALS_DIR, out_path / records.SUMMARY_FILE,
              out_path / records.TIMING_FILE, *drawn, out_path / provenance.PROVENANCE_FILE)
     return RunResult(cfg, summary, tuple(trials), out_path, seconds, files)
+
+
+def _log_is_complete(out: Path, trial: records.TrialRecord, evaluations: list[dict]) -> bool:
+    """Whether the log holds every record trial ``trial`` made; if not, warn (it is run again).
+
+    The log is made durable before a trial file is written, but a log from an older version, or
+    one edited by hand, may lack a saved trial's records: the trial is then run again, reusing
+    the records that are there, so that its baselines and validation costs are not lost.
+    """
+    have = len({_key(e) for e in evaluations if int(e["trial"]) == trial.trial})
+    if trial.n_records < 0 or have >= trial.n_records:
+        return True
+    warnings.warn(f"{records.trial_path(out, trial.trial)}: {trial.n_records - have} of its "
+                  f"{trial.n_records} records are missing from {records.EVALUATIONS_FILE}; "
+                  "the trial is run again", stacklevel=3)
+    return False
 
 
 def _write_provenance(out: Path, started: str, seconds: float, resumed: bool) -> None:

@@ -9,6 +9,8 @@ Layout of a run directory ``DIR``::
     DIR/timing.json            wall times (kept apart so that summary.json is reproducible)
     DIR/*.png                  figures, redrawn from the files above by ``activepolicy plot DIR``
     DIR/replay.rrd             the rerun recording
+    DIR/manifest.json          every file above that the tool may write (what --force deletes)
+    DIR/.lock                  held by the live run (:mod:`activepolicy.runs.rundir`)
 
 Everything but the evaluation log is written atomically (write to a temporary file in the same
 folder, then rename), so a killed run never leaves a half-written summary or figure. The log is
@@ -19,6 +21,7 @@ line without its newline, which :func:`read_evaluations` detects and drops.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -49,10 +52,13 @@ __all__ = [
     "write_json",
     "read_json",
     "read_evaluations",
+    "read_summary",
     "write_trial",
     "read_trial",
     "trial_path",
     "list_trials",
+    "run_identity",
+    "ForeignTrialWarning",
 ]
 
 CONFIG_FILE = "config.toml"
@@ -64,6 +70,10 @@ TRIALS_DIR = "trials"
 
 class RecordsError(ValueError):
     """A run directory's files are missing, corrupt, or belong to another run."""
+
+
+class ForeignTrialWarning(UserWarning):
+    """A trial file that does not belong to the run in its directory, and is ignored."""
 
 
 class TornRecordWarning(UserWarning):
@@ -88,17 +98,29 @@ def _create_temporary(folder: Path, name: str) -> tuple[int, Path]:
     raise FileExistsError(f"{folder}: no free temporary name for {name}")  # pragma: no cover
 
 
+@contextlib.contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """An OSError without a file name (a full disk: ENOSPC, EDQUOT) is re-raised naming ``path``."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename is not None or err.errno is None:
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temporary(path.parent, path.name)
     try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
+        with _naming(path):
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(data)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -171,18 +193,53 @@ class EvaluationLog:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
-            written = os.write(fd, line)
+            with _naming(self.path):
+                written = os.write(fd, line)
             if written != len(line):  # pragma: no cover - only on a full disk
                 raise OSError(f"{self.path}: short write ({written} of {len(line)} bytes)")
         finally:
             os.close(fd)
 
+    def sync(self) -> None:
+        """Make every record appended so far durable (``fsync`` of the log and its folder).
+
+        Called before a trial file is written, so that after an OS crash a trial on disk never
+        outlives the log records it was made from.
+        """
+        if not self.path.exists():
+            return
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        _fsync_folder(self.path.parent)
+
     def __iter__(self) -> Iterator[dict]:
         return iter(read_evaluations(self.path))
 
 
-def read_evaluations(path: str | os.PathLike, repair: bool = False) -> list[dict]:
+def _fsync_folder(folder: Path) -> None:
+    """Make a file's creation or rename in ``folder`` durable."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - a folder we may write but not open
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - some file systems refuse fsync on a directory
+        pass
+    finally:
+        os.close(fd)
+
+
+def read_evaluations(path: str | os.PathLike, repair: bool = False,
+                     check: bool = False) -> list[dict]:
     """Read the evaluation log, dropping a torn last line.
+
+    With ``check=True`` each record must also be an evaluation record (integer ``trial``,
+    ``plan`` and ``index``, string ``role`` and ``status``, a number or null ``cost``), else
+    :class:`RecordsError` names the line: what the run, its summary and its views rely on.
 
     A last line without its newline (the write was cut by a kill) is dropped with a
     :class:`TornRecordWarning`; with ``repair=True`` it is also cut from the file so that new
@@ -220,8 +277,42 @@ def read_evaluations(path: str | os.PathLike, repair: bool = False) -> list[dict
             raise RecordsError(f"{path}: line {line_no} is not valid JSON ({err})") from None
         if not isinstance(record, dict):
             raise RecordsError(f"{path}: line {line_no} is not a JSON object")
+        problem = _record_problem(record) if check else None
+        if problem is not None:
+            raise RecordsError(f"{path}: line {line_no} is not an evaluation record ({problem})")
         records.append(record)
     return records
+
+
+def _record_problem(record: Mapping[str, Any]) -> str | None:
+    """What is wrong with a log record that parsed as a JSON object, or None."""
+    for key in ("trial", "plan", "index"):
+        value = record.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            return f"{key!r} must be an integer >= 0, got {value!r}"
+    for key in ("role", "status"):
+        if not isinstance(record.get(key), str):
+            return f"{key!r} must be a string, got {record.get(key)!r}"
+    for key in ("cost", "seconds"):
+        value = record.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            return f"{key!r} must be a number or null, got {value!r}"
+    if record["status"] == "ok" and record.get("cost") is None:
+        return "a record with status 'ok' must have a cost"
+    return None
+
+
+def read_summary(path: str | os.PathLike) -> dict:
+    """Read a run's ``summary.json``, refusing one that is not a summary (RecordsError)."""
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise RecordsError(f"{path}: not a run summary (a JSON {type(data).__name__}, "
+                           "expected an object)")
+    for key, kind in (("name", str), ("trials", list), ("aggregate", dict)):
+        if not isinstance(data.get(key), kind):
+            raise RecordsError(f"{path}: not a run summary ({key!r} must be a "
+                               f"{kind.__name__}, got {data.get(key)!r})")
+    return data
 
 
 # --------------------------------------------------------------------------------------------
@@ -255,6 +346,12 @@ class TrialRecord:
         The belief mean each plan started from.
     plan_covariances : array of shape (P, n, n)
         The belief covariance each plan started from.
+    run_id : str
+        The identity of the run it belongs to (:func:`run_identity` of its config); empty in
+        records written before trials carried one.
+    n_records : int
+        How many distinct evaluation-log records the trial made (-1: unknown), so that a
+        resume can tell a trial whose log records were lost.
     """
 
     trial: int
@@ -269,6 +366,8 @@ class TrialRecord:
     plan_costs: np.ndarray
     plan_means: np.ndarray
     plan_covariances: np.ndarray
+    run_id: str = ""
+    n_records: int = -1
 
     @property
     def n_steps(self) -> int:
@@ -287,6 +386,8 @@ def write_trial(run_dir: str | os.PathLike, record: TrialRecord) -> Path:
     arrays = {name: np.asarray(getattr(record, name)) for name in TrialRecord.__dataclass_fields__}
     np.savez_compressed(buffer, **arrays)
     path = trial_path(run_dir, record.trial)
+    # The log first: a trial must never be durable while the records it was made from are not.
+    EvaluationLog(Path(run_dir) / EVALUATIONS_FILE).sync()
     atomic_write_bytes(path, buffer.getvalue())
     return path
 
@@ -295,22 +396,132 @@ def read_trial(path: str | os.PathLike) -> TrialRecord:
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as data:
-            fields = {name: data[name] for name in TrialRecord.__dataclass_fields__}
+            fields = {name: data[name] for name in TrialRecord.__dataclass_fields__
+                      if name in data.files or name not in _OPTIONAL_FIELDS}
     except FileNotFoundError:
         raise RecordsError(f"{path}: no such file") from None
     except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as err:
         # A cut or damaged .npz is a zip archive that zipfile rejects (BadZipFile is not an
         # OSError), or whose members fail to inflate (zlib.error) or end early (EOFError).
         raise RecordsError(f"{path}: not a readable trial record ({err})") from None
-    fields["trial"] = int(fields["trial"])
-    return TrialRecord(**fields)
+    try:
+        fields["trial"] = int(fields["trial"])
+        if "run_id" in fields:
+            fields["run_id"] = str(fields["run_id"])
+        if "n_records" in fields:
+            fields["n_records"] = int(fields["n_records"])
+    except (TypeError, ValueError) as err:
+        raise RecordsError(f"{path}: not a readable trial record ({err})") from None
+    record = TrialRecord(**fields)
+    _check_trial_shapes(path, record)
+    return record
 
 
-def list_trials(run_dir: str | os.PathLike) -> list[TrialRecord]:
-    """Every saved trial of a run, in trial order."""
-    folder = Path(run_dir) / TRIALS_DIR
+_OPTIONAL_FIELDS = ("run_id", "n_records")
+
+
+def _check_trial_shapes(path: Path, t: TrialRecord) -> None:
+    """Refuse a trial whose arrays do not fit together (RecordsError naming the file)."""
+    problem = None
+    states = t.true_states
+    if states.ndim != 2 or states.shape[0] < 1:
+        problem = f"true_states has shape {states.shape}, expected (T+1, n)"
+    else:
+        steps, n = states.shape
+        L = (n - 3) // 2
+        p = t.plan_steps.shape[0] if t.plan_steps.ndim == 1 else -1
+        expected = {
+            "true_landmarks": (L, 2),
+            "estimates": (steps, n),
+            "covariances": (steps, n, n),
+            "observed": (steps - 1, L),
+            "plan_steps": (p,),
+            "plan_costs": (p,),
+            "plan_means": (p, n),
+            "plan_covariances": (p, n, n),
+        }
+        if n < 3 or (n - 3) % 2:
+            problem = f"true_states has {n} columns, expected 3 + 2 L"
+        for name, shape in expected.items():
+            if problem is None and getattr(t, name).shape != shape:
+                problem = f"{name} has shape {getattr(t, name).shape}, expected {shape}"
+        if problem is None and (t.plan_thetas.ndim != 2 or t.plan_thetas.shape[0] != p):
+            problem = f"plan_thetas has shape {t.plan_thetas.shape}, expected ({p}, d)"
+        if problem is None and (t.plan_waypoints.ndim != 3
+                                or t.plan_waypoints.shape[0] != p
+                                or t.plan_waypoints.shape[2] != 2):
+            problem = f"plan_waypoints has shape {t.plan_waypoints.shape}, expected ({p}, K, 2)"
+    if problem is not None:
+        raise RecordsError(f"{path}: inconsistent trial record ({problem})")
+
+
+def run_identity(config_text: str) -> str:
+    """The identity of a run: a hash of its resolved ``config.toml``, which its trials carry."""
+    import hashlib
+
+    return hashlib.sha256(config_text.encode("utf-8")).hexdigest()[:16]
+
+
+def _config_of(run_dir: Path) -> tuple[str, int | None] | None:
+    """(identity, trials) of the run's config.toml (trials None if it has none), or None."""
+    path = run_dir / CONFIG_FILE
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except (FileNotFoundError, IsADirectoryError):
+        return None
+    except (OSError, UnicodeDecodeError) as err:
+        raise RecordsError(f"{path}: cannot read the config ({err})") from None
+    try:
+        import tomllib
+    except ImportError:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    try:
+        trials = tomllib.loads(text).get("trials")
+    except tomllib.TOMLDecodeError as err:
+        raise RecordsError(f"{path}: not valid TOML ({err})") from None
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        trials = None
+    return run_identity(text), trials
+
+
+def list_trials(run_dir: str | os.PathLike, warn: bool = True) -> list[TrialRecord]:
+    """The saved trials of a run, in trial order: exactly those its config asks for.
+
+    With a ``config.toml``, trial k is read from ``trials/trial_k.npz`` for k below the config's
+    ``trials``, and kept only if it carries the config's identity and says it is trial k; other
+    files (another run's, a stray copy) are ignored with a :class:`ForeignTrialWarning`.
+    Without a config every ``trial_*.npz`` is read, each under its own number.
+    """
+    run_dir = Path(run_dir)
+    folder = run_dir / TRIALS_DIR
+    identity, n = _config_of(run_dir) or (None, None)
+    if n is None:
+        paths = {}
+        for p in folder.glob("trial_*.npz"):
+            number = p.stem.removeprefix("trial_")
+            if number.isdigit():
+                paths[int(number)] = p
+    else:
+        paths = {k: trial_path(run_dir, k) for k in range(n)}
+    kept: list[TrialRecord] = []
     # By number, not by name: trial_1000.npz sorts between trial_100 and trial_101 as text.
-    return sorted((read_trial(p) for p in folder.glob("trial_*.npz")), key=lambda t: t.trial)
+    for k in sorted(paths):
+        path = paths[k]
+        if not path.exists():
+            continue
+        trial = read_trial(path)
+        reason = None
+        if trial.trial != k:
+            reason = f"it holds trial {trial.trial}"
+        elif identity is not None and trial.run_id != identity:
+            reason = "it belongs to another run (its config differs from config.toml)"
+        if reason is not None:
+            if warn:
+                warnings.warn(f"{path}: ignored, {reason}", ForeignTrialWarning, stacklevel=2)
+            continue
+        kept.append(trial)
+    return kept
 
 
 def trial_curves(trial: TrialRecord, weights: np.ndarray) -> dict[str, np.ndarray]:

@@ -550,3 +550,8 @@ def test_ei_on_the_transformed_scale_ranks_as_ei_on_the_transformed_cost(name):
     np.testing.assert_allclose(on_raw, proposal(transformed, "none"), rtol=0, atol=1e-6)
     # ... and not on the raw scale, where the heavy tail leads it elsewhere.
     assert np.linalg.norm(proposal(c, "none") - on_raw) > 0.1
+
+
+def test_bounds_whose_width_overflows_are_refused():
+    with pytest.raises(ValueError, match="finite width"):
+        BayesianOptimizer([(-1e308, 1e308)])

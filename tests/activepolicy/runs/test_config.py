@@ -414,3 +414,47 @@ def test_the_reference_config_is_the_reference_as_it_was():
             cfg.optimizer.final_candidates) == ("none", "observed", 0)
     default = config.load(Path(__file__).parents[3] / "configs" / "fixed_horizon.toml")
     assert default.scenario.filter.iterations == 3 and default.optimizer.final_candidates == 3
+
+
+# ----------------------------------------------------------------------------------------------
+# Names that become paths, and values that pass the types but not the arithmetic
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["/abs/path", "../../x", "", ".", "..", "a/b", "x\0y",
+                                  "cost $\\undefinedcommand$", ".hidden", "-rf", "a" * 101])
+def test_a_name_is_one_safe_path_component(name):
+    with pytest.raises(ConfigError) as info:
+        resolve({"name": name})
+    message = str(info.value)
+    assert message.startswith("name: must be one path component") and "\n" not in message
+    with pytest.raises(ConfigError, match=r"^variants\[0\]\.name: must be one path component"):
+        config.split_variants({"variants": [{"name": name}]})
+
+
+def test_names_of_safe_characters_are_kept():
+    for name in ("run", "exploration_olfc3", "v1.2-b", "_x"):
+        assert resolve({"name": name})["name"] == name
+
+
+@pytest.mark.parametrize(("raw", "start"), [
+    ({"scenario": {"landmark_prior_std": 1e-300}}, "scenario.landmark_prior_std: must lie in"),
+    ({"scenario": {"landmark_prior_std": 1e200}}, "scenario.landmark_prior_std: must lie in"),
+    ({"scenario": {"kind": "random_map", "map_prior_std": 1e-12}},
+     "scenario.map_prior_std: must lie in"),
+    ({"policy": {"box": [[-1e308, 1e308], [-1.0, 1.0]]}}, "policy.box: each row must be"),
+    ({"scenario": {"kind": "random_map", "area": [1e308, 1.0]}}, "scenario.area: every entry"),
+    ({"seed": 2**64}, "seed: expected a 64-bit integer"),
+    ({"trials": -(2**63) - 1}, "trials: expected a 64-bit integer"),
+    ({"scenario": {"landmark_prior_std": 10**400}}, "scenario.landmark_prior_std: expected a "
+                                                   "finite number"),
+])
+def test_values_that_would_crash_later_are_config_errors(raw, start):
+    with pytest.raises(ConfigError) as info:
+        resolve(raw)
+    assert str(info.value).startswith(start), str(info.value)
+
+
+def test_a_byte_order_mark_is_named(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfname = 'x'\n")
+    with pytest.raises(ConfigError, match=r"byte-order mark \(BOM\)"):
+        read_toml(path)
