@@ -651,9 +651,10 @@ def run(
                            replay=cfg.output.replay)
     seconds = time.perf_counter() - clock
     _write_provenance(out_path, started, seconds, resume)
-    files = (out_path / records.CONFIG_FILE, out_path / records.EVALUATIONS_FILE,
-             out_path / records.TRIALS_DIR, out_path / records.SUMMARY_FILE,
-             out_path / records.TIMING_FILE, *drawn, out_path / provenance.PROVENANCE_FILE)
+    files = (out_path / rundir.MANIFEST_FILE, out_path / records.CONFIG_FILE,
+             out_path / records.EVALUATIONS_FILE, out_path / records.TRIALS_DIR,
+             out_path / records.SUMMARY_FILE, out_path / records.TIMING_FILE, *drawn,
+             out_path / provenance.PROVENANCE_FILE)
     return RunResult(cfg, summary, tuple(trials), out_path, seconds, files)
 
 

@@ -431,8 +431,8 @@ def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):
     assert "first plan of trial 0, re-scored on 4 fresh journeys:" in proc.stdout
     assert re.search(r"straight path +[0-9.]+ m² +chosen / straight path +[0-9.]+", proc.stdout)
     files = [ln for ln in proc.stdout.splitlines() if ln.startswith("files: ")]
-    assert files == ["files: config.toml, evaluations.jsonl, trials/, summary.json, timing.json, "
-                     "provenance.json"]
+    assert files == ["files: manifest.json, config.toml, evaluations.jsonl, trials/, summary.json, "
+                     "timing.json, provenance.json"]
 
 
 def test_a_run_on_a_terminal_draws_a_bar(quiet_config, tmp_path):
