@@ -288,7 +288,7 @@ class NoiseStreams:
             self._chunk = chunk
         normals = self._normals[:, k]
         L = self.n_landmarks
-        return normals[:, :2], normals[:, 2:].reshape(-1, L, 2), self._uniforms[:, k]
+        return normals[:, :2], normals[:, 2:].reshape(normals.shape[0], L, 2), self._uniforms[:, k]
 
 
 class SampleNoise:
@@ -378,7 +378,8 @@ class SampleNoise:
         """Noise of step t, as :meth:`NoiseStreams.step` (views, drawn on demand)."""
         self.ensure(t + 1)
         normals = self.normals[:, t]
-        return normals[:, :2], normals[:, 2:].reshape(-1, self.n_landmarks, 2), self.uniforms[:, t]
+        sensor = normals[:, 2:].reshape(normals.shape[0], self.n_landmarks, 2)
+        return normals[:, :2], sensor, self.uniforms[:, t]
 
 
 def true_motion(

@@ -629,7 +629,7 @@ class _Terms:
         self.step_start = np.searchsorted(t, np.arange(T + 1))
         robot_pose = states[i, t + 1, :3]  # (K, 3)
         global_j = self.landmarks[j]
-        true_lm = states[i, 0, 3:].reshape(-1, L, 2)[np.arange(i.size), global_j]  # (K, 2)
+        true_lm = states[i, 0, 3:].reshape(i.size, L, 2)[np.arange(i.size), global_j]  # (K, 2)
         H_robot, H_landmark = observation_jacobians(robot_pose, true_lm[:, None, :])
         ranges = np.hypot(*(true_lm - robot_pose[:, :2]).T)
         root = 1.0 / measurement_std(ranges, sensor)  # R^-1/2, (K, 2)

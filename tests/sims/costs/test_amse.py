@@ -121,3 +121,24 @@ def test_costs_are_finite_and_non_negative(waypoints, discount):
     for value in (report.value, report.filter_trace, report.path_length):
         assert np.isfinite(value) and value >= 0
     assert 0 <= report.n_seen <= 8
+
+
+def test_a_world_without_landmarks_is_scored_by_the_robots_error_alone():
+    from sims.costs import PCRBCost
+    from sims.rollout import rollout
+    from sims.world import Belief, Scenario
+
+    world = Scenario(true_pose=np.zeros(3), landmarks=np.zeros((0, 2)),
+                     prior=Belief(np.zeros(3), np.diag([0.01, 0.01, 0.001])),
+                     goal=np.array([10.0, 0.0]))
+    path = [[10.0, 0.0]]
+    values = {b: AMSECost(world, n_samples=5, seed=2, backend=b)(path).value
+              for b in ("numpy", "numba")}
+    run = rollout(world, path, 5, 2, backend="numpy")
+    e = run.errors[np.arange(5), run.steps, :2]
+    assert values["numpy"] == pytest.approx(np.mean(np.sum(e**2, axis=1)), rel=1e-12)
+    assert values["numba"] == pytest.approx(values["numpy"], rel=1e-12)
+    for variant in ("nl", "jml"):
+        bounds = [PCRBCost(world, variant, n_samples=5, backend=b)(path).value
+                  for b in ("numpy", "numba")]
+        assert 0 < bounds[0] == pytest.approx(bounds[1], rel=1e-12)
