@@ -302,42 +302,30 @@ class Scorer:
                 f"but this run asks theta={theta.tolist()}; the log belongs to a different run"
             )
         waypoints = self.policy.waypoints(theta, self.belief.mean[:3])
+        made = dict(trial=self.trial, plan=self.plan_index, index=index, role=role, theta=theta,
+                    waypoints=waypoints, label=label)
         start = time.perf_counter()
         try:
-            try:
-                returned = self.cost(waypoints, belief=self.belief)
-            except PROGRAMMING_ERRORS:
-                raise  # a bug in the cost, not a Monte Carlo fault: never skipped
-            report = as_report(returned, time.perf_counter() - start)
+            report = as_report(self.cost(waypoints, belief=self.belief),
+                               time.perf_counter() - start)
             value = float(report.value)
             if not math.isfinite(value):
                 raise FloatingPointError(f"the cost returned a non-finite value ({value})")
             evaluation = Evaluation(
-                trial=self.trial,
-                plan=self.plan_index,
-                index=index,
-                role=role,
-                theta=theta,
-                waypoints=waypoints,
+                **made,
                 cost=value,
                 filter_trace=float(report.filter_trace),
                 n_seen=float(report.n_seen),
                 path_length=float(report.path_length),
                 seconds=float(report.seconds),
                 status="ok",
-                label=label,
                 samples=report.samples if self.keep_samples else None,
             )
         except PROGRAMMING_ERRORS:
-            raise
+            raise  # a bug in the cost (or what it returned), not a Monte Carlo fault: never skipped
         except Exception as err:  # recorded with its reason; the caller decides skip or stop
             evaluation = Evaluation(
-                trial=self.trial,
-                plan=self.plan_index,
-                index=index,
-                role=role,
-                theta=theta,
-                waypoints=waypoints,
+                **made,
                 cost=math.nan,
                 filter_trace=math.nan,
                 n_seen=math.nan,
@@ -346,7 +334,6 @@ class Scorer:
                 status="error",
                 error=f"{type(err).__name__}: {err}\n"
                 + "".join(traceback.format_exception(err)[-3:]),
-                label=label,
             )
         return evaluation
 

@@ -95,39 +95,6 @@ def test_reference_run_replans_so_that_resume_crosses_plans(reference):
     assert all(t.plan_steps.size >= 2 for t in trials)
 
 
-def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
-    small_config, reference, tmp_path
-):
-    total = len(records.read_evaluations(reference / records.EVALUATIONS_FILE))
-    kill_at = int(np.random.default_rng(20261214).integers(2, total - 4))
-    out = tmp_path / "run"
-    log = out / records.EVALUATIONS_FILE
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "activepolicy", "run", str(small_config), "--out", str(out)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline and proc.poll() is None:
-            if log.exists() and log.read_bytes().count(b"\n") >= kill_at:
-                os.kill(proc.pid, signal.SIGKILL)
-                break
-            time.sleep(0.002)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-    logged = log.read_bytes().count(b"\n")
-    assert kill_at <= logged < total
-    assert not (out / records.SUMMARY_FILE).exists()
-
-    done = _cli("run", str(small_config), "--out", str(out), "--resume")
-    assert done.returncode == 0, done.stderr
-    assert _summary(out) == _summary(reference)
-    assert _evaluations_without_times(out) == _evaluations_without_times(reference)
-
-
 def _kill_after(small_config: Path, out: Path, lines: int) -> None:
     """Start a run and SIGKILL it as soon as its log has ``lines`` lines."""
     log = out / records.EVALUATIONS_FILE
@@ -147,6 +114,25 @@ def _kill_after(small_config: Path, out: Path, lines: int) -> None:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
+
+
+
+def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
+    small_config, reference, tmp_path
+):
+    total = len(records.read_evaluations(reference / records.EVALUATIONS_FILE))
+    kill_at = int(np.random.default_rng(20261214).integers(2, total - 4))
+    out = tmp_path / "run"
+    log = out / records.EVALUATIONS_FILE
+    _kill_after(small_config, out, kill_at)
+    logged = log.read_bytes().count(b"\n")
+    assert kill_at <= logged < total
+    assert not (out / records.SUMMARY_FILE).exists()
+
+    done = _cli("run", str(small_config), "--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    assert _summary(out) == _summary(reference)
+    assert _evaluations_without_times(out) == _evaluations_without_times(reference)
 
 
 def test_sigkill_inside_a_final_stage_then_resume_gives_the_same_run(small_config, reference,
