@@ -553,7 +553,8 @@ def _simulate(
     if belief.n != n:
         raise ValueError(f"belief must be over the scenario's n = {n} states, got n = {belief.n}")
     robot, sensor, settings = scenario.robot, scenario.sensor, scenario.filter
-    if max_steps is None:
+    if max_steps is None or (isinstance(max_steps, Integral) and not isinstance(max_steps, bool)
+                             and max_steps == 0):  # 0 is automatic, as in a config
         max_steps = default_max_steps(belief.mean[:2], wp, robot)
     max_steps = _check_count("max_steps", max_steps)
     run_filter = steer_on == "estimate"
@@ -701,8 +702,9 @@ def rollout(
         way-points give bit-identical results, and sample i sees the same noise whatever N is.
     belief : Belief, optional
         Belief to start from, default ``scenario.prior``.
-    max_steps : int >= 1, optional
-        Step limit; default :func:`default_max_steps` (twice the nominal driving time plus turns).
+    max_steps : int >= 0, optional
+        Step limit; None or 0: :func:`default_max_steps` (twice the nominal driving time plus
+        turns, capped).
     keep_covariances : bool, default False
         Keep the (N, T+1, n, n) covariances of every step (memory O(N T n^2)); otherwise only
         the final ones, O(N n^2).

@@ -140,9 +140,11 @@ class Cost(ABC):
         ):
             raise ValueError(f"discount must be None or lie in (0, 1], got {discount!r}")
         if max_steps is not None and (
-            isinstance(max_steps, bool) or not isinstance(max_steps, Integral) or max_steps < 1
+            isinstance(max_steps, bool) or not isinstance(max_steps, Integral) or max_steps < 0
         ):
-            raise ValueError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
+            raise ValueError(f"max_steps must be None or an integer >= 0 (0 and None: "
+                             f"automatic), got {max_steps!r}")
+        max_steps = None if max_steps == 0 else max_steps  # 0 is automatic, as in a config
         self.scenario = scenario
         self.n_samples = int(n_samples)
         self.seed = int(seed)

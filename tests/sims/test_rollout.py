@@ -124,7 +124,7 @@ def test_simulate_truth_steers_on_the_true_pose(world):
         ({"n_samples": 0}, "n_samples"),
         ({"n_samples": 2.5}, "n_samples"),
         ({"seed": -1}, "seed"),
-        ({"max_steps": 0}, "max_steps"),
+        ({"max_steps": -1}, "max_steps"),
         ({"belief": Belief(np.zeros(3), np.eye(3))}, "belief"),
         ({"initial_truth": np.zeros((2, 13))}, "initial_truth"),
     ],

@@ -95,7 +95,7 @@ def test_cost_is_the_base_class_seam(world):
         ({"position_weight": -1.0}, "position_weight"),
         ({"landmark_weight": float("inf")}, "landmark_weight"),
         ({"position_weight": 0.0, "landmark_weight": 0.0}, "weights"),
-        ({"max_steps": 0}, "max_steps"),
+        ({"max_steps": -1}, "max_steps"),
         ({"iterations": 0}, "iterations"),
     ],
 )
@@ -142,3 +142,16 @@ def test_a_world_without_landmarks_is_scored_by_the_robots_error_alone():
         bounds = [PCRBCost(world, variant, n_samples=5, backend=b)(path).value
                   for b in ("numpy", "numba")]
         assert 0 < bounds[0] == pytest.approx(bounds[1], rel=1e-12)
+
+
+def test_max_steps_zero_is_automatic_as_in_a_config():
+    from sims.costs import PCRBCost
+
+    world = fixed_horizon_world()
+    path = [[8.0, 2.0], [20.0, 0.0]]
+    assert AMSECost(world, n_samples=3, max_steps=0)(path).value == \
+        AMSECost(world, n_samples=3)(path).value
+    assert PCRBCost(world, "jml", n_samples=3, max_steps=0)(path).value == \
+        PCRBCost(world, "jml", n_samples=3)(path).value
+    with pytest.raises(ValueError, match="max_steps must be None or an integer >= 0"):
+        AMSECost(world, max_steps=-1)

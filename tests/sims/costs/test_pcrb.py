@@ -479,7 +479,7 @@ def test_starting_on_the_last_waypoint_gives_the_prior(world, variant, discount)
         (dict(seed=-1), "seed"),
         (dict(discount=0.0), "discount"),
         (dict(discount=1.5), "discount"),
-        (dict(max_steps=0), "max_steps"),
+        (dict(max_steps=-1), "max_steps"),
         (dict(position_weight=-1.0), "position_weight"),
         (dict(position_weight=0.0, landmark_weight=0.0), "weights"),
     ],
