@@ -659,31 +659,42 @@ class BayesianOptimizer:
         ValueError
             If no finite cost has been told yet.
         """
-        X, y = self.X, self.y
-        if not y.size:
-            raise ValueError(
-                f"no finite cost told yet ({self.n_told} told, all skipped); nothing to report"
-            )
+        X = self.X
+        _check_told(self.y, self.n_told)
         fit = self._current()
         assert fit.model is not None and fit.transform is not None
         with _blas_threads(fit.X.shape[0]):
             posterior_mean = fit.model.predict(X)
-        i_best, i_mean = int(np.argmin(y)), int(np.argmin(posterior_mean))
-        X_skip, y_skip = self.skipped
-        return OptimizeResult(
-            x=X[i_best].copy(),
-            fun=float(y[i_best]),
-            x_iters=X,
-            func_vals=y,
-            nit=len(self._ends),
-            nfev=self.n_told,
-            model=fit.model,
-            output_transform=fit.transform,
+        i_mean = int(np.argmin(posterior_mean))
+        return search_result(
+            self, nit=len(self._ends), model=fit.model, output_transform=fit.transform,
             x_mean=X[i_mean].copy(),
             fun_mean=float(fit.transform.inverse(posterior_mean[i_mean])),
-            x_skipped=X_skip,
-            func_vals_skipped=y_skip,
         )
+
+
+def _check_told(y: NDArray[np.float64], n_told: int) -> None:
+    if not y.size:
+        raise ValueError(f"no finite cost told yet ({n_told} told, all skipped); nothing to report")
+
+
+def search_result(search: Any, nit: int, **more: Any) -> OptimizeResult:
+    """The :class:`OptimizeResult` fields every ask/tell search has, plus ``more``.
+
+    ``search`` has ``X``, ``y`` (the finite costs), ``n_told`` and ``skipped``.
+
+    Raises
+    ------
+    ValueError
+        If no finite cost has been told yet.
+    """
+    X, y = search.X, search.y
+    _check_told(y, search.n_told)
+    i_best = int(np.argmin(y))
+    X_skip, y_skip = search.skipped
+    return OptimizeResult(x=X[i_best].copy(), fun=float(y[i_best]), x_iters=X, func_vals=y,
+                          nit=nit, nfev=search.n_told, x_skipped=X_skip,
+                          func_vals_skipped=y_skip, **more)
 
 
 def _serial(fun: Callable[[np.ndarray], float], points: Sequence[np.ndarray]) -> list[float]:

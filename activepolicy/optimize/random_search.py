@@ -22,6 +22,7 @@ from activepolicy.optimize.bayesopt import (
     _validate_bounds,
     _validate_seed,
     _validate_tell,
+    search_result,
 )
 from activepolicy.optimize.design import initial_design, uniform_points
 
@@ -147,20 +148,4 @@ class RandomSearch:
         ValueError
             If no finite cost has been told yet.
         """
-        X, y = self.X, self.y
-        if not y.size:
-            raise ValueError(
-                f"no finite cost told yet ({self.n_told} told, all skipped); nothing to report"
-            )
-        i_best = int(np.argmin(y))
-        X_skip, y_skip = self.skipped
-        return OptimizeResult(
-            x=X[i_best].copy(),
-            fun=float(y[i_best]),
-            x_iters=X,
-            func_vals=y,
-            nit=self._n_tells,
-            nfev=self.n_told,
-            x_skipped=X_skip,
-            func_vals_skipped=y_skip,
-        )
+        return search_result(self, nit=self._n_tells)
