@@ -10,6 +10,7 @@ from importlib import metadata
 
 from sims.costs import AMSECost, Cost, CostReport, PCRBCost, SingularMatrixError, state_weights
 from sims.rollout import Consistency, Rollout, Trajectories, consistency, rollout, simulate_truth
+from sims.walls import Walls
 from sims.world import (
     Belief,
     FilterSettings,
@@ -40,6 +41,7 @@ __all__ = [
     "SensorSettings",
     "SingularMatrixError",
     "Trajectories",
+    "Walls",
     "consistency",
     "fixed_horizon_world",
     "random_exploration_map",

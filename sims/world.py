@@ -16,6 +16,8 @@ from numbers import Integral, Real
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.walls import NO_WALLS, Walls
+
 __all__ = [
     "RobotSettings",
     "SensorSettings",
@@ -252,6 +254,9 @@ class Scenario:
     goal : ndarray of shape (2,) or None
         Where the fixed-horizon task must end, if it has an end.
     name : str
+    walls : Walls
+        Polygons that block the view and the robot (default none). The true start may not lie
+        inside one.
     """
 
     true_pose: NDArray[np.float64]
@@ -262,6 +267,7 @@ class Scenario:
     filter: FilterSettings = field(default_factory=FilterSettings)
     goal: NDArray[np.float64] | None = None
     name: str = ""
+    walls: Walls = NO_WALLS
 
     def __post_init__(self) -> None:
         pose = _frozen_array(self.true_pose, "Scenario.true_pose")
@@ -304,6 +310,10 @@ class Scenario:
                 )
         if not isinstance(self.name, str):
             raise ValueError(f"Scenario.name must be a str, got {self.name!r}")
+        if not isinstance(self.walls, Walls):
+            raise ValueError(f"Scenario.walls must be a Walls, got {type(self.walls).__name__}")
+        if self.walls and bool(self.walls.contains(pose[:2])):
+            raise ValueError(f"Scenario.true_pose {pose[:2].tolist()} lies inside a wall")
         object.__setattr__(self, "true_pose", pose)
         object.__setattr__(self, "landmarks", landmarks)
         object.__setattr__(self, "goal", goal)
