@@ -35,6 +35,7 @@ from sims.geometry import wrap_angle
 from sims.limits import MAX_JOURNEY_STEPS, journey_steps
 from sims.robot import advance_waypoints, follower_controls, motion, odometry_std
 from sims.sensor import in_view, measurement_std, observe, view_mask
+from sims.walls import crossings
 from sims.world import Belief, RobotSettings, Scenario, SensorSettings
 
 __all__ = [
@@ -53,6 +54,8 @@ __all__ = [
     "SampleNoise",
     "true_motion",
     "observe_landmarks",
+    "visible",
+    "stop_at_walls",
 ]
 
 #: Steps of noise drawn at a time from each sample's generator. A constant, so that the stream
@@ -81,7 +84,13 @@ class Rollout:
     steps : ndarray of int, shape (N,)
         Each sample's last active time index T_i (<= T): states after it are copies.
     arrived : ndarray of bool, shape (N,)
-        Whether the sample reached its last way-point (False when it ran out of max_steps).
+        Whether the sample reached its last way-point (False when it ran out of max_steps or
+        hit a wall).
+    collided : ndarray of bool, shape (N,)
+        Whether the sample's true journey was stopped by a wall.
+    collision_steps : ndarray of int64, shape (N,)
+        The step t (0-based) whose move would have met a wall, -1 for none; then
+        ``steps == t + 1`` and the true pose at t+1 is the pose at t (see :func:`rollout`).
     """
 
     true_states: NDArray[np.float64]
@@ -92,6 +101,8 @@ class Rollout:
     observations: NDArray[np.float64]
     steps: NDArray[np.int64]
     arrived: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    collision_steps: NDArray[np.int64]
 
     @property
     def errors(self) -> NDArray[np.float64]:
@@ -111,9 +122,13 @@ class Trajectories:
     controls : ndarray of shape (N, T, 2)
         The follower's commands (what odometry-driven estimators linearise around).
     detections : ndarray of bool, shape (N, T, L)
-        Which landmarks were observed after each step (in view and detected).
+        Which landmarks were observed after each step (in view, not behind a wall, detected).
     steps : ndarray of int, shape (N,)
     arrived : ndarray of bool, shape (N,)
+    collided : ndarray of bool, shape (N,)
+        As in :class:`Rollout`.
+    collision_steps : ndarray of int64, shape (N,)
+        As in :class:`Rollout`.
     """
 
     true_states: NDArray[np.float64]
@@ -121,6 +136,8 @@ class Trajectories:
     detections: NDArray[np.bool_]
     steps: NDArray[np.int64]
     arrived: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    collision_steps: NDArray[np.int64]
 
 
 def validate_waypoints(waypoints: ArrayLike) -> NDArray[np.float64]:
@@ -408,12 +425,71 @@ def true_motion(
     return motion(pose, noisy, robot.dt)
 
 
+def stop_at_walls(
+    pose: NDArray[np.float64], moved: NDArray[np.float64], segments: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Stage 3b: undo the true steps that would meet a wall.
+
+    A step whose straight segment from ``pose`` to ``moved`` meets a wall edge
+    (:func:`sims.walls.crossings`, touching included) is not made: the pose stays where it was
+    (position and heading), the last position before the wall.
+
+    Parameters
+    ----------
+    pose, moved : ndarray of shape (N, 3)
+        True poses before and after the step.
+    segments : ndarray of shape (W, 4)
+        Wall edges.
+
+    Returns
+    -------
+    poses : ndarray of shape (N, 3)
+        ``moved``, with the blocked rows replaced by ``pose``.
+    hit : ndarray of bool, shape (N,)
+        The blocked steps.
+    """
+    hit = crossings(pose[:, :2], moved[:, :2], segments)
+    return np.where(hit[:, None], pose, moved), hit
+
+
+def visible(
+    pose: NDArray[np.float64],
+    landmarks: NDArray[np.float64],
+    mask: NDArray[np.bool_],
+    segments: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """``mask`` (landmarks in the field of view) without those a wall hides.
+
+    A landmark is hidden when the segment from the sensor to it meets a wall edge anywhere but
+    at the landmark itself (:func:`sims.walls.crossings` with ``except_end``). Only the pairs
+    in ``mask`` are tested.
+
+    Parameters
+    ----------
+    pose : ndarray of shape (N, 3)
+    landmarks : ndarray of shape (N, L, 2)
+    mask : ndarray of bool, shape (N, L)
+    segments : ndarray of shape (W, 4)
+
+    Returns
+    -------
+    ndarray of bool, shape (N, L)
+    """
+    if segments.shape[0] == 0:
+        return mask
+    rows, cols = np.nonzero(mask)
+    out = mask.copy()
+    out[rows, cols] = ~crossings(pose[rows, :2], landmarks[rows, cols], segments, True)
+    return out
+
+
 def observe_landmarks(
     pose: NDArray[np.float64],
     landmarks: NDArray[np.float64],
     sensor_normals: NDArray[np.float64],
     detection_uniforms: NDArray[np.float64],
     sensor: SensorSettings,
+    walls: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Stage 4: noisy range-bearing observations of the true landmarks in view.
 
@@ -426,18 +502,23 @@ def observe_landmarks(
     sensor_normals : ndarray of shape (N, L, 2)
     detection_uniforms : ndarray of shape (N, L)
     sensor : SensorSettings
+    walls : ndarray of shape (W, 4), optional
+        Wall edges that hide landmarks (:func:`visible`); default none.
 
     Returns
     -------
     z : ndarray of shape (N, L, 2)
         Noisy [range, bearing] of every landmark (bearing wrapped); meaningful where ``seen``.
     seen : ndarray of bool, shape (N, L)
-        In view and detected (uniform < p_detect).
+        In view, not behind a wall, and detected (uniform < p_detect).
     """
     clean = observe(pose, landmarks)
     z = clean + measurement_std(clean[..., 0], sensor) * sensor_normals
     z[..., 1] = wrap_angle(z[..., 1])
-    seen = view_mask(clean, sensor) & (detection_uniforms < sensor.p_detect)
+    in_sight = view_mask(clean, sensor)
+    if walls is not None:
+        in_sight = visible(pose, landmarks, in_sight, walls)
+    seen = in_sight & (detection_uniforms < sensor.p_detect)
     return z, seen
 
 
@@ -575,13 +656,15 @@ def _simulate(
         streams = noise
     if coupled is None:
         coupled = coupled_landmarks(belief.cov)
+    segments = scenario.walls.segments
+    walled = segments.shape[0] > 0
     if backend == "numba":
         from sims.compiled.journeys import simulate
 
         noise.ensure(max_steps)
         return simulate(
             truth, belief.mean, belief.cov, coupled, wp, noise.normals, noise.uniforms, robot,
-            sensor, settings, max_steps, run_filter, keep_covariances,
+            sensor, settings, max_steps, run_filter, keep_covariances, walls=segments,
         )
     true_landmarks = truth[:, 3:].reshape(N, L, 2)
     mean = np.tile(belief.mean, (N, 1))
@@ -594,6 +677,8 @@ def _simulate(
 
     index = np.zeros(N, dtype=np.int64)
     steps = np.zeros(N, dtype=np.int64)
+    collided = np.zeros(N, dtype=bool)
+    collision_steps = np.full(N, -1, dtype=np.int64)
     true_list = [truth.copy()]
     estimate_list = [mean.copy()]
     cov_list = [cov.copy()] if keep_covariances else None
@@ -607,23 +692,33 @@ def _simulate(
     for t in range(max_steps):
         index = advance_waypoints(steer_pose()[:, :2], index, wp, robot.reach_radius)
         running = index < K
+        if walled:
+            running &= ~collided
         if not running.any():
             break
         steps[running] = t + 1
         odometry_normals, sensor_normals, detection_uniforms = streams.step(t)
         controls = follower_controls(steer_pose(), wp[np.minimum(index, K - 1)], robot)
         controls[~running] = 0.0
-        truth[running, :3] = true_motion(
+        moved = true_motion(
             truth[running, :3], controls[running], odometry_normals[running], robot
         )
+        if walled:
+            moved, hit = stop_at_walls(truth[running, :3], moved, segments)
+            stopped = np.flatnonzero(running)[hit]
+            collided[stopped] = True
+            collision_steps[stopped] = t
+        truth[running, :3] = moved
+        walls = segments if walled else None
         if run_filter:
             z, seen = observe_landmarks(
-                truth[:, :3], true_landmarks, sensor_normals, detection_uniforms, sensor
+                truth[:, :3], true_landmarks, sensor_normals, detection_uniforms, sensor, walls
             )
         else:  # no filter reads the measurements: which landmarks were detected is enough
-            seen = in_view(truth[:, :3], true_landmarks, sensor) & (
-                detection_uniforms < sensor.p_detect
-            )
+            in_sight = in_view(truth[:, :3], true_landmarks, sensor)
+            if walled:
+                in_sight = visible(truth[:, :3], true_landmarks, in_sight, segments)
+            seen = in_sight & (detection_uniforms < sensor.p_detect)
         seen &= running[:, None]
         control_list.append(controls)
         if not run_filter:
@@ -656,7 +751,9 @@ def _simulate(
         "true_states": np.stack(true_list, axis=1),
         "controls": stacked(control_list, (2,), float),
         "steps": steps,
-        "arrived": index >= K,
+        "arrived": (index >= K) & ~collided,
+        "collided": collided,
+        "collision_steps": collision_steps,
     }
     if run_filter:
         out["estimates"] = np.stack(estimate_list, axis=1)
@@ -689,6 +786,16 @@ def rollout(
     view are observed with noise, and the EKF predicts with the commands and updates with the
     observations. A sample that reaches its last way-point is frozen (its states repeat); the run
     stops when every sample has arrived or after ``max_steps`` steps.
+
+    With ``scenario.walls``, a landmark behind a wall is not in view (the sensor-to-landmark
+    segment meets a wall edge other than at the landmark), and a true step whose segment would
+    meet a wall edge is not made: the true pose stays at the last position before the wall
+    (heading too), and that sample's journey ends with that step, t, recorded in ``collided``
+    and ``collision_steps`` (``steps == t + 1``). The filter knows nothing of the wall: at step
+    t it predicts with the commanded odometry as usual (so it believes the robot moved) and
+    updates with the landmarks seen from the true, unmoved pose; its estimate and covariance
+    after step t are the sample's final ones. A sample whose drawn true start lies inside a
+    wall polygon is not stopped until a step meets an edge.
 
     Parameters
     ----------

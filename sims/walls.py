@@ -5,6 +5,14 @@ works on their edges, an array of segments (W, 4) = [x1, y1, x2, y2]: a landmark
 the segment from the sensor to it crosses an edge, and a journey stops where its step would
 cross one. The polygons are checked with shapely (at least three corners, finite, not
 self-intersecting, of non-zero area).
+
+The two tests on the edges, :func:`segment_hits` (which edges a segment meets) and
+:func:`crossings` (whether it meets any), are vectorised numpy over any batch of segments against
+all W edges, with exact orientation predicates: a segment meets an edge when they share any
+point, touching end points and collinear overlaps included. For the view the landmark's own end is
+excused (``except_end=True``): a landmark on a wall face is seen from the side it faces, and
+hidden from behind a thin wall by the far face. :func:`sims.compiled._kernels.crosses_wall` is
+the same rule, written with the same operations, one segment at a time.
 """
 
 from __future__ import annotations
@@ -15,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Walls", "NO_WALLS"]
+__all__ = ["Walls", "NO_WALLS", "segment_hits", "crossings"]
 
 
 def _polygon(index: int, corners: ArrayLike) -> NDArray[np.float64]:
@@ -25,7 +33,8 @@ def _polygon(index: int, corners: ArrayLike) -> NDArray[np.float64]:
     try:
         points = np.array(corners, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"wall {index} must be a list of [x, y] corners, got {corners!r}") from None
+        message = f"wall {index} must be a list of [x, y] corners, got {corners!r}"
+        raise ValueError(message) from None
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"wall {index} must be a list of [x, y] corners, got {corners!r}")
     if points.shape[0] >= 2 and np.array_equal(points[0], points[-1]):
@@ -97,3 +106,90 @@ class Walls:
 
 #: A world without walls.
 NO_WALLS = Walls()
+
+
+def _orientation(ax, ay, bx, by, px, py):
+    """Twice the signed area of (a, b, p): > 0 when p is left of a->b, 0 when collinear."""
+    return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+
+
+def _between(ax, ay, bx, by, px, py):
+    """Whether p lies in the bounding box of a-b (for a p already known collinear with a-b)."""
+    return (
+        (np.minimum(ax, bx) <= px) & (px <= np.maximum(ax, bx))
+        & (np.minimum(ay, by) <= py) & (py <= np.maximum(ay, by))
+    )
+
+
+def segment_hits(
+    starts: ArrayLike, ends: ArrayLike, segments: ArrayLike, except_end: bool = False
+) -> NDArray[np.bool_]:
+    """Which wall segments each segment start->end meets.
+
+    The textbook test on four orientations (Cormen et al., *Introduction to Algorithms*, 33.1):
+    with o1, o2 the sides of the edge's ends c, d from a->b and o3, o4 the sides of a, b from
+    c->d, the closed segments meet when they cross properly (o1, o2 of strictly opposite signs
+    and o3, o4 too) or when an end point of one lies on the other (its orientation is 0 and it
+    lies in the other's bounding box). Collinear overlaps are the latter case, since an overlap
+    of two collinear segments starts and ends at end points. The predicates are exact for
+    coordinates whose products are exact (e.g. small integers); elsewhere they are rounded, the
+    same way in :mod:`sims.compiled`.
+
+    Parameters
+    ----------
+    starts, ends : array_like of shape (..., 2)
+        The segments a->b tested.
+    segments : array_like of shape (W, 4)
+        Wall edges [x1, y1, x2, y2].
+    except_end : bool, default False
+        Ignore a contact at the end point b alone (the landmark itself): the segment is then
+        blocked only when it meets the edge at some other point.
+
+    Returns
+    -------
+    ndarray of bool, shape (..., W)
+    """
+    a = np.asarray(starts, dtype=float)[..., None, :]
+    b = np.asarray(ends, dtype=float)[..., None, :]
+    w = np.asarray(segments, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 4:
+        raise ValueError(f"segments must have shape (W, 4), got shape {w.shape}")
+    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
+    cx, cy, dx, dy = w[:, 0], w[:, 1], w[:, 2], w[:, 3]
+    o1 = _orientation(ax, ay, bx, by, cx, cy)
+    o2 = _orientation(ax, ay, bx, by, dx, dy)
+    o3 = _orientation(cx, cy, dx, dy, ax, ay)
+    o4 = _orientation(cx, cy, dx, dy, bx, by)
+    proper = (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (
+        ((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0))
+    )
+    c_on = (o1 == 0) & _between(ax, ay, bx, by, cx, cy)
+    d_on = (o2 == 0) & _between(ax, ay, bx, by, dx, dy)
+    a_on = (o3 == 0) & _between(cx, cy, dx, dy, ax, ay)
+    if except_end:
+        # b on the edge is the one contact excused; any other shared point is an end point of
+        # one segment on the other (c, d on a-b other than b, or a on c-d), caught here.
+        c_on &= (cx != bx) | (cy != by)
+        d_on &= (dx != bx) | (dy != by)
+        return proper | c_on | d_on | a_on
+    b_on = (o4 == 0) & _between(cx, cy, dx, dy, bx, by)
+    return proper | c_on | d_on | a_on | b_on
+
+
+def crossings(
+    starts: ArrayLike, ends: ArrayLike, segments: ArrayLike, except_end: bool = False
+) -> NDArray[np.bool_]:
+    """Whether each segment start->end meets any wall segment (:func:`segment_hits`, any).
+
+    Parameters
+    ----------
+    starts, ends : array_like of shape (..., 2)
+    segments : array_like of shape (W, 4)
+    except_end : bool, default False
+
+    Returns
+    -------
+    ndarray of bool, shape (...)
+        All False when there are no segments.
+    """
+    return segment_hits(starts, ends, segments, except_end).any(axis=-1)

@@ -15,8 +15,11 @@ update can be used:
   triangle is computed: the same formula as the reference's factored steps, half the products.
 
 ``walls`` is an array of wall segments (W, 4) = [x1, y1, x2, y2], possibly empty, threaded
-through the journey kernels: a landmark is in view only if the sensor-to-landmark segment crosses
-no wall. With no walls (today's scenarios) it is never consulted.
+through the journey kernels (:func:`crosses_wall`, the rule of :func:`sims.walls.segment_hits`):
+a landmark is in view only if the sensor-to-landmark segment meets no wall except at the
+landmark, and a true step that would meet a wall is not made: the robot stays where it was, the
+sample's journey ends with that step, and the step is recorded as its collision. With no walls
+it is never consulted.
 """
 
 from __future__ import annotations
@@ -47,15 +50,40 @@ def wrap(a):
 
 
 @njit(cache=True)
-def crosses_wall(ax, ay, bx, by, walls):
-    """Whether the segment a-b properly crosses any wall segment of ``walls`` (W, 4)."""
+def _between(ax, ay, bx, by, px, py):
+    """Whether p lies in the bounding box of a-b (sims.walls._between)."""
+    return min(ax, bx) <= px <= max(ax, bx) and min(ay, by) <= py <= max(ay, by)
+
+
+@njit(cache=True)
+def crosses_wall(ax, ay, bx, by, walls, except_end):
+    """Whether the segment a-b meets any wall segment of ``walls`` (W, 4): sims.walls.crossings.
+
+    The same four orientations, in the same operations, so the same decisions bit for bit: a
+    proper crossing, or an end point of one segment on the other; with ``except_end`` a contact
+    at b alone does not count.
+    """
     for k in range(walls.shape[0]):
         cx, cy, dx, dy = walls[k, 0], walls[k, 1], walls[k, 2], walls[k, 3]
-        d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-        d2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
-        d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
-        d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
-        if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        if ((o1 > 0.0 and o2 < 0.0) or (o1 < 0.0 and o2 > 0.0)) and (
+            (o3 > 0.0 and o4 < 0.0) or (o3 < 0.0 and o4 > 0.0)
+        ):
+            return True
+        if o1 == 0.0 and _between(ax, ay, bx, by, cx, cy) and not (
+            except_end and cx == bx and cy == by
+        ):
+            return True
+        if o2 == 0.0 and _between(ax, ay, bx, by, dx, dy) and not (
+            except_end and dx == bx and dy == by
+        ):
+            return True
+        if o3 == 0.0 and _between(cx, cy, dx, dy, ax, ay):
+            return True
+        if not except_end and o4 == 0.0 and _between(cx, cy, dx, dy, bx, by):
             return True
     return False
 
@@ -416,6 +444,7 @@ def _journey(
     i, x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations, sensor_scale,
     odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out, cov_out,
     final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
+    collided_out, collision_out,
 ):
     n = x0.shape[1]
     L = (n - 3) // 2
@@ -442,6 +471,7 @@ def _journey(
     index = 0
     steps = 0
     status = 0
+    collision = -1
     for t in range(max_steps):
         if run_filter:
             sx, sy, sphi = x[0], x[1], x[2]
@@ -464,9 +494,14 @@ def _journey(
         no = omega + (robot[7] * abs(omega) + robot[8]) * normals[i, t, 1]
         phi = truth[2]
         step = nv * dt
-        truth[0] = truth[0] + step * math.cos(phi)
-        truth[1] = truth[1] + step * math.sin(phi)
-        truth[2] = wrap(phi + no * dt)
+        nx = truth[0] + step * math.cos(phi)
+        ny = truth[1] + step * math.sin(phi)
+        if walls.shape[0] > 0 and crosses_wall(truth[0], truth[1], nx, ny, walls, False):
+            collision = t  # the step is not made: the robot stays where it was
+        else:
+            truth[0] = nx
+            truth[1] = ny
+            truth[2] = wrap(phi + no * dt)
         true_out[i, t + 1] = truth
         # Observations of the true landmarks in view (sims.rollout.observe_landmarks).
         m = 0
@@ -484,7 +519,7 @@ def _journey(
                 seen = r <= max_range and abs(b) <= half_fov and r > 0.0
             if seen and walls.shape[0] > 0:
                 seen = not crosses_wall(truth[0], truth[1], truth[3 + 2 * j], truth[4 + 2 * j],
-                                        walls)
+                                        walls, True)
             seen = seen and uniforms[i, t, j] < p_detect
             if run_filter:
                 if seen:
@@ -518,6 +553,8 @@ def _journey(
             est_out[i, t + 1] = x
             if keep_cov:
                 _scatter(P, coord, nw, cov0, cov_out[i, t + 1])
+        if collision >= 0:
+            break
     if run_filter:
         sx, sy = x[0], x[1]
     else:
@@ -525,8 +562,10 @@ def _journey(
     while index < K and math.hypot(wp[index, 0] - sx, wp[index, 1] - sy) <= reach:
         index += 1
     steps_out[i] = steps
-    arrived_out[i] = index >= K
+    arrived_out[i] = index >= K and collision < 0
     status_out[i] = status
+    collided_out[i] = collision >= 0
+    collision_out[i] = collision
     if run_filter:
         _scatter(P, coord, nw, cov0, final_out[i])
 
@@ -536,6 +575,7 @@ def journeys(
     x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations, sensor_scale,
     odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out, cov_out,
     final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
+    collided_out, collision_out,
 ):
     """Run every sample's journey (and filter), writing rows 0..T_i of each output."""
     for i in range(x0.shape[0]):
@@ -543,7 +583,7 @@ def journeys(
             i, x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations,
             sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out,
             est_out, cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out,
-            status_out,
+            status_out, collided_out, collision_out,
         )
 
 

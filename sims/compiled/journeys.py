@@ -10,7 +10,7 @@ from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 __all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl_bound", "NO_WALLS"]
 
-#: An empty (0, 4) array of wall segments [x1, y1, x2, y2]: today's worlds have none.
+#: An empty (0, 4) array of wall segments [x1, y1, x2, y2]: a world without walls.
 NO_WALLS = np.zeros((0, 4))
 
 
@@ -67,6 +67,7 @@ def simulate(
         False: steer on the truth, no filter, detections instead of observations.
     keep_covariances : bool
     walls : ndarray of shape (W, 4), default none
+        Wall segments (``Scenario.walls.segments``): they hide landmarks and stop journeys.
 
     Returns
     -------
@@ -98,10 +99,12 @@ def simulate(
     steps = np.empty(N, dtype=np.int64)
     arrived = np.empty(N, dtype=np.bool_)
     status = np.empty(N, dtype=np.int64)
+    collided = np.empty(N, dtype=np.bool_)
+    collision_steps = np.empty(N, dtype=np.int64)
     no_cov = np.empty((1, 1, 1, 1))
     walls = _plain(walls)
     _kernels.journeys(*args, False, walls, true_out, est, no_cov, final, controls, obs, det,
-                      steps, arrived, status)
+                      steps, arrived, status, collided, collision_steps)
     T = int(steps.max(initial=0))
     covariances = None
     if keep_covariances:
@@ -109,7 +112,7 @@ def simulate(
         # covariances without reserving them for all max_steps.
         covariances = np.empty((N, T + 1, n, n))
         _kernels.journeys(*args, True, walls, true_out, est, covariances, final, controls, obs,
-                          det, steps, arrived, status)
+                          det, steps, arrived, status, collided, collision_steps)
     if status.any():
         i = int(np.argmax(status > 0))
         raise np.linalg.LinAlgError(
@@ -124,6 +127,8 @@ def simulate(
         "controls": controls[:, :T],
         "steps": steps,
         "arrived": arrived,
+        "collided": collided,
+        "collision_steps": collision_steps,
     }
     if run_filter:
         out["estimates"] = est[:, : T + 1]

@@ -173,11 +173,12 @@ def test_backend_switch_and_the_numpy_fallback(monkeypatch):
 
 
 def test_wall_segments_block_the_view_and_no_walls_changes_nothing():
-    # A wall crossing the segment, one beside it, one touching it only at an end.
+    # A wall crossing the segment, one beside it, one touching it only at its far end.
     walls = np.array([[1.0, -1.0, 1.0, 1.0], [5.0, 2.0, 6.0, 3.0], [0.0, 2.0, 2.0, 0.0]])
-    assert _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, walls[:1])
-    assert not _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, walls[1:])
-    assert not _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, NO_WALLS)
+    assert _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, walls[:1], True)
+    assert not _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, walls[1:], True)
+    assert _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, walls[1:], False)  # a move touching it
+    assert not _kernels.crosses_wall(0.0, 0.0, 2.0, 0.0, NO_WALLS, False)
     noise = SampleNoise(0, 3, 5)
     noise.ensure(200)
     x0 = draw_initial_truth(FIXED.prior, [], normals=noise.initial)
@@ -186,8 +187,12 @@ def test_wall_segments_block_the_view_and_no_walls_changes_nothing():
     open_world = simulate(*args)
     np.testing.assert_array_equal(open_world["estimates"],
                                   rollout(FIXED, DETOUR, 3, 0, backend="numba").estimates)
-    # A wall across the corridor ahead of the robot hides every landmark behind it (walls do not
-    # stop the robot yet: look only at the first step, before it reaches the wall).
+    assert not open_world["collided"].any()
+    np.testing.assert_array_equal(open_world["collision_steps"], -1)
+    # A wall across the corridor ahead of the robot hides every landmark behind it, and stops
+    # every journey before it.
     blind = simulate(*args, walls=np.array([[1.5, -50.0, 1.5, 50.0]]))
     assert (~np.isnan(open_world["observations"][:, 0])).sum() >= 4
     assert np.isnan(blind["observations"][:, 0]).all()
+    assert blind["collided"].all() and not blind["arrived"].any()
+    assert (blind["true_states"][:, :, 0] < 1.5).all()
