@@ -1,0 +1,213 @@
+"""Walls: the segment tests against shapely pair by pair, occlusion and collision in journeys."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+from sims.costs import PCRBCost
+from sims.rollout import (
+    SampleNoise,
+    rollout,
+    simulate_truth,
+    stop_at_walls,
+    true_motion,
+    visible,
+)
+from sims.walls import NO_WALLS, Walls, crossings, segment_hits
+from sims.world import Belief, Scenario
+
+BACKENDS = ["numpy", "numba"]
+
+
+def brute_force(starts, ends, segments, except_end):
+    """shapely, one pair at a time: do the closed segments share a point (other than the end)?"""
+    hits = np.zeros((len(starts), len(segments)), dtype=bool)
+    for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        query = shapely.LineString([a, b]) if not np.array_equal(a, b) else shapely.Point(a)
+        for k, edge in enumerate(segments):
+            wall = shapely.LineString([edge[:2], edge[2:]])
+            if not shapely.intersects(query, wall):
+                continue
+            meet = shapely.intersection(query, wall)
+            hits[i, k] = not (except_end and meet.equals(shapely.Point(b)))
+    return hits
+
+
+def grid_world(rng: np.random.Generator, n_edges: int = 40, n_queries: int = 150):
+    """Edges and query segments on a half-metre grid, so that the orientations are exact.
+
+    A 5 x 5 m grid makes touching end points, end points on edges, parallel and collinear
+    (overlapping or end-to-end) pairs common; a third of the query ends lie on an edge (its
+    end points or its midpoint), as a landmark placed on a wall.
+    """
+    points = 0.5 * rng.integers(0, 11, size=(n_edges, 2, 2)).astype(float)
+    same = np.all(points[:, 0] == points[:, 1], axis=1)
+    points[same, 1, 0] += 0.5  # no zero-length edge
+    segments = points.reshape(n_edges, 4)
+    starts = 0.5 * rng.integers(0, 11, size=(n_queries, 2)).astype(float)
+    ends = 0.5 * rng.integers(0, 11, size=(n_queries, 2)).astype(float)
+    on_wall = rng.random(n_queries) < 1 / 3
+    pick = rng.integers(0, n_edges, size=n_queries)
+    where = rng.integers(0, 3, size=n_queries)  # start, midpoint, end of the edge
+    edge_points = np.stack([segments[pick, :2], 0.5 * (segments[pick, :2] + segments[pick, 2:]),
+                            segments[pick, 2:]], axis=1)[np.arange(n_queries), where]
+    ends[on_wall] = edge_points[on_wall]
+    same = np.all(starts == ends, axis=1)
+    ends[same, 1] += 0.5  # a sensor is never on its landmark
+    return starts, ends, segments
+
+
+@pytest.mark.parametrize("except_end", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_segment_hits_equal_shapely_pair_by_pair(seed, except_end):
+    starts, ends, segments = grid_world(np.random.default_rng(seed))
+    expected = brute_force(starts, ends, segments, except_end)
+    hits = segment_hits(starts, ends, segments, except_end)
+    np.testing.assert_array_equal(hits, expected)
+    np.testing.assert_array_equal(crossings(starts, ends, segments, except_end), hits.any(1))
+    # The worlds do hold the awkward cases, and the excused end point matters in them.
+    assert 0 < expected.sum() < expected.size
+    if except_end:
+        assert (brute_force(starts, ends, segments, False) & ~expected).sum() >= 5
+
+
+def test_the_degenerate_cases_one_by_one():
+    wall = np.array([[0.0, 0.0, 4.0, 0.0]])
+    cases = [  # (a, b, meets, meets other than at b)
+        ((2.0, -1.0), (2.0, 1.0), True, True),  # a proper crossing
+        ((2.0, 1.0), (2.0, 0.0), True, False),  # ends on the wall: a landmark on its face
+        ((2.0, 0.0), (2.0, 1.0), True, True),  # starts on the wall
+        ((4.0, 1.0), (4.0, 0.0), True, False),  # ends on the wall's end point
+        ((5.0, 0.0), (4.0, 0.0), True, False),  # collinear, touching end to end at b
+        ((5.0, 0.0), (3.0, 0.0), True, True),  # collinear, overlapping
+        ((-2.0, 0.0), (6.0, 0.0), True, True),  # collinear, covering the wall
+        ((5.0, 0.0), (6.0, 0.0), False, False),  # collinear, apart
+        ((0.0, 1.0), (4.0, 1.0), False, False),  # parallel
+        ((3.0, 0.0), (3.0, 0.0), True, True),  # a zero-length move on the wall
+    ]
+    for a, b, meets, blocks in cases:
+        assert segment_hits(a, b, wall)[0] == meets, (a, b)
+        assert segment_hits(a, b, wall, except_end=True)[0] == blocks, (a, b)
+    assert crossings(np.zeros((3, 2)), np.ones((3, 2)), NO_WALLS.segments).shape == (3,)
+    assert not crossings(np.zeros((3, 2)), np.ones((3, 2)), NO_WALLS.segments).any()
+    with pytest.raises(ValueError, match="segments must have shape"):
+        segment_hits([0.0, 0.0], [1.0, 1.0], np.zeros(4))
+
+
+def test_a_landmark_on_a_thin_wall_is_seen_from_the_side_it_faces_only():
+    walls = Walls.from_polygons([[[0.0, 0.0], [4.0, 0.0], [4.0, 0.25], [0.0, 0.25]]])
+    landmark = np.array([[[2.0, 0.25], [4.0, 0.25]]])  # on the top face, and on a corner
+    mask = np.ones((1, 2), dtype=bool)
+    front = visible(np.array([[2.0, 3.0, 0.0]]), landmark, mask, walls.segments)
+    behind = visible(np.array([[2.0, -3.0, 0.0]]), landmark, mask, walls.segments)
+    along = visible(np.array([[6.0, 0.25, 0.0]]), landmark, mask, walls.segments)
+    np.testing.assert_array_equal(front, [[True, True]])
+    np.testing.assert_array_equal(behind, [[False, False]])
+    np.testing.assert_array_equal(along, [[False, True]])  # the first lies past the top face
+    np.testing.assert_array_equal(visible(np.zeros((1, 3)), landmark, ~mask, walls.segments),
+                                  [[False, False]])
+
+
+def test_random_thin_walls_hide_what_shapely_says_they_hide():
+    rng = np.random.default_rng(7)
+    polygons = []
+    for _ in range(12):
+        centre, angle = rng.uniform(0.0, 20.0, 2), rng.uniform(0.0, np.pi)
+        along = np.array([np.cos(angle), np.sin(angle)]) * rng.uniform(0.5, 3.0)
+        across = np.array([-np.sin(angle), np.cos(angle)]) * 0.1
+        polygons.append([centre - along - across, centre + along - across,
+                         centre + along + across, centre - along + across])
+    walls = Walls.from_polygons(polygons)
+    poses = np.column_stack([rng.uniform(0.0, 20.0, (30, 2)), np.zeros(30)])
+    landmarks = rng.uniform(0.0, 20.0, (30, 8, 2))
+    mask = rng.random((30, 8)) < 0.8
+    shown = visible(poses, landmarks, mask, walls.segments)
+    union = shapely.union_all([shapely.Polygon(p) for p in polygons])
+    for i, j in np.ndindex(mask.shape):
+        sight = shapely.LineString([poses[i, :2], landmarks[i, j]])
+        hidden = shapely.intersects(sight, union.boundary)  # no landmark lies on a wall here
+        assert shown[i, j] == (mask[i, j] and not hidden), (i, j)
+    assert 0 < (mask & ~shown).sum() < mask.sum()
+
+
+def test_a_blocked_step_is_not_made():
+    segments = np.array([[1.0, -1.0, 1.0, 1.0]])
+    pose = np.array([[0.0, 0.0, 0.1], [0.0, 0.0, 0.1], [2.0, 0.0, 0.0]])
+    moved = np.array([[0.5, 0.0, 0.2], [1.5, 0.0, 0.2], [3.0, 0.0, 0.0]])
+    poses, hit = stop_at_walls(pose, moved, segments)
+    np.testing.assert_array_equal(hit, [False, True, False])
+    np.testing.assert_array_equal(poses, [moved[0], pose[1], moved[2]])
+
+
+# --- journeys -----------------------------------------------------------------------------------
+
+BARRIER = [[2.5, -1.5], [2.7, -1.5], [2.7, 1.5], [2.5, 1.5]]
+
+
+def corridor(walls: Walls = NO_WALLS) -> Scenario:
+    """The robot at the origin facing +x, one landmark 5 m ahead, well known: a wall between."""
+    landmarks = np.array([[5.0, 0.0]])
+    prior = Belief.diagonal(np.r_[0.0, 0.0, 0.0, 5.0, 0.0], [0.02, 0.02, 0.01, 0.05, 0.05])
+    return Scenario(true_pose=np.zeros(3), landmarks=landmarks, prior=prior, walls=walls)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_wall_between_robot_and_landmark_hides_it_in_every_sample(backend):
+    short = np.array([[1.5, 0.0]])  # up to the wall, not into it
+    walled = Walls.from_polygons([BARRIER])
+    hidden = rollout(corridor(walled), short, 20, 3, backend=backend)
+    open_ = rollout(corridor(), short, 20, 3, backend=backend)
+    assert np.isnan(hidden.observations).all()
+    assert (~np.isnan(open_.observations[..., 0, 0])).any(axis=1).all()
+    assert not hidden.collided.any() and hidden.arrived.all()
+    np.testing.assert_array_equal(hidden.collision_steps, -1)
+    truth = simulate_truth(corridor(walled), short, 20, 3, backend=backend)
+    assert not truth.detections.any()
+    assert simulate_truth(corridor(), short, 20, 3, backend=backend).detections.any(1).all()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_journey_through_a_wall_stops_before_it_in_every_sample(backend):
+    through = np.array([[5.0, 0.0]])
+    scenario = corridor(Walls.from_polygons([BARRIER]))
+    result = rollout(scenario, through, 20, 4, backend=backend)
+    noise = SampleNoise(4, 20, 1)
+    noise.ensure(result.controls.shape[1])
+    truth = simulate_truth(scenario, through, 20, 4, backend=backend)
+    for r in (result, truth):
+        assert r.collided.all() and not r.arrived.any()
+        assert (r.collision_steps >= 0).all()
+        np.testing.assert_array_equal(r.steps, r.collision_steps + 1)
+        assert (r.true_states[..., 0] < 2.5).all()
+        rows = np.arange(20)
+        # The blocked step left the pose where it was, and the journey ended there.
+        before = r.true_states[rows, r.collision_steps, :3]
+        np.testing.assert_array_equal(r.true_states[rows, r.steps, :3], before)
+        # The move it would have made, from its own noise, meets the wall; the earlier ones not.
+        t = r.collision_steps
+        controls = r.controls[rows, t]
+        moved = true_motion(before, controls, noise.normals[rows, t, :2], scenario.robot)
+        assert crossings(before[:, :2], moved[:, :2], scenario.walls.segments).all()
+        path = r.true_states[:, :, :2]
+        early = np.arange(path.shape[1] - 1)[None, :] < t[:, None]
+        steps = crossings(path[:, :-1], path[:, 1:], scenario.walls.segments)
+        assert not steps[early].any()
+    free = simulate_truth(corridor(), through, 20, 4, backend=backend)
+    assert free.arrived.all() and not free.collided.any()
+    # Steering on the truth, the walled journeys are the free ones up to the collision.
+    for i in range(20):
+        t = truth.collision_steps[i]
+        np.testing.assert_array_equal(truth.true_states[i, : t + 1], free.true_states[i, : t + 1])
+
+
+def test_the_bound_runs_on_journeys_stopped_and_hidden_by_walls():
+    scenario = corridor(Walls.from_polygons([BARRIER]))
+    for path in (np.array([[1.5, 0.0]]), np.array([[5.0, 0.0]])):
+        for variant in ("nl", "jml"):
+            report = PCRBCost(scenario, variant, n_samples=8, seed=1, backend="numpy")(path)
+            open_report = PCRBCost(corridor(), variant, n_samples=8, seed=1, backend="numpy")(path)
+            assert np.isfinite(report.value) and report.value > 0.0
+            # The landmark never seen keeps its prior: the walled bound is the larger one.
+            assert report.value > open_report.value
