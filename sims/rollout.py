@@ -35,7 +35,7 @@ from sims.geometry import wrap_angle
 from sims.limits import MAX_JOURNEY_STEPS, journey_steps
 from sims.robot import advance_waypoints, follower_controls, motion, odometry_std
 from sims.sensor import in_view, measurement_std, observe, view_mask
-from sims.walls import crossings
+from sims.walls import Walls
 from sims.world import Belief, RobotSettings, Scenario, SensorSettings
 
 __all__ = [
@@ -426,7 +426,7 @@ def true_motion(
 
 
 def stop_at_walls(
-    pose: NDArray[np.float64], moved: NDArray[np.float64], segments: NDArray[np.float64]
+    pose: NDArray[np.float64], moved: NDArray[np.float64], walls: Walls
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Stage 3b: undo the true steps that would meet a wall.
 
@@ -438,8 +438,7 @@ def stop_at_walls(
     ----------
     pose, moved : ndarray of shape (N, 3)
         True poses before and after the step.
-    segments : ndarray of shape (W, 4)
-        Wall edges.
+    walls : Walls
 
     Returns
     -------
@@ -448,7 +447,7 @@ def stop_at_walls(
     hit : ndarray of bool, shape (N,)
         The blocked steps.
     """
-    hit = crossings(pose[:, :2], moved[:, :2], segments)
+    hit = walls.crossings(pose[:, :2], moved[:, :2])
     return np.where(hit[:, None], pose, moved), hit
 
 
@@ -456,7 +455,7 @@ def visible(
     pose: NDArray[np.float64],
     landmarks: NDArray[np.float64],
     mask: NDArray[np.bool_],
-    segments: NDArray[np.float64],
+    walls: Walls,
 ) -> NDArray[np.bool_]:
     """``mask`` (landmarks in the field of view) without those a wall hides.
 
@@ -469,17 +468,17 @@ def visible(
     pose : ndarray of shape (N, 3)
     landmarks : ndarray of shape (N, L, 2)
     mask : ndarray of bool, shape (N, L)
-    segments : ndarray of shape (W, 4)
+    walls : Walls
 
     Returns
     -------
     ndarray of bool, shape (N, L)
     """
-    if segments.shape[0] == 0:
+    if not walls:
         return mask
     rows, cols = np.nonzero(mask)
     out = mask.copy()
-    out[rows, cols] = ~crossings(pose[rows, :2], landmarks[rows, cols], segments, True)
+    out[rows, cols] = ~walls.crossings(pose[rows, :2], landmarks[rows, cols], True)
     return out
 
 
@@ -489,7 +488,7 @@ def observe_landmarks(
     sensor_normals: NDArray[np.float64],
     detection_uniforms: NDArray[np.float64],
     sensor: SensorSettings,
-    walls: NDArray[np.float64] | None = None,
+    walls: Walls | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Stage 4: noisy range-bearing observations of the true landmarks in view.
 
@@ -502,8 +501,8 @@ def observe_landmarks(
     sensor_normals : ndarray of shape (N, L, 2)
     detection_uniforms : ndarray of shape (N, L)
     sensor : SensorSettings
-    walls : ndarray of shape (W, 4), optional
-        Wall edges that hide landmarks (:func:`visible`); default none.
+    walls : Walls, optional
+        Walls that hide landmarks (:func:`visible`); default none.
 
     Returns
     -------
@@ -704,12 +703,12 @@ def _simulate(
             truth[running, :3], controls[running], odometry_normals[running], robot
         )
         if walled:
-            moved, hit = stop_at_walls(truth[running, :3], moved, segments)
+            moved, hit = stop_at_walls(truth[running, :3], moved, scenario.walls)
             stopped = np.flatnonzero(running)[hit]
             collided[stopped] = True
             collision_steps[stopped] = t
         truth[running, :3] = moved
-        walls = segments if walled else None
+        walls = scenario.walls if walled else None
         if run_filter:
             z, seen = observe_landmarks(
                 truth[:, :3], true_landmarks, sensor_normals, detection_uniforms, sensor, walls
@@ -717,7 +716,7 @@ def _simulate(
         else:  # no filter reads the measurements: which landmarks were detected is enough
             in_sight = in_view(truth[:, :3], true_landmarks, sensor)
             if walled:
-                in_sight = visible(truth[:, :3], true_landmarks, in_sight, segments)
+                in_sight = visible(truth[:, :3], true_landmarks, in_sight, scenario.walls)
             seen = in_sight & (detection_uniforms < sensor.p_detect)
         seen &= running[:, None]
         control_list.append(controls)

@@ -65,6 +65,7 @@ class Walls:
 
     polygons: tuple[NDArray[np.float64], ...] = ()
     _segments: NDArray[np.float64] = field(init=False, repr=False)
+    _tree: object = field(init=False, repr=False, default=None)
 
     def __post_init__(self) -> None:
         if isinstance(self.polygons, np.ndarray) or not isinstance(self.polygons, Iterable):
@@ -92,6 +93,48 @@ class Walls:
 
     def __bool__(self) -> bool:
         return bool(self.polygons)
+
+    def crossings(
+        self, starts: ArrayLike, ends: ArrayLike, except_end: bool = False
+    ) -> NDArray[np.bool_]:
+        """Whether each segment start->end meets an edge: :func:`crossings`, with an index.
+
+        The same decisions as ``crossings(starts, ends, self.segments, except_end)``, but the
+        pairs tested are first narrowed to those whose bounding boxes overlap, by a shapely
+        ``STRtree`` of the edges (built on first use), since the rule never holds for the
+        others. Measured on 5-300 segments against 8-1600 edges, the index was never slower
+        than testing every pair and 2x-70x quicker from 10^4 pairs (notes in
+        benchmarks/bench_walls.py).
+
+        Parameters
+        ----------
+        starts, ends : array_like of shape (..., 2)
+        except_end : bool, default False
+
+        Returns
+        -------
+        ndarray of bool, shape (...)
+        """
+        import shapely
+
+        a = np.asarray(starts, dtype=float)
+        b = np.asarray(ends, dtype=float)
+        shape = np.broadcast_shapes(a.shape, b.shape)[:-1]
+        a = np.broadcast_to(a, (*shape, 2)).reshape(-1, 2)
+        b = np.broadcast_to(b, (*shape, 2)).reshape(-1, 2)
+        w = self._segments
+        if a.shape[0] == 0 or w.shape[0] == 0:
+            return np.zeros(shape, dtype=bool)
+        if self._tree is None:
+            edges = shapely.linestrings(w.reshape(-1, 2, 2))
+            object.__setattr__(self, "_tree", shapely.STRtree(edges))
+        query, edge = self._tree.query(shapely.linestrings(np.stack([a, b], axis=1)))
+        e = w[edge]
+        hit = _meets(a[query, 0], a[query, 1], b[query, 0], b[query, 1],
+                     e[:, 0], e[:, 1], e[:, 2], e[:, 3], except_end)
+        out = np.zeros(a.shape[0], dtype=bool)
+        out[query[hit]] = True
+        return out.reshape(shape)
 
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Whether each point, shape (..., 2), lies inside or on a wall."""
@@ -121,6 +164,43 @@ def _between(ax, ay, bx, by, px, py):
     )
 
 
+def _check_segments(segments: ArrayLike) -> NDArray[np.float64]:
+    w = np.asarray(segments, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 4:
+        raise ValueError(f"segments must have shape (W, 4), got shape {w.shape}")
+    return w
+
+
+def _meets(ax, ay, bx, by, cx, cy, dx, dy, except_end: bool) -> NDArray[np.bool_]:
+    """:func:`segment_hits` on broadcast coordinate arrays: does a-b meet c-d?"""
+    o1 = _orientation(ax, ay, bx, by, cx, cy)
+    o2 = _orientation(ax, ay, bx, by, dx, dy)
+    o3 = _orientation(cx, cy, dx, dy, ax, ay)
+    o4 = _orientation(cx, cy, dx, dy, bx, by)
+    # Segments whose bounding boxes are apart cannot meet; saying so first keeps rounded
+    # orientations of nearly collinear, disjoint segments from calling them crossed (and lets
+    # the compiled test, and the STRtree of Walls.crossings, skip far edges with the same
+    # decisions).
+    overlap = (
+        (np.minimum(cx, dx) <= np.maximum(ax, bx)) & (np.minimum(ax, bx) <= np.maximum(cx, dx))
+        & (np.minimum(cy, dy) <= np.maximum(ay, by)) & (np.minimum(ay, by) <= np.maximum(cy, dy))
+    )
+    proper = overlap & (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (
+        ((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0))
+    )
+    c_on = (o1 == 0) & _between(ax, ay, bx, by, cx, cy)
+    d_on = (o2 == 0) & _between(ax, ay, bx, by, dx, dy)
+    a_on = (o3 == 0) & _between(cx, cy, dx, dy, ax, ay)
+    if except_end:
+        # b on the edge is the one contact excused; any other shared point is an end point of
+        # one segment on the other (c, d on a-b other than b, or a on c-d), caught here.
+        c_on &= (cx != bx) | (cy != by)
+        d_on &= (dx != bx) | (dy != by)
+        return proper | c_on | d_on | a_on
+    b_on = (o4 == 0) & _between(cx, cy, dx, dy, bx, by)
+    return proper | c_on | d_on | a_on | b_on
+
+
 def segment_hits(
     starts: ArrayLike, ends: ArrayLike, segments: ArrayLike, except_end: bool = False
 ) -> NDArray[np.bool_]:
@@ -128,10 +208,12 @@ def segment_hits(
 
     The textbook test on four orientations (Cormen et al., *Introduction to Algorithms*, 33.1):
     with o1, o2 the sides of the edge's ends c, d from a->b and o3, o4 the sides of a, b from
-    c->d, the closed segments meet when they cross properly (o1, o2 of strictly opposite signs
-    and o3, o4 too) or when an end point of one lies on the other (its orientation is 0 and it
-    lies in the other's bounding box). Collinear overlaps are the latter case, since an overlap
-    of two collinear segments starts and ends at end points. The predicates are exact for
+    c->d, the closed segments meet when they cross properly (their bounding boxes overlap, o1,
+    o2 have strictly opposite signs and o3, o4 too) or when an end point of one lies on the
+    other (its orientation is 0 and it lies in the other's bounding box). Collinear overlaps
+    are the latter case, since an overlap of two collinear segments starts and ends at end
+    points. A segment of zero length (a = b, a robot that did not move) meets the edges its
+    point lies on, ``except_end`` or not. The predicates are exact for
     coordinates whose products are exact (e.g. small integers); elsewhere they are rounded, the
     same way in :mod:`sims.compiled`.
 
@@ -151,29 +233,9 @@ def segment_hits(
     """
     a = np.asarray(starts, dtype=float)[..., None, :]
     b = np.asarray(ends, dtype=float)[..., None, :]
-    w = np.asarray(segments, dtype=float)
-    if w.ndim != 2 or w.shape[1] != 4:
-        raise ValueError(f"segments must have shape (W, 4), got shape {w.shape}")
-    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
-    cx, cy, dx, dy = w[:, 0], w[:, 1], w[:, 2], w[:, 3]
-    o1 = _orientation(ax, ay, bx, by, cx, cy)
-    o2 = _orientation(ax, ay, bx, by, dx, dy)
-    o3 = _orientation(cx, cy, dx, dy, ax, ay)
-    o4 = _orientation(cx, cy, dx, dy, bx, by)
-    proper = (((o1 > 0) & (o2 < 0)) | ((o1 < 0) & (o2 > 0))) & (
-        ((o3 > 0) & (o4 < 0)) | ((o3 < 0) & (o4 > 0))
-    )
-    c_on = (o1 == 0) & _between(ax, ay, bx, by, cx, cy)
-    d_on = (o2 == 0) & _between(ax, ay, bx, by, dx, dy)
-    a_on = (o3 == 0) & _between(cx, cy, dx, dy, ax, ay)
-    if except_end:
-        # b on the edge is the one contact excused; any other shared point is an end point of
-        # one segment on the other (c, d on a-b other than b, or a on c-d), caught here.
-        c_on &= (cx != bx) | (cy != by)
-        d_on &= (dx != bx) | (dy != by)
-        return proper | c_on | d_on | a_on
-    b_on = (o4 == 0) & _between(cx, cy, dx, dy, bx, by)
-    return proper | c_on | d_on | a_on | b_on
+    w = _check_segments(segments)
+    return _meets(a[..., 0], a[..., 1], b[..., 0], b[..., 1], w[:, 0], w[:, 1], w[:, 2], w[:, 3],
+                  except_end)
 
 
 def crossings(

@@ -63,8 +63,11 @@ def crosses_wall(ax, ay, bx, by, walls, except_end):
     proper crossing, or an end point of one segment on the other; with ``except_end`` a contact
     at b alone does not count.
     """
+    xlo, xhi, ylo, yhi = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
     for k in range(walls.shape[0]):
         cx, cy, dx, dy = walls[k, 0], walls[k, 1], walls[k, 2], walls[k, 3]
+        if min(cy, dy) > yhi or max(cy, dy) < ylo or min(cx, dx) > xhi or max(cx, dx) < xlo:
+            continue  # bounding boxes apart: no contact (sims.walls.segment_hits, overlap)
         o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
         o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
         o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
@@ -86,6 +89,21 @@ def crosses_wall(ax, ay, bx, by, walls, except_end):
         if not except_end and o4 == 0.0 and _between(cx, cy, dx, dy, bx, by):
             return True
     return False
+
+
+@njit(cache=True)
+def _nearby(walls, x, y, reach, near):
+    """The rows of ``walls`` whose bounding boxes reach the square of half-side ``reach``
+    (plus a rounding margin) around (x, y), copied to the top of ``near``; that view."""
+    half = reach + 1e-9 * (1.0 + reach + abs(x) + abs(y))
+    xlo, xhi, ylo, yhi = x - half, x + half, y - half, y + half
+    m = 0
+    for k in range(walls.shape[0]):
+        cx, cy, dx, dy = walls[k, 0], walls[k, 1], walls[k, 2], walls[k, 3]
+        if min(cx, dx) <= xhi and max(cx, dx) >= xlo and min(cy, dy) <= yhi and max(cy, dy) >= ylo:
+            near[m, 0], near[m, 1], near[m, 2], near[m, 3] = cx, cy, dx, dy
+            m += 1
+    return near[:m]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -472,6 +490,7 @@ def _journey(
     steps = 0
     status = 0
     collision = -1
+    near = np.empty((walls.shape[0], 4))
     for t in range(max_steps):
         if run_filter:
             sx, sy, sphi = x[0], x[1], x[2]
@@ -496,7 +515,13 @@ def _journey(
         step = nv * dt
         nx = truth[0] + step * math.cos(phi)
         ny = truth[1] + step * math.sin(phi)
-        if walls.shape[0] > 0 and crosses_wall(truth[0], truth[1], nx, ny, walls, False):
+        nearby = near[:0]
+        if walls.shape[0] > 0:
+            # The step and every sight line of this step lie within max_range + |step| of the
+            # pose: only the edges whose boxes reach that square are tested (a margin for
+            # rounding keeps it a superset, so the decisions are those against all edges).
+            nearby = _nearby(walls, truth[0], truth[1], max_range + abs(step), near)
+        if walls.shape[0] > 0 and crosses_wall(truth[0], truth[1], nx, ny, nearby, False):
             collision = t  # the step is not made: the robot stays where it was
         else:
             truth[0] = nx
@@ -519,7 +544,7 @@ def _journey(
                 seen = r <= max_range and abs(b) <= half_fov and r > 0.0
             if seen and walls.shape[0] > 0:
                 seen = not crosses_wall(truth[0], truth[1], truth[3 + 2 * j], truth[4 + 2 * j],
-                                        walls, True)
+                                        nearby, True)
             seen = seen and uniforms[i, t, j] < p_detect
             if run_filter:
                 if seen:

@@ -22,16 +22,20 @@ BACKENDS = ["numpy", "numba"]
 
 
 def brute_force(starts, ends, segments, except_end):
-    """shapely, one pair at a time: do the closed segments share a point (other than the end)?"""
+    """shapely, one pair at a time: do the closed segments share a point (other than the end)?
+
+    A zero-length segment is its start point, which no end excuses.
+    """
     hits = np.zeros((len(starts), len(segments)), dtype=bool)
     for i, (a, b) in enumerate(zip(starts, ends, strict=True)):
-        query = shapely.LineString([a, b]) if not np.array_equal(a, b) else shapely.Point(a)
+        point = np.array_equal(a, b)
+        query = shapely.Point(a) if point else shapely.LineString([a, b])
         for k, edge in enumerate(segments):
             wall = shapely.LineString([edge[:2], edge[2:]])
             if not shapely.intersects(query, wall):
                 continue
             meet = shapely.intersection(query, wall)
-            hits[i, k] = not (except_end and meet.equals(shapely.Point(b)))
+            hits[i, k] = point or not (except_end and meet.equals(shapely.Point(b)))
     return hits
 
 
@@ -73,6 +77,28 @@ def test_segment_hits_equal_shapely_pair_by_pair(seed, except_end):
         assert (brute_force(starts, ends, segments, False) & ~expected).sum() >= 5
 
 
+@pytest.mark.parametrize("except_end", [False, True])
+def test_the_indexed_test_of_walls_makes_the_same_decisions(except_end):
+    rng = np.random.default_rng(11)
+    triangles = []
+    while len(triangles) < 15:  # triangles on the half-metre grid: shared corners and edges
+        corners = 0.5 * rng.integers(0, 11, size=(3, 2)).astype(float)
+        if shapely.Polygon(corners).area > 0.0:
+            triangles.append(corners)
+    walls = Walls.from_polygons(triangles)
+    starts, ends, _ = grid_world(rng, n_queries=300)
+    ends[:40] = starts[:40]  # zero-length moves
+    ends[40:100] = walls.segments[rng.integers(0, 45, 60), 2:]  # on a corner
+    expected = brute_force(starts, ends, walls.segments, except_end).any(axis=1)
+    np.testing.assert_array_equal(walls.crossings(starts, ends, except_end), expected)
+    np.testing.assert_array_equal(crossings(starts, ends, walls.segments, except_end), expected)
+    grid = walls.crossings(starts.reshape(3, 100, 2), ends.reshape(3, 100, 2), except_end)
+    np.testing.assert_array_equal(grid, expected.reshape(3, 100))
+    assert 0 < expected.sum() < expected.size
+    assert NO_WALLS.crossings(starts, ends).shape == (300,)
+    assert not NO_WALLS.crossings(starts, ends).any()
+
+
 def test_the_degenerate_cases_one_by_one():
     wall = np.array([[0.0, 0.0, 4.0, 0.0]])
     cases = [  # (a, b, meets, meets other than at b)
@@ -100,13 +126,13 @@ def test_a_landmark_on_a_thin_wall_is_seen_from_the_side_it_faces_only():
     walls = Walls.from_polygons([[[0.0, 0.0], [4.0, 0.0], [4.0, 0.25], [0.0, 0.25]]])
     landmark = np.array([[[2.0, 0.25], [4.0, 0.25]]])  # on the top face, and on a corner
     mask = np.ones((1, 2), dtype=bool)
-    front = visible(np.array([[2.0, 3.0, 0.0]]), landmark, mask, walls.segments)
-    behind = visible(np.array([[2.0, -3.0, 0.0]]), landmark, mask, walls.segments)
-    along = visible(np.array([[6.0, 0.25, 0.0]]), landmark, mask, walls.segments)
+    front = visible(np.array([[2.0, 3.0, 0.0]]), landmark, mask, walls)
+    behind = visible(np.array([[2.0, -3.0, 0.0]]), landmark, mask, walls)
+    along = visible(np.array([[6.0, 0.25, 0.0]]), landmark, mask, walls)
     np.testing.assert_array_equal(front, [[True, True]])
     np.testing.assert_array_equal(behind, [[False, False]])
     np.testing.assert_array_equal(along, [[False, True]])  # the first lies past the top face
-    np.testing.assert_array_equal(visible(np.zeros((1, 3)), landmark, ~mask, walls.segments),
+    np.testing.assert_array_equal(visible(np.zeros((1, 3)), landmark, ~mask, walls),
                                   [[False, False]])
 
 
@@ -123,7 +149,7 @@ def test_random_thin_walls_hide_what_shapely_says_they_hide():
     poses = np.column_stack([rng.uniform(0.0, 20.0, (30, 2)), np.zeros(30)])
     landmarks = rng.uniform(0.0, 20.0, (30, 8, 2))
     mask = rng.random((30, 8)) < 0.8
-    shown = visible(poses, landmarks, mask, walls.segments)
+    shown = visible(poses, landmarks, mask, walls)
     union = shapely.union_all([shapely.Polygon(p) for p in polygons])
     for i, j in np.ndindex(mask.shape):
         sight = shapely.LineString([poses[i, :2], landmarks[i, j]])
@@ -133,10 +159,10 @@ def test_random_thin_walls_hide_what_shapely_says_they_hide():
 
 
 def test_a_blocked_step_is_not_made():
-    segments = np.array([[1.0, -1.0, 1.0, 1.0]])
+    walls = Walls.from_polygons([[[1.0, -1.0], [1.0, 1.0], [1.25, 1.0], [1.25, -1.0]]])
     pose = np.array([[0.0, 0.0, 0.1], [0.0, 0.0, 0.1], [2.0, 0.0, 0.0]])
     moved = np.array([[0.5, 0.0, 0.2], [1.5, 0.0, 0.2], [3.0, 0.0, 0.0]])
-    poses, hit = stop_at_walls(pose, moved, segments)
+    poses, hit = stop_at_walls(pose, moved, walls)
     np.testing.assert_array_equal(hit, [False, True, False])
     np.testing.assert_array_equal(poses, [moved[0], pose[1], moved[2]])
 
