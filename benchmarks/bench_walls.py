@@ -4,9 +4,14 @@ The fixed-horizon world and its path (:func:`common.cases`), N journeys, the def
 (compiled when numba can be imported), warm costs (noise drawn, kernels compiled). The walls are
 thin rectangles in two columns, behind the start and past the goal, within the sensor's range
 at both ends of the path but hiding no landmark and stopping no journey, so the two costs must be
-equal and the ratio of the times is the price of the occlusion and collision tests alone (every
-in-view landmark and every step tested against the 80 edges). The goal is a ratio of at most 1.5. The same is printed for the numpy backend,
-and, to see how the plain tests scale, for 100 and 400 walls in the same columns.
+equal and the ratio of the times is the price of the occlusion and collision tests alone. The
+goal is a ratio of at most 1.5 for 20 walls. The same is printed for the numpy backend, and, to
+see how the tests scale with the number of edges, for 100 and 400 walls in the same columns.
+
+How the tests avoid most edges: the compiled kernels gather, per sample, the edges whose boxes
+come within range of the robot (again only after it has moved half the range) and test the
+step and the sight lines against those; the numpy path narrows the pairs with a shapely STRtree
+(:meth:`sims.walls.Walls.crossings`). Both make the decisions of the test against every edge.
 
     python benchmarks/bench_walls.py [--samples 100] [--repeats 5]
 """

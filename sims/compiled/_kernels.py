@@ -491,6 +491,9 @@ def _journey(
     status = 0
     collision = -1
     near = np.empty((walls.shape[0], 4))
+    nearby = near[:0]
+    cx0, cy0, cover = 0.0, 0.0, -1.0  # where the nearby edges were gathered, and their margin
+    slack = 0.5 * max_range
     for t in range(max_steps):
         if run_filter:
             sx, sy, sphi = x[0], x[1], x[2]
@@ -515,12 +518,15 @@ def _journey(
         step = nv * dt
         nx = truth[0] + step * math.cos(phi)
         ny = truth[1] + step * math.sin(phi)
-        nearby = near[:0]
         if walls.shape[0] > 0:
-            # The step and every sight line of this step lie within max_range + |step| of the
-            # pose: only the edges whose boxes reach that square are tested (a margin for
-            # rounding keeps it a superset, so the decisions are those against all edges).
-            nearby = _nearby(walls, truth[0], truth[1], max_range + abs(step), near)
+            # The step and every sight line after it lie within max_range + d of the gathering
+            # point, d = |pose - point| + |step| (max norm): only the edges whose boxes reach
+            # that square need testing, the decisions are those against all edges. They are
+            # gathered again, with a margin, when d outgrows the margin of the last gathering.
+            d = max(abs(truth[0] - cx0), abs(truth[1] - cy0)) + abs(step)
+            if d > cover:
+                cx0, cy0, cover = truth[0], truth[1], max(slack, abs(step))
+                nearby = _nearby(walls, cx0, cy0, max_range + cover, near)
         if walls.shape[0] > 0 and crosses_wall(truth[0], truth[1], nx, ny, nearby, False):
             collision = t  # the step is not made: the robot stays where it was
         else:

@@ -70,3 +70,27 @@ def test_compiled_journeys_with_walls_equal_the_numpy_reference():
     assert_close(c.true_states, d.true_states)
     assert_close(c.controls, d.controls)
     assert c.collided.any()
+
+
+def test_many_walls_near_and_far_give_the_same_journeys():
+    # 60 thin walls scattered over the map: the kernels gather the nearby edges again and again
+    # as the robot drives; every decision must still be the one against all 240 edges.
+    rng = np.random.default_rng(3)
+    polygons = []
+    while len(polygons) < 60:
+        centre, angle = rng.uniform([-5.0, -12.0], [35.0, 12.0]), rng.uniform(0.0, np.pi)
+        along = np.array([np.cos(angle), np.sin(angle)]) * rng.uniform(0.3, 1.5)
+        across = np.array([-np.sin(angle), np.cos(angle)]) * 0.05
+        if np.hypot(*centre) > 3.0:  # not on the start
+            polygons.append([centre - along - across, centre + along - across,
+                             centre + along + across, centre - along + across])
+    scenario = replace(MAP, walls=Walls.from_polygons(polygons))
+    a = simulate_truth(scenario, ACROSS, 12, 2, backend="numpy")
+    b = simulate_truth(scenario, ACROSS, 12, 2, backend="numba")
+    for name in ("steps", "arrived", "collided", "collision_steps", "detections"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert_close(a.true_states, b.true_states)
+    hidden = simulate_truth(MAP, ACROSS, 12, 2, backend="numba")
+    T = int(min(a.steps.min(), hidden.steps.min()))
+    assert (hidden.detections[:, :T] & ~b.detections[:, :T]).any()  # the walls hide some
+    assert a.collided.any()
