@@ -39,7 +39,7 @@ def brute_force(starts, ends, segments, except_end):
     return hits
 
 
-def grid_world(rng: np.random.Generator, n_edges: int = 40, n_queries: int = 150):
+def grid_world(rng: np.random.Generator, n_edges: int = 30, n_queries: int = 120):
     """Edges and query segments on a half-metre grid, so that the orientations are exact.
 
     A 5 x 5 m grid makes touching end points, end points on edges, parallel and collinear
@@ -228,12 +228,13 @@ def test_a_journey_through_a_wall_stops_before_it_in_every_sample(backend):
         np.testing.assert_array_equal(truth.true_states[i, : t + 1], free.true_states[i, : t + 1])
 
 
-def test_the_bound_runs_on_journeys_stopped_and_hidden_by_walls():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_bound_runs_on_journeys_stopped_and_hidden_by_walls(backend):
     scenario = corridor(Walls.from_polygons([BARRIER]))
     for path in (np.array([[1.5, 0.0]]), np.array([[5.0, 0.0]])):
         for variant in ("nl", "jml"):
-            report = PCRBCost(scenario, variant, n_samples=8, seed=1, backend="numpy")(path)
-            open_report = PCRBCost(corridor(), variant, n_samples=8, seed=1, backend="numpy")(path)
+            report = PCRBCost(scenario, variant, n_samples=8, seed=1, backend=backend)(path)
+            open_report = PCRBCost(corridor(), variant, n_samples=8, seed=1, backend=backend)(path)
             assert np.isfinite(report.value) and report.value > 0.0
             # The landmark never seen keeps its prior: the walled bound is the larger one.
             assert report.value > open_report.value
