@@ -6,8 +6,10 @@ The stages are separate functions so that other estimators can reuse them:
    random numbers) and the true world x_0 ~ N(m, P) of each sample;
 2. :func:`~sims.robot.advance_waypoints` / :func:`~sims.robot.follower_controls` -- the follower,
    steering on the filter's estimate (``rollout``) or on the truth (``simulate_truth``);
-3. :func:`true_motion` -- the true robot driven by noisy controls;
-4. :func:`observe_landmarks` -- noisy observations of the true landmarks in view;
+3. :func:`true_motion` -- the true robot driven by noisy controls, and :func:`stop_at_walls` --
+   the steps that would meet a wall not made (the journey ends there);
+4. :func:`observe_landmarks` -- noisy observations of the true landmarks in view and not behind
+   a wall (:func:`visible`);
 5. :func:`sims.ekf.predict` / :func:`sims.ekf.update` -- the filter.
 
 :func:`rollout` runs all five; :func:`simulate_truth` runs 1-4 with the follower on the true
