@@ -4,6 +4,8 @@ The state of each sample is [x_r, y_r, phi_r, l_1x, l_1y, ..., l_Lx, l_Ly] (n = 
 holds N samples as ``mean`` of shape (N, n) and ``cov`` of shape (N, n, n). Both functions work
 in place. They are plain functions rather than a class so that the rollout can run them on a
 gathered sub-state (the running samples, and the landmarks that are correlated with the robot).
+:func:`initialise_landmark` is the delayed initialisation of a landmark the filter did not hold
+before its first sighting (``Scenario.unknown``).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from sims.robot import motion, motion_jacobian_state, process_noise
 from sims.sensor import measurement_std, observation_jacobians, observe
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
-__all__ = ["predict", "update", "symmetrise"]
+__all__ = ["predict", "update", "initialise_landmark", "symmetrise"]
 
 
 def symmetrise(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -163,3 +165,67 @@ def update(
     posterior = AP - (APHt - K * R[:, None, :]) @ K_t
     mean[...] = x
     cov[...] = symmetrise(posterior)
+
+
+def initialise_landmark(
+    mean: NDArray[np.float64],
+    cov: NDArray[np.float64],
+    position: int,
+    z: NDArray[np.float64],
+    sensor: SensorSettings,
+    noise_scale: float = 1.0,
+) -> None:
+    """Enter a landmark into the state from its first measurement, in place (delayed init).
+
+    The inverse observation model g(x_r, z) places the landmark at
+    m_l = (x + r cos(phi + b), y + r sin(phi + b)) from the pose estimate (x, y, phi) and the
+    measurement z = (r, b). Linearised at the estimate, with Gx = dg/dx_r and Gz = dg/dz,
+
+    - P_ll = Gx P_rr Gx^T + Gz R Gz^T,
+    - P_l* = Gx P_r* for every other coordinate * of the state (robot and landmarks),
+
+    where R = diag(sigma_r^2, sigma_b^2) at the *measured* range (no prediction exists), scaled
+    by ``noise_scale``. Whatever the landmark held before (its prior block, no correlation) is
+    discarded. The measurement is spent on the initialisation: the caller must not also use it
+    in this step's update. Several landmarks of one step may be initialised one after the other
+    in any order: initialisation leaves the robot's rows unchanged, so the sequence gives the
+    joint result.
+
+    Parameters
+    ----------
+    mean : ndarray of shape (N, n)
+        Filter means; coordinates ``position`` and ``position + 1`` are overwritten.
+    cov : ndarray of shape (N, n, n)
+        Filter covariances; the landmark's rows and columns are overwritten.
+    position : int
+        Index of the landmark's x coordinate in the state (>= 3).
+    z : ndarray of shape (N, 2)
+        Its measured [range, bearing].
+    sensor : SensorSettings
+    noise_scale : float, default 1.0
+        The filter's assumed sensor standard deviation relative to the simulator's.
+    """
+    p = int(position)
+    r, b = z[:, 0], z[:, 1]
+    angle = mean[:, 2] + b
+    c, s = np.cos(angle), np.sin(angle)
+    mean[:, p] = mean[:, 0] + r * c
+    mean[:, p + 1] = mean[:, 1] + r * s
+    N = mean.shape[0]
+    Gx = np.zeros((N, 2, 3))
+    Gx[:, 0, 0] = 1.0
+    Gx[:, 1, 1] = 1.0
+    Gx[:, 0, 2] = -r * s
+    Gx[:, 1, 2] = r * c
+    Gz = np.empty((N, 2, 2))
+    Gz[:, 0, 0] = c
+    Gz[:, 0, 1] = -r * s
+    Gz[:, 1, 0] = s
+    Gz[:, 1, 1] = r * c
+    variance = (noise_scale * measurement_std(r, sensor)) ** 2  # (N, 2)
+    cross = Gx @ cov[:, :3, :]  # (N, 2, n): Gx P_r*
+    block = Gx @ cov[:, :3, :3] @ np.swapaxes(Gx, 1, 2)
+    block += (Gz * variance[:, None, :]) @ np.swapaxes(Gz, 1, 2)
+    cross[:, :, p : p + 2] = symmetrise(block)
+    cov[:, p : p + 2, :] = cross
+    cov[:, :, p : p + 2] = np.swapaxes(cross, 1, 2)

@@ -8,7 +8,19 @@ The stages are separate functions so that other estimators can reuse them:
    steering on the filter's estimate (``rollout``) or on the truth (``simulate_truth``);
 3. :func:`true_motion` -- the true robot driven by noisy controls;
 4. :func:`observe_landmarks` -- noisy observations of the true landmarks in view;
-5. :func:`sims.ekf.predict` / :func:`sims.ekf.update` -- the filter.
+5. :func:`sims.ekf.predict` / :func:`sims.ekf.update` -- the filter, with
+   :func:`sims.ekf.initialise_landmark` for the landmarks it does not hold until first seen.
+
+Delayed initialisation (``Scenario.unknown``): the filter holds an unknown landmark from its first
+sighting in each sample. At that step, after the prediction, the landmark enters the state from
+its measurement by the inverse observation model (m_l, P_ll = Gx P_rr Gx^T + Gz R Gz^T,
+P_l* = Gx P_r*; several in one step one after the other, which is the joint result), and the
+update uses only the other landmarks seen, since that measurement is spent. Before its first
+sighting the estimate is the prior mean and the covariance its prior block, uncorrelated: the
+AMSE counts such a landmark at its prior error (the planner's guess against the truth drawn
+around it), as it counts an unseen landmark of a known map. A ``belief`` that correlates an
+unknown landmark with the rest (a posterior after it was seen) already holds it: it is then
+treated as known.
 
 :func:`rollout` runs all five; :func:`simulate_truth` runs 1-4 with the follower on the true
 pose and no filter, which is what the posterior Cramer-Rao bound needs.
@@ -509,6 +521,24 @@ class _WorkingSet:
         self.landmarks = np.concatenate([self.landmarks, new])
         self.index = np.concatenate([self.index, coords])
 
+    def initialise(
+        self, first: NDArray[np.bool_], z: NDArray[np.float64], sensor: SensorSettings,
+        noise_scale: float,
+    ) -> None:
+        """Initialise the landmarks seen for the first time by :func:`sims.ekf.initialise_landmark`.
+
+        ``first`` (N_w, L) marks, for each working sample, the unknown landmarks it sees now for
+        the first time; they must be active already. ``z`` (N_w, L, 2) are the measurements.
+        Within a sample they are entered in landmark order, one after the other (the same as
+        jointly: the robot's rows do not change).
+        """
+        for j in np.flatnonzero(first.any(axis=0)):
+            rows = np.flatnonzero(first[:, j])
+            position = 3 + 2 * int(np.flatnonzero(self.landmarks == j)[0])
+            mean, cov = self.mean[rows], self.cov[rows]
+            ekf.initialise_landmark(mean, cov, position, z[rows, j], sensor, noise_scale)
+            self.mean[rows], self.cov[rows] = mean, cov
+
     def write_means(self) -> None:
         self.full_mean[np.ix_(self.samples, self.index)] = self.mean
 
@@ -575,13 +605,16 @@ def _simulate(
         streams = noise
     if coupled is None:
         coupled = coupled_landmarks(belief.cov)
+    # Delayed initialisation: an unknown landmark is pending until the filter first sees it. A
+    # belief that correlates it with something already holds it (a posterior after it was seen).
+    pending = scenario.unknown & ~coupled
     if backend == "numba":
         from sims.compiled.journeys import simulate
 
         noise.ensure(max_steps)
         return simulate(
             truth, belief.mean, belief.cov, coupled, wp, noise.normals, noise.uniforms, robot,
-            sensor, settings, max_steps, run_filter, keep_covariances,
+            sensor, settings, max_steps, run_filter, keep_covariances, unknown=pending,
         )
     true_landmarks = truth[:, 3:].reshape(N, L, 2)
     mean = np.tile(belief.mean, (N, 1))
@@ -591,6 +624,9 @@ def _simulate(
     # on the running samples: a compact working copy (m_w, P_w) that is rebuilt only when a
     # landmark is first observed or a sample arrives, never gathered and scattered every step.
     work = _WorkingSet(mean, cov, coupled) if run_filter else None
+    # (N, L): the unknown landmarks each sample's filter has not seen yet; None when there are
+    # none, which leaves the filter exactly as it is without delayed initialisation.
+    fresh = np.tile(pending, (N, 1)) if run_filter and pending.any() else None
 
     index = np.zeros(N, dtype=np.int64)
     steps = np.zeros(N, dtype=np.int64)
@@ -635,9 +671,18 @@ def _simulate(
             work.activate(seen.any(axis=0))
             m, P, lm = work.mean, work.cov, work.landmarks
             ekf.predict(m, P, controls[work.samples], robot, settings.odometry_noise_scale)
-            ekf.update(
-                m, P, z[work.samples][:, lm], seen[work.samples][:, lm], sensor, settings
-            )
+            used = seen[work.samples]
+            if fresh is not None:
+                # First sightings of unknown landmarks enter the state from their measurement
+                # at the predicted pose (they were activated above with their uncorrelated
+                # prior block, which stands for "not in the state"); that measurement is spent
+                # on the initialisation, so the update uses only the others.
+                first = used & fresh[work.samples]
+                if first.any():
+                    work.initialise(first, z[work.samples], sensor, settings.sensor_noise_scale)
+                    fresh[work.samples] &= ~first
+                    used = used & ~first
+            ekf.update(m, P, z[work.samples][:, lm], used[:, lm], sensor, settings)
             work.write_means()
             if cov_list is not None:
                 work.write_covariances()

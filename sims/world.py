@@ -257,6 +257,13 @@ class Scenario:
     walls : Walls
         Polygons that block the view and the robot (default none). The true start may not lie
         inside one.
+    unknown : ndarray of bool, shape (L,)
+        Landmarks the filter does not hold until it first sees them (delayed initialisation;
+        default all False: every landmark is in the state from the start with its prior block).
+        The prior block of an unknown landmark is only where the simulated truths are drawn from
+        (the planner's guess of where landmarks might be): the filter ignores it, and on first
+        sighting initialises the landmark from the measurement (:mod:`sims.rollout`). Its prior
+        block must be uncorrelated with the rest of the state.
     """
 
     true_pose: NDArray[np.float64]
@@ -268,6 +275,7 @@ class Scenario:
     goal: NDArray[np.float64] | None = None
     name: str = ""
     walls: Walls = NO_WALLS
+    unknown: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         pose = _frozen_array(self.true_pose, "Scenario.true_pose")
@@ -317,6 +325,32 @@ class Scenario:
         object.__setattr__(self, "true_pose", pose)
         object.__setattr__(self, "landmarks", landmarks)
         object.__setattr__(self, "goal", goal)
+        object.__setattr__(self, "unknown", self._checked_unknown())
+
+    def _checked_unknown(self) -> NDArray[np.bool_]:
+        L = self.landmarks.shape[0]
+        if self.unknown is None:
+            unknown = np.zeros(L, dtype=bool)
+        else:
+            given = np.asarray(self.unknown)
+            if given.dtype != np.bool_ or given.shape != (L,):
+                raise ValueError(
+                    f"Scenario.unknown must be a bool array of shape ({L},), got dtype "
+                    f"{given.dtype} and shape {given.shape}"
+                )
+            unknown = given.copy()
+        cov = self.prior.cov
+        for j in np.flatnonzero(unknown):
+            block = slice(3 + 2 * j, 5 + 2 * j)
+            rows = cov[block].copy()
+            rows[:, block] = 0.0
+            if np.any(rows != 0.0):
+                raise ValueError(
+                    f"Scenario.unknown: landmark {j} is unknown to the filter, so its prior "
+                    "block must be uncorrelated with the rest of the state"
+                )
+        unknown.setflags(write=False)
+        return unknown
 
     @property
     def n_landmarks(self) -> int:

@@ -8,7 +8,8 @@ update can be used:
 
 - the covariance is kept on a compact working state (robot, then each landmark from the step this
   sample first observes it, or from the start when the prior correlates it); a landmark outside it
-  still holds its prior block and no cross-covariance, exactly as in the reference;
+  still holds its prior block and no cross-covariance, exactly as in the reference; an unknown
+  landmark (``Scenario.unknown``) is initialised from its first measurement (:func:`_initialise`);
 - H has non-zero columns only at the robot and at each observed landmark, so P H^T is gathered
   from those rows of P (O(n m), not O(n^2 m)), and H P H^T from those rows of P H^T;
 - the Joseph form is expanded, P+ = P - K (P H^T)^T - (P H^T - K S) K^T, and only its lower
@@ -99,6 +100,48 @@ def _activate(j, cov0, P, coord, slot, nw):
         for b in range(2):
             P[nw + a, nw + b] = cov0[3 + 2 * j + a, 3 + 2 * j + b]
     return nw + 2
+
+
+@njit(cache=True)
+def _initialise(j, x, P, nw, slot, zr, zb, sensor, noise_scale):
+    """Delayed initialisation of active landmark j from z = (zr, zb) (sims.ekf.initialise_landmark).
+
+    m_l = (x + r cos(phi + b), y + r sin(phi + b)); P_l* = Gx P_r*; P_ll = Gx P_rr Gx^T +
+    Gz R Gz^T with R at the measured range. The landmark's old rows (its uncorrelated prior
+    block) are overwritten.
+    """
+    p = slot[j]
+    f = 3 + 2 * j
+    angle = x[2] + zb
+    c = math.cos(angle)
+    s = math.sin(angle)
+    x[f] = x[0] + zr * c
+    x[f + 1] = x[1] + zr * s
+    g0 = -zr * s
+    g1 = zr * c
+    # Gx P_r* on every working column (Gx = [I | (g0, g1)^T]); row p reads only robot rows.
+    for k in range(nw):
+        P[p, k] = P[0, k] + g0 * P[2, k]
+        P[p + 1, k] = P[1, k] + g1 * P[2, k]
+    sr = noise_scale * (sensor[2] * zr)
+    sb = noise_scale * sensor[3]
+    vr = sr * sr
+    vb = sb * sb
+    gz = ((c, -zr * s), (s, zr * c))
+    gx2 = (g0, g1)
+    block = np.empty((2, 2))
+    for a in range(2):
+        for b in range(2):
+            block[a, b] = (P[p + a, b] + P[p + a, 2] * gx2[b]
+                           + (gz[a][0] * vr * gz[b][0] + gz[a][1] * vb * gz[b][1]))
+    off = 0.5 * (block[0, 1] + block[1, 0])
+    P[p, p] = block[0, 0]
+    P[p, p + 1] = off
+    P[p + 1, p] = off
+    P[p + 1, p + 1] = block[1, 1]
+    for a in range(2):
+        for k in range(nw):
+            P[k, p + a] = P[p + a, k]
 
 
 @njit(cache=True)
@@ -413,9 +456,9 @@ def _buffers(n, L):
 
 @njit(cache=True)
 def _journey(
-    i, x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations, sensor_scale,
-    odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out, cov_out,
-    final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
+    i, x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
+    sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out,
+    cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
 ):
     n = x0.shape[1]
     L = (n - 3) // 2
@@ -431,6 +474,11 @@ def _journey(
     coord = np.empty(n, dtype=np.int64)
     slot = np.empty(L, dtype=np.int64)
     nw = _start_working(cov0, active0, P, coord, slot)
+    fresh = unknown0.copy()  # unknown landmarks this sample's filter has not seen yet
+    n_fresh = 0
+    for j in range(L):
+        if fresh[j]:
+            n_fresh += 1
     buf = _buffers(n, L)
     obs = np.empty(L, dtype=np.int64)
     z = np.empty((L, 2))
@@ -511,6 +559,22 @@ def _journey(
             x[0] = x[0] + vdt * math.cos(pose_phi)
             x[1] = x[1] + vdt * math.sin(pose_phi)
             x[2] = wrap(pose_phi + omega * dt)
+            if n_fresh > 0 and m > 0:
+                # First sightings of unknown landmarks are initialised from their measurement
+                # at the predicted pose and left out of this step's update.
+                kept = 0
+                for a in range(m):
+                    j = obs[a]
+                    if fresh[j]:
+                        _initialise(j, x, P, nw, slot, z[a, 0], z[a, 1], sensor, sensor_scale)
+                        fresh[j] = False
+                        n_fresh -= 1
+                    else:
+                        obs[kept] = j
+                        z[kept, 0] = z[a, 0]
+                        z[kept, 1] = z[a, 1]
+                        kept += 1
+                m = kept
             if m > 0 and status == 0:
                 if not _update(x, P, nw, coord, slot, obs, m, z, sensor, iterations,
                                sensor_scale, buf):
@@ -533,14 +597,14 @@ def _journey(
 
 @njit(cache=True)
 def journeys(
-    x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations, sensor_scale,
-    odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out, cov_out,
-    final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
+    x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
+    sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out,
+    cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
 ):
     """Run every sample's journey (and filter), writing rows 0..T_i of each output."""
     for i in range(x0.shape[0]):
         _journey(
-            i, x0, mean0, cov0, active0, wp, normals, uniforms, robot, sensor, iterations,
+            i, x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
             sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out,
             est_out, cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out,
             status_out,

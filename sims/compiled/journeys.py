@@ -47,6 +47,7 @@ def simulate(
     run_filter: bool,
     keep_covariances: bool,
     walls: NDArray[np.float64] = NO_WALLS,
+    unknown: NDArray[np.bool_] | None = None,
 ) -> dict[str, NDArray | None]:
     """N journeys (and their filters) by the compiled kernels, as ``sims.rollout._simulate``.
 
@@ -67,6 +68,9 @@ def simulate(
         False: steer on the truth, no filter, detections instead of observations.
     keep_covariances : bool
     walls : ndarray of shape (W, 4), default none
+    unknown : ndarray of bool, shape (L,), optional
+        Landmarks the filter does not hold until it first sees them (delayed initialisation,
+        :func:`sims.ekf.initialise_landmark`); default none.
 
     Returns
     -------
@@ -76,8 +80,11 @@ def simulate(
     """
     N, n = x0.shape
     L = (n - 3) // 2
+    if unknown is None:
+        unknown = np.zeros(L, dtype=np.bool_)
     args = (
-        _plain(x0), _plain(mean), _plain(cov), _plain(active, np.bool_), _plain(waypoints),
+        _plain(x0), _plain(mean), _plain(cov), _plain(active, np.bool_),
+        _plain(unknown, np.bool_), _plain(waypoints),
         _plain(normals), _plain(uniforms), robot_parameters(robot),
         sensor_parameters(sensor), int(settings.iterations), float(settings.sensor_noise_scale),
         float(settings.odometry_noise_scale), int(max_steps), bool(run_filter),

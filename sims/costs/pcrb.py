@@ -412,6 +412,13 @@ class PCRBCost(Cost):
             raise ValueError(f"variant must be 'nl' or 'jml', got {variant!r}")
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
                          landmark_weight, max_steps, backend)
+        if np.any(self.scenario.unknown):
+            # The recursion starts every landmark from its prior block, which a filter with
+            # delayed initialisation ignores: the result would not bound that filter.
+            raise ValueError(
+                f"PCRBCost cannot bound a scenario with landmarks unknown to the filter "
+                f"(Scenario.unknown marks {int(np.sum(self.scenario.unknown))}); use AMSECost"
+            )
         self.variant = variant
 
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
