@@ -1,7 +1,8 @@
 """Simulated worlds and robot belief: EKF-SLAM of a differential-drive robot with stereo sensing.
 
 The public names, one import away (``import sims``): the worlds (:func:`fixed_horizon_world`,
-:func:`random_exploration_map`, :class:`Scenario` and its settings), the journeys
+:func:`random_exploration_map`, the look-ahead worlds :func:`two_rooms`, :func:`loop` and
+:func:`sparse`, :class:`Scenario` and its settings), the journeys
 (:func:`rollout`, :func:`simulate_truth`, :func:`consistency`) and the costs (:class:`AMSECost`,
 :class:`PCRBCost`, their :class:`CostReport`).
 """
@@ -10,6 +11,7 @@ from importlib import metadata
 
 from sims.costs import AMSECost, Cost, CostReport, PCRBCost, SingularMatrixError, state_weights
 from sims.rollout import Consistency, Rollout, Trajectories, consistency, rollout, simulate_truth
+from sims.scenarios import loop, sparse, two_rooms
 from sims.walls import Walls
 from sims.world import (
     Belief,
@@ -44,8 +46,11 @@ __all__ = [
     "Walls",
     "consistency",
     "fixed_horizon_world",
+    "loop",
     "random_exploration_map",
     "rollout",
     "simulate_truth",
+    "sparse",
     "state_weights",
+    "two_rooms",
 ]
