@@ -146,6 +146,39 @@ SCENARIO_KINDS: dict[str, dict[str, Key]] = {
         "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
                                  check=_std),
     },
+    "two_rooms": {
+        "n_landmarks": Key(16, "int", "landmarks in both rooms together", check=_at_least(2)),
+        "room_size": Key([8.0, 8.0], "floats", "width and height of each room, m", length=2),
+        "gap": Key(14.0, "float", "empty gap between the rooms, m (> policy.max_distance)",
+                   check=_length),
+        "map_prior_std": Key(1.0, "float", "prior map std per coordinate, m", check=_std),
+        "unknown": Key(False, "bool", "the filter holds landmarks only from their first sighting"),
+        "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
+                                  check=_std),
+        "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
+                                 check=_std),
+    },
+    "loop": {
+        "n_landmarks": Key(24, "int", "landmarks along the corridor", check=_at_least(4)),
+        "size": Key([20.0, 12.0], "floats", "width and height of the corridor's centreline, m",
+                    length=2),
+        "corridor_width": Key(3.0, "float", "width of the corridor, m", check=_length),
+        "map_prior_std": Key(1.0, "float", "prior map std per coordinate, m", check=_std),
+        "unknown": Key(True, "bool", "the filter holds landmarks only from their first sighting"),
+        "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
+                                  check=_std),
+        "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
+                                 check=_std),
+    },
+    "sparse": {
+        "n_landmarks": Key(6, "int", "number of landmarks", check=_at_least(1)),
+        "area": Key([30.0, 20.0], "floats", "width and height of the area, m", length=2),
+        "map_prior_std": Key(2.0, "float", "prior map std per coordinate, m", check=_std),
+        "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
+                                  check=_std),
+        "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
+                                 check=_std),
+    },
 }
 
 POLICY_KINDS: dict[str, dict[str, Key]] = {
@@ -243,18 +276,29 @@ class ScenarioConfig:
 
     Attributes
     ----------
-    kind : {"fixed_horizon", "random_map"}
+    kind : {"fixed_horizon", "random_map", "two_rooms", "loop", "sparse"}
     robot, sensor, filter : RobotSettings, SensorSettings, FilterSettings
     robot_position_std, robot_heading_std : float
         The robot's prior, m and rad.
     landmark_prior_std : float or None
         ``fixed_horizon``: prior std of each landmark coordinate, m.
     n_landmarks : int or None
-        ``random_map``: landmarks per map.
+        Landmarks per map (every kind but ``fixed_horizon``).
     area : tuple of 2 floats or None
-        ``random_map``: width and height, m.
+        ``random_map``, ``sparse``: width and height, m.
     map_prior_std : float or None
-        ``random_map``: prior map std per coordinate, m.
+        Prior map std per coordinate, m (every kind but ``fixed_horizon``).
+    room_size : tuple of 2 floats or None
+        ``two_rooms``: width and height of each room, m.
+    gap : float or None
+        ``two_rooms``: the empty gap between the rooms, m, larger than ``policy.max_distance``.
+    size : tuple of 2 floats or None
+        ``loop``: width and height of the corridor's centreline, m.
+    corridor_width : float or None
+        ``loop``: width of the corridor, m.
+    unknown : bool or None
+        ``two_rooms``, ``loop``: whether the filter holds the landmarks only from their first
+        sighting (``sparse`` always does).
     """
 
     kind: str
@@ -267,6 +311,11 @@ class ScenarioConfig:
     n_landmarks: int | None = None
     area: tuple[float, float] | None = None
     map_prior_std: float | None = None
+    room_size: tuple[float, float] | None = None
+    gap: float | None = None
+    size: tuple[float, float] | None = None
+    corridor_width: float | None = None
+    unknown: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -604,12 +653,32 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
         raise ConfigError("policy.kind: 'fixed_endpoints' needs a goal; use it with "
                           "scenario.kind = 'fixed_horizon'")
     resolved["cost"] = _kinded("cost", raw.get("cost", {}), COST_KINDS, "amse")
+    _check_scenario(scenario, policy, resolved["cost"])
 
     for name, keys in SECTIONS.items():
         resolved[name] = _resolve_table(name, raw.get(name, {}), keys)
     for name, cls in (("optimizer", OptimizerSettings), ("controller", ControllerSettings)):
         _check_settings(name, cls, resolved[name])
     return resolved
+
+
+def _check_scenario(scenario: Mapping[str, Any], policy: Mapping[str, Any],
+                    cost: Mapping[str, Any]) -> None:
+    """The checks of the look-ahead scenarios that involve other sections."""
+    kind = scenario["kind"]
+    if kind == "two_rooms":
+        reach = policy["max_distance"] if policy["kind"] == "relative" else 10.0
+        if scenario["gap"] <= reach:
+            raise ConfigError(f"scenario.gap: must be > one way-point's reach "
+                              f"(policy.max_distance = {reach:g}), got {scenario['gap']:g}")
+    if kind == "loop":
+        if scenario["corridor_width"] >= min(scenario["size"]):
+            raise ConfigError(f"scenario.corridor_width: must be < both sides of scenario.size "
+                              f"{scenario['size']}, got {scenario['corridor_width']:g}")
+    unknown = kind == "sparse" or bool(scenario.get("unknown"))
+    if unknown and cost["kind"] == "pcrb":
+        raise ConfigError(f"cost.kind: the PCRB cannot bound a scenario whose landmarks are "
+                          f"unknown to the filter (scenario.kind = {kind!r}); use 'amse'")
 
 
 def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:

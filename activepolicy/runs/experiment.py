@@ -50,6 +50,7 @@ from activepolicy.runs.progress import Progress
 from activepolicy.seeds import STREAM_COST, STREAM_MAP, STREAM_TRUTH, STREAM_VALIDATION, derive_seed
 from sims.costs import AMSECost, Cost, PCRBCost
 from sims.geometry import wrap_angle
+from sims.scenarios import loop, sparse, two_rooms
 from sims.world import (
     Scenario,
     fixed_horizon_world,
@@ -99,7 +100,8 @@ class RunResult:
 # Building the pieces from a resolved config
 # ----------------------------------------------------------------------------------------------
 def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
-    """The scenario of trial ``trial``: random maps are drawn from ``(seed, trial)``."""
+    """The scenario of trial ``trial``: random maps (``random_map``, ``two_rooms``, ``loop``,
+    ``sparse``) are drawn from ``(seed, trial)``'s map stream, and their truth is kept."""
     sc = cfg.scenario
     if sc.kind == "fixed_horizon":
         scenario = fixed_horizon_world(
@@ -109,14 +111,31 @@ def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
         )
     else:
         rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_MAP, 0))
-        scenario = random_exploration_map(
-            rng,
-            n_landmarks=sc.n_landmarks,
-            area=sc.area,
-            map_prior_std=sc.map_prior_std,
-            robot_position_std=sc.robot_position_std,
-            robot_heading_std=sc.robot_heading_std,
-        )
+        robot_prior = {"robot_position_std": sc.robot_position_std,
+                       "robot_heading_std": sc.robot_heading_std}
+        if sc.kind == "two_rooms":
+            reach = cfg.policy.max_distance if cfg.policy.kind == "relative" else None
+            scenario = two_rooms(
+                rng, n_landmarks=sc.n_landmarks, room_size=sc.room_size, gap=sc.gap,
+                map_prior_std=sc.map_prior_std, unknown=sc.unknown,
+                **({} if reach is None else {"reach": reach}), **robot_prior,
+            )
+        elif sc.kind == "loop":
+            scenario = loop(
+                rng, n_landmarks=sc.n_landmarks, size=sc.size, corridor_width=sc.corridor_width,
+                map_prior_std=sc.map_prior_std, unknown=sc.unknown, **robot_prior,
+            )
+        elif sc.kind == "sparse":
+            scenario = sparse(rng, n_landmarks=sc.n_landmarks, area=sc.area,
+                              map_prior_std=sc.map_prior_std, **robot_prior)
+        else:
+            scenario = random_exploration_map(
+                rng,
+                n_landmarks=sc.n_landmarks,
+                area=sc.area,
+                map_prior_std=sc.map_prior_std,
+                **robot_prior,
+            )
     return replace(scenario, robot=sc.robot, sensor=sc.sensor, filter=sc.filter)
 
 
