@@ -667,7 +667,7 @@ def _check_scenario(scenario: Mapping[str, Any], policy: Mapping[str, Any],
     """The checks of the look-ahead scenarios that involve other sections."""
     kind = scenario["kind"]
     if kind == "two_rooms":
-        reach = policy["max_distance"] if policy["kind"] == "relative" else 10.0
+        reach = policy["max_distance"]  # the policy is relative: fixed end points need a goal
         if scenario["gap"] <= reach:
             raise ConfigError(f"scenario.gap: must be > one way-point's reach "
                               f"(policy.max_distance = {reach:g}), got {scenario['gap']:g}")
