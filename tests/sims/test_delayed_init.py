@@ -7,6 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from sims import PCRBCost, consistency, fixed_horizon_world, rollout, sparse
@@ -183,6 +185,18 @@ def test_filter_stays_consistent_with_delayed_initialisation(scale):
         assert all(passes), c
     else:
         assert not any(passes), c
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(waypoints=st.lists(st.tuples(st.floats(0.0, 20.0), st.floats(-5.0, 5.0)), min_size=1,
+                          max_size=3),
+       unknown=st.lists(st.booleans(), min_size=5, max_size=5), seed=st.integers(0, 2**32))
+def test_covariances_stay_symmetric_positive_definite(waypoints, unknown, seed):
+    scenario = replace(fixed_horizon_world(), unknown=np.array(unknown))
+    r = rollout(scenario, np.array(waypoints), 3, seed, keep_covariances=True, backend="numpy")
+    P = r.covariances
+    np.testing.assert_array_equal(P, np.swapaxes(P, -1, -2))
+    np.linalg.cholesky(P)  # raises unless every covariance is positive definite
 
 
 def test_pcrb_refuses_a_scenario_with_unknown_landmarks():
