@@ -5,6 +5,7 @@ Usage::
     activepolicy run CONFIG [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
     activepolicy plot DIR
     activepolicy compare DIR [DIR ...] [--out PREFIX]
+    activepolicy figures reference DIR [--trials N] [--jobs J] [--configs CONFIGS] [--force]
     activepolicy replay DIR [--web] [--save PATH] [--rebuild] [--lifetime SECONDS] [--port PORT]
 
 Bad input (a config with an unknown key, a wrong type, a value out of range; a missing or
@@ -130,6 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
                          help="prefix of the outputs PREFIX.md and PREFIX.png "
                          "(default: comparison in the current directory)")
 
+    _add_figures(sub)
+
     replay = sub.add_parser("replay", help="open a run's rerun recording",
                             description="Open DIR/replay.rrd in the rerun viewer.")
     replay.add_argument("run_dir", type=Path, help="a run directory")
@@ -143,6 +146,49 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--port", type=int, default=None,
                         help="with --web: the web viewer's port (default 9090; 0 picks a free one)")
     return parser
+
+
+def _add_figures(sub: argparse._SubParsersAction) -> None:
+    figures = sub.add_parser("figures", help="run and draw the reference's figures",
+                             description="Figures of the reference paper, from runs made for "
+                             "them.")
+    which = figures.add_subparsers(dest="figures_command", required=True, metavar="FIGURES")
+    ref = which.add_parser(
+        "reference", help="Fig. 6 and Fig. 7 of the reference",
+        description="Run (or resume) configs/fixed_horizon.toml and the exploration_olc1, "
+        "olc3 and olfc3 configs into DIR/NAME, then draw DIR/fig6.png (one fixed-horizon "
+        "optimisation: three paths, the cost against evaluation, a slice of the refitted GP) "
+        "and DIR/fig7.png (OLC1, OLC3 and OLFC3 on the same map, and their uncertainty "
+        "against steps). Repeating the command resumes the runs it finds.")
+    ref.add_argument("out", type=_directory, metavar="DIR", help="the folder of the runs")
+    ref.add_argument("--trials", type=_positive_int, default=None,
+                     help="trials (maps) of each exploration run (default 5)")
+    ref.add_argument("--jobs", type=_positive_int, default=1,
+                     help="worker processes of each run (default 1)")
+    ref.add_argument("--configs", type=_directory, default=Path("configs"),
+                     help="the folder of the four configs (default: configs)")
+    ref.add_argument("--dim", type=_non_negative_int, default=None,
+                     help="the parameter of Fig. 6's GP slice (default: the one of shortest "
+                     "fitted length scale)")
+    ref.add_argument("--force", action="store_true",
+                     help="replace runs in DIR made from other configs (say, another --trials)")
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from activepolicy.runs import reference as runs_reference
+    from activepolicy.views import reference
+
+    runs_reference.run_reference(args.out, trials=args.trials, jobs=args.jobs,
+                                 config_dir=args.configs, progress="auto", force=args.force)
+    try:
+        drawn = reference.draw_reference(args.out, dim=args.dim)
+    except records.RecordsError:
+        raise
+    except ValueError as err:  # a --dim the policy does not have
+        raise CLIError(str(err)) from None
+    for path in drawn:
+        print(path)
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -239,7 +285,8 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split()) or type(err).__name__
 
 
-COMMANDS = {"run": _cmd_run, "plot": _cmd_plot, "compare": _cmd_compare, "replay": _cmd_replay}
+COMMANDS = {"run": _cmd_run, "plot": _cmd_plot, "compare": _cmd_compare, "replay": _cmd_replay,
+            "figures": _cmd_figures}
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:

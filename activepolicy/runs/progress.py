@@ -74,7 +74,10 @@ class Progress:
         self.trials = trials
         self.per_plan = evaluations_per_plan
         self.name = name
+        # "evaluations" are the searches' (as in summary.json and the figures); the final stage,
+        # baselines and validation re-score plans and are counted apart.
         self.evaluations = 0
+        self.rescored = 0
         self.failed = 0
         self.done = 0
         self._plan_best: dict[tuple[int, int], float] = {}
@@ -93,7 +96,9 @@ class Progress:
     def evaluation(self, record: Mapping[str, Any]) -> None:
         """One cost evaluation was made (or reused from the log)."""
         with self._lock:
-            self.evaluations += 1
+            search = record.get("role") == "search"
+            self.evaluations += search
+            self.rescored += not search
             ok = record.get("status") == "ok"
             self.failed += not ok
             key = (int(record["trial"]), int(record["plan"]))
@@ -104,7 +109,8 @@ class Progress:
                     self._plan_best[key] = min(self._plan_best.get(key, math.inf), cost)
             if self._bar is not None:
                 failed = f", {self.failed} failed" if self.failed else ""
-                self._bar.set_postfix_str(f"{self.evaluations} evaluations{failed}")
+                rescored = f", {self.rescored} re-scored" if self.rescored else ""
+                self._bar.set_postfix_str(f"{self.evaluations} evaluations{rescored}{failed}")
             elif self.mode == "verbose":
                 what = record.get("label") or record.get("role")
                 value = f"{cost:.4g}" if ok and cost is not None else "failed"

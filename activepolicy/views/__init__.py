@@ -3,7 +3,8 @@
 - :mod:`activepolicy.views.figures`: the PNG figures of a run directory;
 - :mod:`activepolicy.views.replay`: its rerun recording; :mod:`activepolicy.views.viewer`
   opens it;
-- :mod:`activepolicy.views.compare`: a table and a figure across runs.
+- :mod:`activepolicy.views.compare`: a table and a figure across runs;
+- :mod:`activepolicy.views.reference`: the reference's Fig. 6 and Fig. 7 from their runs.
 
 The run layer calls :func:`draw_run` at the end of a run and :func:`draw_comparison` after
 its variants; nothing else of the views is imported by the layers below.
@@ -15,7 +16,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["draw_run", "draw_comparison"]
+__all__ = ["draw_run", "draw_comparison", "draw_reference"]
 
 
 def draw_run(run_dir: str | Path, figures: bool = True, replay: bool = True) -> list[Path]:
@@ -51,3 +52,14 @@ def draw_comparison(run_dirs: Sequence[str | Path], prefix: str | Path) -> tuple
     from activepolicy.views import compare
 
     return compare.write_comparison(run_dirs, prefix)
+
+
+def draw_reference(out: str | Path, dim: int | None = None) -> list[Path]:
+    """``OUT/fig6.png`` and ``OUT/fig7.png`` from the reference's runs in ``OUT``.
+
+    The runs are made by :func:`activepolicy.runs.reference.run_reference`; see
+    :mod:`activepolicy.views.reference`.
+    """
+    from activepolicy.views import reference
+
+    return reference.draw_reference(out, dim=dim)

@@ -1,0 +1,94 @@
+"""Tiny versions of the reference's four configs, run once by the figures command."""
+
+from __future__ import annotations
+
+import pytest
+
+from activepolicy import cli
+from activepolicy.runs import reference
+
+FIXED = """
+name = "fixed_horizon"
+seed = 1
+trials = 3
+
+[scenario]
+kind = "fixed_horizon"
+landmark_prior_std = 2.0
+
+[policy]
+kind = "fixed_endpoints"
+n_waypoints = 2
+box = [[-2.0, 22.0], [-8.0, 8.0]]
+
+[cost]
+n_samples = 4
+validation_samples = 0
+
+[optimizer]
+n_calls = 8
+n_init = 4
+final_candidates = 0
+
+[controller]
+kind = "olc"
+horizon = "approaching"
+total_steps = 120
+
+[output]
+replay = false
+figures = false
+"""
+
+EXPLORATION = """
+name = "{name}"
+seed = 4
+trials = 5
+
+[scenario]
+kind = "random_map"
+n_landmarks = 6
+area = [12.0, 8.0]
+
+[policy]
+kind = "relative"
+n_waypoints = {k}
+max_distance = 4.0
+
+[cost]
+n_samples = 4
+
+[optimizer]
+n_calls = 4
+n_init = 3
+
+[controller]
+kind = "{controller}"
+total_steps = 12
+
+[output]
+replay = false
+figures = false
+"""
+
+TINY = {
+    "fixed_horizon": FIXED,
+    "olc1": EXPLORATION.format(name="tiny_olc1", k=1, controller="olc"),
+    "olc3": EXPLORATION.format(name="tiny_olc3", k=3, controller="olc"),
+    "olfc3": EXPLORATION.format(name="tiny_olfc3", k=3, controller="olfc"),
+}
+
+
+@pytest.fixture(scope="session")
+def reference_dir(tmp_path_factory):
+    """The reference folder written by ``activepolicy figures reference`` on the tiny configs."""
+    root = tmp_path_factory.mktemp("reference")
+    configs = root / "configs"
+    configs.mkdir()
+    for name, text in TINY.items():
+        (configs / reference.REFERENCE_CONFIGS[name]).write_text(text, encoding="utf-8")
+    out = root / "figs"
+    status = cli.main(["figures", "reference", str(out), "--configs", str(configs),
+                       "--trials", "2"])
+    assert status == 0
+    return out
