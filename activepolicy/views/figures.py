@@ -497,7 +497,8 @@ def make_figures(run_dir: str | Path) -> list[Path]:
     evaluations = records.read_evaluations(run_dir / records.EVALUATIONS_FILE, check=True)
     first = trials[0]
     written = [
-        plot_cost(evaluations, run_dir / "cost.png", f"{cfg.name}: cost against evaluation",
+        plot_cost(evaluations, run_dir / "cost.png",
+                  f"{cfg.name}: cost against evaluation (trial {first.trial}, first plan)",
                   cfg.optimizer.n_init, first),
         plot_world(first, evaluations, run_dir / "world.png", cfg.scenario.sensor,
                    f"{cfg.name}: trial {first.trial}", walls_of(cfg), goal_of(cfg, first)),
