@@ -152,3 +152,19 @@ def test_the_band_is_the_student_t_interval_of_the_mean():
 def test_drawing_without_the_runs_says_how_to_make_them(tmp_path):
     with pytest.raises(records.RecordsError, match="activepolicy figures reference"):
         views_reference.draw_reference(tmp_path)
+
+
+def test_the_command_reports_bad_input_on_one_line(reference_dir, tmp_path, capsys):
+    from activepolicy import cli
+
+    configs = reference_dir.parent / "configs"
+    status = cli.main(["figures", "reference", str(reference_dir), "--configs", str(configs),
+                       "--trials", "2", "--dim", "4"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2
+    assert err[-1].startswith("activepolicy: error: dim must be in [0, 4)")
+    status = cli.main(["figures", "reference", str(tmp_path / "out"), "--configs",
+                       str(tmp_path / "none")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert "fixed_horizon.toml: no such config" in err[0] and "--configs" in err[0]
