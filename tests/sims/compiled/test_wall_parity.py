@@ -94,3 +94,24 @@ def test_many_walls_near_and_far_give_the_same_journeys():
     T = int(min(a.steps.min(), hidden.steps.min()))
     assert (hidden.detections[:, :T] & ~b.detections[:, :T]).any()  # the walls hide some
     assert a.collided.any()
+
+
+def test_walls_and_delayed_initialisation_together_equal_the_numpy_reference():
+    """Occlusion decides when an unknown landmark is first seen, so it enters the state later."""
+    unknown = np.zeros(WALLED.n_landmarks, dtype=bool)
+    unknown[::2] = True
+    scenario = replace(WALLED, unknown=unknown)
+    a = rollout(scenario, ACROSS, 20, 5, keep_covariances=True, backend="numpy")
+    b = rollout(scenario, ACROSS, 20, 5, keep_covariances=True, backend="numba")
+    for name in ("steps", "arrived", "collided", "collision_steps"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    np.testing.assert_array_equal(np.isnan(a.observations), np.isnan(b.observations))
+    for name in ("true_states", "estimates", "covariances", "final_covariances"):
+        assert_close(getattr(a, name), getattr(b, name))
+    # The case holds what it is for: unknown landmarks first seen, some later than in the open.
+    seen = ~np.isnan(a.observations[..., 0])[:, :, unknown]
+    assert seen.any()
+    open_world = rollout(replace(scenario, walls=Walls()), ACROSS, 20, 5, backend="numpy")
+    steps = min(a.steps.min(), open_world.steps.min())
+    open_seen = ~np.isnan(open_world.observations[..., 0])[:, :steps, unknown]
+    assert (open_seen & ~seen[:, :steps]).any()
