@@ -99,7 +99,7 @@ def test_many_walls_near_and_far_give_the_same_journeys():
 def test_walls_and_delayed_initialisation_together_equal_the_numpy_reference():
     """Occlusion decides when an unknown landmark is first seen, so it enters the state later."""
     unknown = np.zeros(WALLED.n_landmarks, dtype=bool)
-    unknown[::2] = True
+    unknown[1:] = True  # all but the first
     scenario = replace(WALLED, unknown=unknown)
     a = rollout(scenario, ACROSS, 20, 5, keep_covariances=True, backend="numpy")
     b = rollout(scenario, ACROSS, 20, 5, keep_covariances=True, backend="numba")
