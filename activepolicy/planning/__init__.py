@@ -3,10 +3,19 @@
 - :mod:`activepolicy.planning.policies`: :class:`FixedEndpoints`, :class:`RelativeWaypoints`;
 - :mod:`activepolicy.planning.planner`: :func:`plan`, :class:`OptimizerSettings`, the records
   of a plan (:class:`Evaluation`, :class:`PlanRecord`);
+- :mod:`activepolicy.planning.baselines`: planners that do not search the cost (``blind``,
+  ``greedy`` next-best-view, ``nearest_uncertain``), selected by ``OptimizerSettings.method``;
 - :mod:`activepolicy.planning.controllers`: :func:`run_trial`, :class:`ControllerSettings`,
   :class:`TrialResult`.
 """
 
+from activepolicy.planning.baselines import (
+    BASELINES,
+    blind_theta,
+    greedy_theta,
+    leg_information,
+    nearest_uncertain_theta,
+)
 from activepolicy.planning.controllers import ControllerSettings, TrialResult, run_trial
 from activepolicy.planning.planner import (
     Evaluation,
@@ -20,6 +29,7 @@ from activepolicy.planning.planner import (
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 
 __all__ = [
+    "BASELINES",
     "ControllerSettings",
     "Evaluation",
     "EvaluationFailedWarning",
@@ -31,6 +41,10 @@ __all__ = [
     "RelativeWaypoints",
     "Scorer",
     "TrialResult",
+    "blind_theta",
+    "greedy_theta",
+    "leg_information",
+    "nearest_uncertain_theta",
     "plan",
     "run_trial",
 ]

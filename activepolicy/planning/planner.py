@@ -20,6 +20,7 @@ import numpy as np
 
 from activepolicy.optimize import BayesianOptimizer, RandomSearch
 from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.planning.baselines import BASELINES, baseline_theta
 from activepolicy.planning.policies import Policy
 from sims.costs import Cost, CostReport
 from sims.world import Belief
@@ -38,7 +39,9 @@ __all__ = [
 ]
 
 ACQUISITIONS = ("ei", "pi", "lcb")
-METHODS = ("bayesopt", "random")
+#: The ask/tell searches of :func:`make_search`, then the baselines (which search nothing).
+SEARCHES = ("bayesopt", "random")
+METHODS = (*SEARCHES, *BASELINES)
 OUTPUT_TRANSFORMS = ("none", "log", "yeo-johnson", "auto")
 INCUMBENTS = ("observed", "posterior_mean", "auto")
 
@@ -58,9 +61,9 @@ class OptimizerSettings:
     Attributes
     ----------
     n_calls : int
-        Cost evaluations per plan, the initial design included.
+        Cost evaluations per plan, the initial design included (unless ``n_calls_per_dim``).
     n_init : int
-        Points of the seeded Latin-hypercube initial design.
+        Points of the seeded Latin-hypercube initial design (at most the plan's budget).
     acquisition : {"ei", "pi", "lcb"}
         The infill criterion.
     xi : float
@@ -77,9 +80,15 @@ class OptimizerSettings:
     on_error : {"skip", "stop"}
         A failing evaluation is logged and stops the run, or is skipped with a warning (it
         enters the search with a stand-in value, so it is not proposed again).
-    method : {"bayesopt", "random"}
+    method : {"bayesopt", "random", "blind", "greedy", "nearest_uncertain"}
         The search: Bayesian optimisation, or random search with the same budget (the same
-        initial design, then uniform draws) as a baseline that isolates what the GP adds.
+        initial design, then uniform draws) as a baseline that isolates what the GP adds; or a
+        baseline that chooses theta without searching the cost
+        (:mod:`activepolicy.planning.baselines`): "blind" one uniform draw, "greedy"
+        next-best-view by expected information gain, "nearest_uncertain" the landmarks of
+        largest covariance trace. A baseline's theta is then scored once with the cost (role
+        "final", label "score of the chosen plan"); that score does not influence the choice,
+        and the budget keys, the GP keys and the final stage do not apply.
     output_transform : {"none", "log", "yeo-johnson", "auto"}
         Applied to the costs before the GP is fitted (for heavy-tailed Monte Carlo costs); the
         acquisition works on that scale, the records keep the raw costs. "none" is the default
@@ -95,6 +104,12 @@ class OptimizerSettings:
         search) are re-scored on fresh journeys and the best of those is the plan. 0 is off.
     final_samples : int >= 0
         Journeys of each final-stage evaluation (0: as many as the planning cost).
+    n_calls_per_dim : int >= 0
+        When > 0, a plan's budget is ``n_calls_per_dim * d`` evaluations instead of
+        ``n_calls``, d the plan's search dimension (which shrinks on an approaching horizon),
+        and its initial design ``min(n_init, budget)`` points; so controllers whose plans have
+        different numbers of parameters (OLC1 against OLFC3, say) compare at an equal budget per
+        parameter. 0 (the default) is off. See :meth:`budget`.
     """
 
     n_calls: int = 40
@@ -111,6 +126,7 @@ class OptimizerSettings:
     incumbent: str = "observed"
     final_candidates: int = 3
     final_samples: int = 0
+    n_calls_per_dim: int = 0
 
     def __post_init__(self) -> None:
         for name in ("n_calls", "n_init", "q"):
@@ -119,7 +135,10 @@ class OptimizerSettings:
                 raise ValueError(f"{name} must be an integer, got {value!r}")
         if self.n_init < 1:
             raise ValueError(f"n_init must be >= 1, got {self.n_init}")
-        if self.n_calls < self.n_init:
+        value = self.n_calls_per_dim
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"n_calls_per_dim must be an integer >= 0, got {value!r}")
+        if self.n_calls_per_dim == 0 and self.n_calls < self.n_init:
             raise ValueError(f"n_calls must be >= n_init ({self.n_init}), got {self.n_calls}")
         if self.acquisition not in ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {self.acquisition!r}")
@@ -143,6 +162,20 @@ class OptimizerSettings:
             raise ValueError(f"xi must be finite and >= 0, got {self.xi}")
         if not (self.kappa >= 0.0 and math.isfinite(self.kappa)):
             raise ValueError(f"kappa must be finite and >= 0, got {self.kappa}")
+
+    def budget(self, dimension: int) -> tuple[int, int]:
+        """``(n_calls, n_init)`` of a plan that searches ``dimension`` parameters.
+
+        ``(n_calls, n_init)`` unless ``n_calls_per_dim`` > 0; then
+        ``(n_calls_per_dim * dimension, min(n_init, n_calls_per_dim * dimension))``.
+        """
+        if isinstance(dimension, bool) or not isinstance(dimension, (int, np.integer)) \
+                or dimension < 1:
+            raise ValueError(f"dimension must be an integer >= 1, got {dimension!r}")
+        if self.n_calls_per_dim == 0:
+            return self.n_calls, self.n_init
+        n_calls = self.n_calls_per_dim * int(dimension)
+        return n_calls, min(self.n_init, n_calls)
 
 
 @dataclass(frozen=True)
@@ -376,6 +409,17 @@ def plan(
 ) -> PlanRecord:
     """Choose theta for ``policy`` from ``belief`` by Bayesian optimisation of ``cost``.
 
+    ``settings.method`` picks the search: Bayesian optimisation ("bayesopt") or random search
+    ("random") of ``budget`` evaluations, ``budget = settings.n_calls``, or
+    ``settings.n_calls_per_dim * d`` when that is set (d = the plan's search dimension,
+    ``policy.bounds.shape[0]``), with an initial design of ``min(settings.n_init, budget)``
+    points (:meth:`OptimizerSettings.budget`). Or a baseline
+    (:mod:`activepolicy.planning.baselines`: "blind", "greedy", "nearest_uncertain"), which
+    chooses theta without evaluating the cost; its theta is then scored once, role "final"
+    and label "score of the chosen plan", with ``final_cost`` if given (fresh journeys, as a
+    searched plan's final stage) else ``cost``, so that its plan has a cost like any other. That
+    score never changes the choice. "greedy" reads the scenario from ``cost.scenario``.
+
     Parameters
     ----------
     policy : Policy
@@ -406,7 +450,13 @@ def plan(
     Returns
     -------
     PlanRecord
-        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``).
+        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``); a
+        baseline's, the one score of its theta (role ``"final"``).
+
+    Raises
+    ------
+    ValueError
+        For "greedy" with a cost that has no ``scenario``.
     """
     scorer = Scorer(policy, cost, belief, trial, plan_index, cache, on_evaluation)
     bounds = policy.bounds
@@ -418,17 +468,26 @@ def plan(
         return PlanRecord(
             plan_index, step, belief, (evaluation,), np.zeros(0), waypoints, evaluation.cost
         )
+    if settings.method in BASELINES:
+        theta = baseline_theta(settings.method, policy, cost, belief, seed)
+        score = Scorer(policy, cost if final_cost is None else final_cost, belief, trial,
+                       plan_index, cache, on_evaluation)
+        evaluation = score.compute(theta, "final", 0, "score of the chosen plan")
+        score.record(evaluation)
+        _check_evaluation(evaluation, settings, trial, plan_index)
+        return PlanRecord(plan_index, step, belief, (evaluation,), theta, evaluation.waypoints,
+                          evaluation.cost)
+    n_calls, n_init = settings.budget(bounds.shape[0])
     optimizer = make_search(bounds, settings, seed)
     evaluate_batch = batch_evaluator or _serial
     evaluations: list[Evaluation] = []
-    while len(evaluations) < settings.n_calls:
-        n_points = min(settings.q, settings.n_calls - len(evaluations))
+    while len(evaluations) < n_calls:
+        n_points = min(settings.q, n_calls - len(evaluations))
         thetas = optimizer.ask(n_points=n_points)
         first = len(evaluations)
         batch = evaluate_batch(
             lambda item: scorer.compute(item[1], "search", item[0],
-                                        "initial design" if item[0] < settings.n_init
-                                        else "search"),
+                                        "initial design" if item[0] < n_init else "search"),
             list(enumerate(thetas, start=first)),
         )
         for evaluation in batch:
@@ -465,12 +524,24 @@ def plan(
 
 
 def make_search(bounds: np.ndarray, settings: OptimizerSettings, seed: int) -> Any:
-    """The ask/tell search a plan runs: Bayesian optimisation or random search."""
+    """The ask/tell search a plan runs: Bayesian optimisation or random search.
+
+    Its initial design has ``settings.budget(d)[1]`` points, d = ``bounds.shape[0]``.
+
+    Raises
+    ------
+    ValueError
+        For a baseline method, which has no ask/tell search.
+    """
+    if settings.method not in SEARCHES:
+        raise ValueError(f"method {settings.method!r} has no ask/tell search; make_search "
+                         f"knows {SEARCHES}")
+    _, n_init = settings.budget(np.asarray(bounds).shape[0])
     if settings.method == "random":
-        return RandomSearch(bounds, n_init=settings.n_init, seed=seed)
+        return RandomSearch(bounds, n_init=n_init, seed=seed)
     return BayesianOptimizer(
         bounds,
-        n_init=settings.n_init,
+        n_init=n_init,
         acquisition=settings.acquisition,
         seed=seed,
         xi=settings.xi,

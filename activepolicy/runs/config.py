@@ -241,7 +241,7 @@ for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFO
                         ("incumbent", INCUMBENTS)):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        choices=_choices)
-for _name in ("final_candidates", "final_samples"):
+for _name in ("final_candidates", "final_samples", "n_calls_per_dim"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        check=_at_least(0))
 SECTIONS["controller"]["kind"] = dataclasses.replace(
