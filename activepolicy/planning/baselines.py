@@ -101,7 +101,8 @@ def leg_information(
     expected measurements h(mean) of the landmarks whose estimates lie in view of the mean pose
     (detection taken as certain). The innovation is then zero, so the mean moves only by the
     motion model and no Monte Carlo is needed. The leg ends when the mean is within the
-    follower's reach radius of the way-point (or at :func:`sims.rollout.default_max_steps`).
+    follower's reach radius of the way-point, or after the leg's own
+    :func:`sims.rollout.default_max_steps` (the limit a rollout of it would have).
 
     The gain is the entropy drop of the whole state, 0.5 (log det P_before - log det P_after):
     what the measurements teach minus what the motion costs, so a leg that sees nothing scores
@@ -133,11 +134,12 @@ def leg_information(
     n_candidates = targets.shape[0]
     means = np.tile(mean, (n_candidates, 1))
     covs = np.tile(cov, (n_candidates, 1, 1))
-    max_steps = max(default_max_steps(mean[:2], t[None, :], robot) for t in targets)
-    for _ in range(max_steps):
+    # Each leg's step limit is the one a rollout of it would have.
+    limits = np.array([default_max_steps(mean[:2], t[None, :], robot) for t in targets])
+    for step in range(int(limits.max(initial=0))):
         # A leg that has reached its way-point stops there for good (the mean no longer moves).
         running = np.flatnonzero(
-            np.hypot(*(targets - means[:, :2]).T) > robot.reach_radius
+            (np.hypot(*(targets - means[:, :2]).T) > robot.reach_radius) & (step < limits)
         )
         if running.size == 0:
             break
