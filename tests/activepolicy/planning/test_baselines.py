@@ -178,6 +178,21 @@ def test_greedy_through_plan_scores_its_choice_once_and_needs_the_costs_scenario
              seed=0)
 
 
+@pytest.mark.parametrize("method", BASELINES)
+def test_a_resumed_baseline_plan_reuses_its_logged_score(method):
+    scenario = _two_landmarks()
+    policy = _policies()[0]
+    logged = []
+    first = plan(policy, _CountingCost(scenario), scenario.prior,
+                 OptimizerSettings(method=method), seed=3, on_evaluation=logged.append)
+    cache = {e.key: e.to_record() for e in logged}
+    again = _CountingCost(scenario)
+    resumed = plan(policy, again, scenario.prior, OptimizerSettings(method=method), seed=3,
+                   cache=cache)
+    assert again.calls == 0 and resumed.cost == first.cost
+    np.testing.assert_array_equal(resumed.theta, first.theta)
+
+
 # --------------------------------------------------------------------------------------------
 # Limits and budgets
 # --------------------------------------------------------------------------------------------
