@@ -26,7 +26,7 @@ from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypo
 from sims import ekf
 from sims.geometry import wrap_angle
 from sims.robot import follower_controls
-from sims.rollout import default_max_steps
+from sims.rollout import default_max_steps, visible
 from sims.sensor import observe, view_mask
 from sims.world import Belief, Scenario
 
@@ -99,10 +99,15 @@ def leg_information(
     as the real robot steers on its estimate), with no noise; at each step the covariance is
     propagated by :func:`sims.ekf.predict` and updated by :func:`sims.ekf.update` at the
     expected measurements h(mean) of the landmarks whose estimates lie in view of the mean pose
-    (detection taken as certain). The innovation is then zero, so the mean moves only by the
-    motion model and no Monte Carlo is needed. The leg ends when the mean is within the
-    follower's reach radius of the way-point, or after the leg's own
-    :func:`sims.rollout.default_max_steps` (the limit a rollout of it would have).
+    (detection taken as certain; a landmark behind one of ``scenario.walls`` is hidden). The
+    innovation is then zero, so the mean moves only by the motion model and no Monte Carlo is
+    needed. The leg ends when the mean is within the follower's reach radius of the way-point,
+    after the leg's own :func:`sims.rollout.default_max_steps` (the limit a rollout of it would
+    have), or at a step that meets a wall (as a rollout's journey ends there).
+
+    A landmark unknown to the filter (``scenario.unknown``, delayed initialisation) is treated
+    like the others: its prior block (the guess of where it might be) stands for the belief an
+    update would reduce, an approximation of the initialisation a first sighting makes.
 
     The gain is the entropy drop of the whole state, 0.5 (log det P_before - log det P_after):
     what the measurements teach minus what the motion costs, so a leg that sees nothing scores
@@ -136,19 +141,28 @@ def leg_information(
     covs = np.tile(cov, (n_candidates, 1, 1))
     # Each leg's step limit is the one a rollout of it would have.
     limits = np.array([default_max_steps(mean[:2], t[None, :], robot) for t in targets])
+    walls = scenario.walls
+    stopped = np.zeros(n_candidates, dtype=bool)
     for step in range(int(limits.max(initial=0))):
         # A leg that has reached its way-point stops there for good (the mean no longer moves).
         running = np.flatnonzero(
             (np.hypot(*(targets - means[:, :2]).T) > robot.reach_radius) & (step < limits)
+            & ~stopped
         )
         if running.size == 0:
             break
         m, P = means[running], covs[running]
+        before = m[:, :2].copy()
         controls = follower_controls(m[:, :3], targets[running], robot)
         ekf.predict(m, P, controls, robot, settings.odometry_noise_scale)
-        z = observe(m[:, :3], m[:, 3:].reshape(-1, n_landmarks, 2))
-        ekf.update(m, P, z, view_mask(z, sensor), sensor, settings)
+        landmarks = m[:, 3:].reshape(-1, n_landmarks, 2)
+        z = observe(m[:, :3], landmarks)
+        in_sight = visible(m[:, :3], landmarks, view_mask(z, sensor), walls)
+        ekf.update(m, P, z, in_sight, sensor, settings)
         means[running], covs[running] = m, P
+        if walls:
+            # A step into a wall ends the journey (as a rollout's does); the filter has made it.
+            stopped[running] = walls.crossings(before, m[:, :2])
     sign0, logdet0 = np.linalg.slogdet(cov)
     signs, logdets = np.linalg.slogdet(covs)
     if sign0 <= 0 or np.any(signs <= 0):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -31,6 +32,7 @@ from sims.robot import (
 )
 from sims.rollout import default_max_steps
 from sims.sensor import measurement_std, observation_jacobian_state, observe, view_mask
+from sims.walls import Walls
 from sims.world import Belief, Scenario, fixed_horizon_world, random_exploration_map
 
 
@@ -159,6 +161,34 @@ def test_greedy_picks_the_candidates_of_largest_information_gain(policy):
     # ... and the first way-point heads for the uncertain landmark (left, y > 0), not the known.
     first = policy.waypoints(theta, scenario.prior.mean[:3])[0]
     assert first[1] > 0.5
+
+
+def test_a_wall_hides_landmarks_from_greedy_and_ends_a_leg_that_meets_it():
+    """Behind a wall the uncertain landmark teaches nothing: every leg gains exactly what it
+    gains in the same world without that landmark (its block is uncorrelated and untouched)."""
+    base = _two_landmarks()
+    wall = Walls.from_polygons([[[-6.0, 2.8], [10.0, 2.8], [10.0, 3.0], [-6.0, 3.0]]])
+    walled = replace(base, walls=wall)
+    mean, std = base.prior.mean, np.sqrt(np.diag(base.prior.cov))
+    keep = [0, 1, 2, 5, 6]  # the robot and landmark B
+    without_a = Scenario(true_pose=base.true_pose, landmarks=base.landmarks[1:],
+                         prior=Belief.diagonal(mean[keep], std[keep]), walls=wall)
+    policy = _policies()[0]
+    turns = greedy_candidates(policy, n_headings=5, n_distances=3)
+    targets = turns[:, 1:2] * np.column_stack([np.cos(turns[:, 0]), np.sin(turns[:, 0])])
+    gains, means, _ = leg_information(walled, mean, base.prior.cov, targets)
+    alone, _, _ = leg_information(without_a, mean[keep], without_a.prior.cov, targets)
+    np.testing.assert_allclose(gains, alone, rtol=1e-10, atol=1e-12)
+    open_gains, open_means, _ = leg_information(base, mean, base.prior.cov, targets)
+    assert np.max(open_gains - gains) > 1.0  # without the wall, A is seen from some legs
+    # The leg straight left (to (0, 4)) ends at the step that meets the wall (the filter makes
+    # that step, as in a rollout), short of its way-point.
+    left = int(np.flatnonzero((turns[:, 0] == policy.max_turn) & (turns[:, 1] == 4.0))[0])
+    step = base.robot.v_max * base.robot.dt
+    assert 2.8 <= means[left, 1] < 2.8 + step
+    reach = base.robot.reach_radius
+    assert np.hypot(*(means[left, :2] - targets[left])) > reach
+    assert np.hypot(*(open_means[left, :2] - targets[left])) <= reach  # no wall: it arrives
 
 
 def test_greedy_through_plan_scores_its_choice_once_and_needs_the_costs_scenario():
