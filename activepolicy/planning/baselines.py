@@ -129,12 +129,21 @@ def leg_information(
         The mean at the end of each leg.
     covs : ndarray of shape (C, n, n)
         The covariance at the end of each leg.
+
+    Raises
+    ------
+    ValueError
+        If ``mean`` or ``cov`` does not fit the scenario's state, or a covariance is not
+        positive definite.
     """
     robot, sensor, settings = scenario.robot, scenario.sensor, scenario.filter
     mean = np.asarray(mean, dtype=float)
     cov = np.asarray(cov, dtype=float)
     targets = np.asarray(targets, dtype=float).reshape(-1, 2)
-    n = mean.shape[0]
+    n = scenario.n_state
+    if mean.shape != (n,) or cov.shape != (n, n):
+        raise ValueError(f"mean and cov must have shapes ({n},) and ({n}, {n}) for this "
+                         f"scenario, got {mean.shape} and {cov.shape}")
     n_landmarks = (n - 3) // 2
     n_candidates = targets.shape[0]
     means = np.tile(mean, (n_candidates, 1))

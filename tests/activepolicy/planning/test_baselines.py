@@ -153,6 +153,8 @@ def test_greedy_picks_the_candidates_of_largest_information_gain(policy):
         targets = candidates
     ours, _, _ = leg_information(scenario, scenario.prior.mean, scenario.prior.cov, targets)
     np.testing.assert_allclose(ours, gains[0], rtol=1e-8, atol=1e-10)
+    with pytest.raises(ValueError, match=r"shapes \(7,\) and \(7, 7\)"):
+        leg_information(scenario, scenario.prior.mean[:5], scenario.prior.cov, targets)
     # The gains discriminate (this is not a tie broken by order) ...
     top = np.sort(gains[0])[-2:]
     assert top[1] - top[0] > 1e-3
