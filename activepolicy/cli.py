@@ -3,6 +3,7 @@
 Usage::
 
     activepolicy run CONFIG [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
+    activepolicy benchmark SUITE [--out DIR] [--jobs J] [--resume] [--force]
     activepolicy plot DIR
     activepolicy compare DIR [DIR ...] [--out PREFIX]
     activepolicy figures reference DIR [--trials N] [--jobs J] [--configs CONFIGS] [--force]
@@ -116,6 +117,28 @@ def build_parser() -> argparse.ArgumentParser:
                        help="print only the run directory at the end (and any error)")
     shown.add_argument("--verbose", action="store_true",
                        help="a line for every cost evaluation while it runs")
+
+    bench = sub.add_parser("benchmark", help="run planners x scenarios and write a leaderboard",
+                           description="Run every planner of a suite on every scenario, each "
+                           "cell a run directory DIR/SCENARIO/PLANNER, and write "
+                           "DIR/leaderboard.md, .png and .json: final squared error and "
+                           "landmarks seen with 95% intervals, paired differences against the "
+                           "best baseline, wall time per plan.")
+    bench.add_argument("suite", type=Path, help="the TOML suite file")
+    bench.add_argument("--out", type=_directory, default=None,
+                       help="the benchmark directory (default: runs/NAME, NAME from the suite)")
+    bench.add_argument("--jobs", type=_positive_int, default=1,
+                       help="worker processes for each cell's trials (default 1); results do "
+                       "not depend on it")
+    bench.add_argument("--resume", action="store_true",
+                       help="continue an interrupted benchmark in --out")
+    bench.add_argument("--force", action="store_true",
+                       help="replace whatever benchmark results --out holds")
+    bench_shown = bench.add_mutually_exclusive_group()
+    bench_shown.add_argument("--no-progress", action="store_true",
+                             help="no progress while it runs (the leaderboard is printed)")
+    bench_shown.add_argument("--quiet", action="store_true",
+                             help="print only the benchmark directory at the end")
 
     plot = sub.add_parser("plot", help="redraw a run's figures from its files",
                           description="Redraw cost.png, world.png and uncertainty.png of a run "
@@ -237,6 +260,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from activepolicy.runs import benchmark
+
+    suite = benchmark.load_suite(args.suite)  # every cell resolved before anything runs
+    out = args.out if args.out is not None else Path("runs") / suite.name
+    quiet = args.quiet or args.no_progress
+    benchmark.run_benchmark(suite, out, jobs=args.jobs, resume=args.resume, force=args.force,
+                            progress="quiet" if quiet else "auto",
+                            on_cell=None if quiet else benchmark.print_cell)
+    if args.quiet:
+        print(out)
+        return 0
+    print((out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8"))
+    print(f"wrote {out / benchmark.LEADERBOARD_MD}, {out / benchmark.LEADERBOARD_PNG} and "
+          f"{out / benchmark.LEADERBOARD_JSON}")
+    return 0
+
+
 def _read_raw(path: Path) -> dict:
     """Parse the TOML file (errors as ConfigError); resolution happens after overrides."""
     from activepolicy.runs import config as config_module
@@ -285,8 +326,8 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split()) or type(err).__name__
 
 
-COMMANDS = {"run": _cmd_run, "plot": _cmd_plot, "compare": _cmd_compare, "replay": _cmd_replay,
-            "figures": _cmd_figures}
+COMMANDS = {"run": _cmd_run, "benchmark": _cmd_benchmark, "plot": _cmd_plot,
+            "compare": _cmd_compare, "replay": _cmd_replay, "figures": _cmd_figures}
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:

@@ -1,0 +1,160 @@
+"""The leaderboard of a benchmark: a Markdown table and a figure, from ``leaderboard.json`` alone.
+
+``activepolicy benchmark`` writes ``DIR/leaderboard.json``
+(:func:`activepolicy.runs.benchmark.leaderboard`); :func:`write_leaderboard` turns it into
+``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error, each
+measure with its 95% interval, the paired differences against the best baseline, marked ``*``
+when more than two standard errors from zero, and the wall time per plan) and
+``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of both measures).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from activepolicy.runs import records
+
+__all__ = ["LEADERBOARD_JSON", "leaderboard_table", "plot_leaderboard", "write_leaderboard"]
+
+#: The file the benchmark writes and these views read (runs.benchmark.LEADERBOARD_JSON).
+LEADERBOARD_JSON = "leaderboard.json"
+
+
+def _number(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3g}"
+
+
+def _with_interval(stats: Mapping[str, Any] | None, signed: bool = False) -> str:
+    if not stats:
+        return "-"
+    mean = f"{stats['mean']:+.3g}" if signed else f"{stats['mean']:.3g}"
+    if stats.get("low") is None:
+        return mean
+    return f"{mean} [{stats['low']:.3g}, {stats['high']:.3g}]"
+
+
+def _difference(stats: Mapping[str, Any] | None) -> str:
+    if not stats:
+        return "-"
+    return _with_interval(stats, signed=True) + (" *" if stats.get("significant") else "")
+
+
+def leaderboard_table(board: Mapping[str, Any]) -> str:
+    """The leaderboard as Markdown: one table per scenario, planners ranked by final error."""
+    level = f"{100 * board['confidence']:.0f}%"
+    lines = [
+        f"# Leaderboard: {board['suite']}",
+        "",
+        f"{board['trials']} trials per cell (seed {board['seed']}); mean [{level} t-interval] "
+        "over trials. Final squared error: e_T^T W e_T of the real run (W: the scenario's cost "
+        "weights). Differences are paired over the same maps against the best baseline (lowest "
+        "mean final squared error); * marks a mean difference more than two standard errors "
+        "from zero. Seconds per plan are wall time.",
+    ]
+    for scenario in board["scenarios"]:
+        best = scenario["best_baseline"]
+        against = f"Δ vs {best}" if best else "Δ vs best baseline"
+        lines += [
+            "",
+            f"## {scenario['name']}" + (f" (best baseline: {best})" if best else ""),
+            "",
+            f"| rank | planner | final squared error | {against} | landmarks seen | {against} "
+            "| seconds per plan |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for row in scenario["planners"]:
+            diff = row.get("difference") or {}
+            name = row["name"] + (" (baseline)" if row["baseline"] else "")
+            per_plan = (row.get("wall") or {}).get("seconds_per_plan")
+            lines.append(
+                f"| {row['rank'] if row['rank'] is not None else '-'} | {name} "
+                f"| {_with_interval(row['final_squared_error'])} "
+                f"| {_difference(diff.get('final_squared_error'))} "
+                f"| {_with_interval(row['landmarks_seen'])} "
+                f"| {_difference(diff.get('landmarks_seen'))} "
+                f"| {_number(per_plan['mean'] if per_plan else None)} |"
+            )
+        straight = [r for r in scenario["planners"] if r.get("first_plan_vs_straight")]
+        if straight:
+            lines += [
+                "",
+                "First plan against the straight path (planning cost, both re-scored on fresh "
+                "journeys):",
+                "",
+                "| planner | first plan | straight path | difference | ratio of means |",
+                "|---|---|---|---|---|",
+            ]
+            for row in straight:
+                s = row["first_plan_vs_straight"]
+                lines.append(
+                    f"| {row['name']} | {_with_interval(s['chosen_cost'])} "
+                    f"| {_with_interval(s['straight_cost'])} | {_difference(s['difference'])} "
+                    f"| {s['ratio_of_means']:.3g} |"
+                )
+    return "\n".join(lines) + "\n"
+
+
+def _errorbars(ax: Any, rows: list[Mapping[str, Any]], key: str, title: str) -> None:
+    names, means, low, high, colours = [], [], [], [], []
+    for row in rows:
+        stats = row.get(key)
+        if not stats:
+            continue
+        names.append(row["name"])
+        means.append(stats["mean"])
+        lo = stats["low"] if stats.get("low") is not None else stats["mean"]
+        hi = stats["high"] if stats.get("high") is not None else stats["mean"]
+        low.append(stats["mean"] - lo)
+        high.append(hi - stats["mean"])
+        colours.append("tab:grey" if row["baseline"] else "tab:blue")
+    positions = list(range(len(names)))[::-1]  # the best on top
+    for y, m, lo, hi, c in zip(positions, means, low, high, colours, strict=True):
+        ax.errorbar([m], [y], xerr=[[lo], [hi]], fmt="o", color=c, capsize=4)
+    ax.set_yticks(positions, names)
+    ax.set_ylim(-0.6, len(names) - 0.4)
+    ax.set_title(title, fontsize=10)
+    ax.grid(axis="x", alpha=0.3)
+
+
+def plot_leaderboard(board: Mapping[str, Any], path: str | Path) -> Path:
+    """Per scenario, each planner's mean and interval of final squared error and landmarks seen.
+
+    Baselines are drawn in grey, the other planners in blue; planners are in rank order.
+    """
+    scenarios = board["scenarios"]
+    height = sum(1.2 + 0.35 * len(s["planners"]) for s in scenarios)
+    fig = Figure(figsize=(10, max(height, 2.5)))
+    FigureCanvasAgg(fig)  # its own canvas: no pyplot, the user's backend is left alone
+    ratios = [len(s["planners"]) + 2 for s in scenarios]
+    axes = fig.subplots(len(scenarios), 2, squeeze=False, gridspec_kw={"height_ratios": ratios})
+    level = f"{100 * board['confidence']:.0f}%"
+    for (left, right), scenario in zip(axes, scenarios, strict=True):
+        rows = scenario["planners"]
+        _errorbars(left, rows, "final_squared_error",
+                   f"{scenario['name']}: final squared error (mean, {level} interval)")
+        _errorbars(right, rows, "landmarks_seen", f"{scenario['name']}: landmarks seen")
+    fig.suptitle(f"{board['suite']}: {board['trials']} trials per cell "
+                 "(grey: baselines)", fontsize=11)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    path = Path(path)
+    records.atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def write_leaderboard(out: str | Path) -> tuple[Path, Path]:
+    """Write ``OUT/leaderboard.md`` and ``OUT/leaderboard.png`` from ``OUT/leaderboard.json``."""
+    out = Path(out)
+    board = records.read_json(out / LEADERBOARD_JSON)
+    if not isinstance(board, dict) or not isinstance(board.get("scenarios"), list):
+        raise records.RecordsError(f"{out / LEADERBOARD_JSON}: not a leaderboard")
+    table = out / "leaderboard.md"
+    records.atomic_write_text(table, leaderboard_table(board))
+    return table, plot_leaderboard(board, out / "leaderboard.png")
