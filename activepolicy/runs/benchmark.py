@@ -574,11 +574,11 @@ def _prepare(out: Path, suite: Suite, resume: bool, force: bool) -> None:
                 continue
             with rundir.locked(folder):
                 rundir.remove_run_files(folder)
-            for empty in (folder / rundir.LOCK_FILE,):
-                empty.unlink(missing_ok=True)
-            for folder_ in (folder, folder.parent):
+                (folder / rundir.MANIFEST_FILE).unlink()
+            (folder / rundir.LOCK_FILE).unlink(missing_ok=True)
+            for empty in (folder, folder.parent):  # only if nothing else is left in them
                 try:
-                    folder_.rmdir()
+                    empty.rmdir()
                 except OSError:
                     break
         for name in (LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG):
