@@ -314,11 +314,11 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
         _refuse_suite_keys(where, overrides)
         for key, value in overrides.items():
             if key not in _PLANNER_SECTIONS:
-                why = ("a planner may not change the scenario (every planner of a scenario "
-                       "meets the same maps)" if key == "scenario" else
-                       f"a planner may change {', '.join(_PLANNER_SECTIONS)}")
-                raise ConfigError(f"{where}.{config_module._key_text(key)}: not allowed here "
-                                  f"({why})")
+                why = ("a planner may not change the scenario, so that every planner of a "
+                       "scenario meets the same maps" if key == "scenario" else
+                       f"a planner may change only {', '.join(_PLANNER_SECTIONS)}")
+                raise ConfigError(f"{where}.{config_module._key_text(key)}: not allowed here; "
+                                  f"{why}")
             if not isinstance(value, Mapping):
                 raise ConfigError(f"{where}.{key}: expected a table, got {_describe(value)}")
         planners.append(overrides)

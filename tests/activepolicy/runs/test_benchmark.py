@@ -93,9 +93,11 @@ _DELETE = object()
     ("planners[2].name", "../x", "planners[2].name: must be one path component"),
     ("planners[1].baseline", "yes", "planners[1].baseline: expected true or false"),
     ("planners[0].scenario", {"n_landmarks": 3},
-     "planners[0].scenario: not allowed here (a planner may not change the scenario"),
+     "planners[0].scenario: not allowed here; a planner may not change the scenario, so that"),
     ("planners[0].seed", 1, "planners[0].seed: not allowed here ([suite] seed)"),
     ("planners[0].optimizer", 3, "planners[0].optimizer: expected a table"),
+    ("planners[0].bogus", {"a": 1}, "planners[0].bogus: not allowed here; a planner may change "
+     "only policy, cost, optimizer, controller"),
     ("planners[0].output", {"figures": True}, "planners[0].output: not allowed here"),
     ("scenarios[0].trials", 2, "scenarios[0].trials: not allowed here ([suite] trials)"),
     ("scenarios[0].config", 3, "scenarios[0].config: expected a path"),
