@@ -3,7 +3,7 @@
 Usage::
 
     activepolicy run CONFIG [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
-    activepolicy benchmark SUITE [--out DIR] [--jobs J] [--resume] [--force]
+    activepolicy benchmark SUITE [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
     activepolicy plot DIR
     activepolicy compare DIR [DIR ...] [--out PREFIX]
     activepolicy figures reference DIR [--trials N] [--jobs J] [--configs CONFIGS] [--force]
@@ -127,6 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("suite", type=Path, help="the TOML suite file")
     bench.add_argument("--out", type=_directory, default=None,
                        help="the benchmark directory (default: runs/NAME, NAME from the suite)")
+    bench.add_argument("--seed", type=_non_negative_int, default=None,
+                       help="override the suite's seed")
+    bench.add_argument("--trials", type=_positive_int, default=None,
+                       help="override the suite's number of trials")
     bench.add_argument("--jobs", type=_positive_int, default=1,
                        help="worker processes for each cell's trials (default 1); results do "
                        "not depend on it")
@@ -263,7 +267,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from activepolicy.runs import benchmark
 
-    suite = benchmark.load_suite(args.suite)  # every cell resolved before anything runs
+    # Every cell is resolved before anything runs.
+    suite = benchmark.load_suite(args.suite, seed=args.seed, trials=args.trials)
     out = args.out if args.out is not None else Path("runs") / suite.name
     quiet = args.quiet or args.no_progress
     benchmark.run_benchmark(suite, out, jobs=args.jobs, resume=args.resume, force=args.force,

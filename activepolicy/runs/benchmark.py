@@ -364,11 +364,18 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
                  cells=tuple(cells))
 
 
-def load_suite(path: str | Path) -> Suite:
-    """Read, parse and resolve a suite file (a scenario's ``config`` is relative to it)."""
+def load_suite(path: str | Path, seed: int | None = None, trials: int | None = None) -> Suite:
+    """Read, parse and resolve a suite file (a scenario's ``config`` is relative to it).
+
+    ``seed`` and ``trials``, if given, replace the file's ``[suite] seed`` and ``trials``.
+    """
     path = Path(path)
-    return resolve_suite(config_module.read_toml(path), base=path.parent,
-                         default_name=path.stem)
+    raw = config_module.read_toml(path)
+    head = raw.get("suite", {})
+    if isinstance(head, Mapping):
+        changes = {k: v for k, v in (("seed", seed), ("trials", trials)) if v is not None}
+        raw = {**raw, "suite": {**head, **changes}}
+    return resolve_suite(raw, base=path.parent, default_name=path.stem)
 
 
 # ----------------------------------------------------------------------------------------------

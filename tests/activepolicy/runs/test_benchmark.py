@@ -183,6 +183,9 @@ def test_the_shipped_reference_suite_resolves():
     assert (olc1.controller.kind, olc1.policy.n_waypoints) == ("olc", 1)
     fixed = suite.cell("fixed_horizon", "olfc3").config
     assert fixed.scenario.kind == "fixed_horizon" and fixed.cost.validation_samples > 0
+    assert (fixed.seed, fixed.trials) == (0, 10)
+    shorter = benchmark.load_suite(SUITES / "reference.toml", seed=4, trials=2)
+    assert {(c.config.seed, c.config.trials) for c in shorter.cells} == {(4, 2)}
 
 
 def test_the_shipped_planners_suite_resolves_once_its_methods_and_kinds_exist():
