@@ -353,7 +353,7 @@ def test_plot_of_a_damaged_trial_file_is_one_line(finished_run, tmp_path):
 # --------------------------------------------------------------------------------------------
 # Help and the two ways to start the command
 # --------------------------------------------------------------------------------------------
-SUBCOMMANDS = ("run", "benchmark", "plot", "compare", "replay")
+SUBCOMMANDS = ("run", "benchmark", "plot", "compare", "figures", "replay")
 
 
 def test_the_subcommands_are_those_tested():

@@ -102,8 +102,8 @@ _DELETE = object()
     ("scenarios[0].trials", 2, "scenarios[0].trials: not allowed here ([suite] trials)"),
     ("scenarios[0].config", 3, "scenarios[0].config: expected a path"),
     ("planners[1].optimizer", {"method": "nope"},
-     "map/rs: optimizer.method: expected one of 'bayesopt', 'random', got 'nope' "
-     "(set by planners[1])"),
+     ("map/rs: optimizer.method: expected one of 'bayesopt', 'random'",
+      "got 'nope' (set by planners[1])")),
     ("planners[2].policy", {"n_waypoints": 0},
      "map/rs1: policy.n_waypoints: must be >= 1, got 0 (set by planners[2])"),
     ("scenarios[1].cost", {"n_samples": 0},
@@ -115,7 +115,9 @@ def test_a_bad_suite_is_refused_naming_the_key(path, value, message, tmp_path):
     raw = _with(path, value)
     with pytest.raises(config.ConfigError) as info:
         benchmark.resolve_suite(raw, base=tmp_path)
-    assert str(info.value).startswith(message), str(info.value)
+    prefix, suffix = message if isinstance(message, tuple) else (message, "")
+    assert str(info.value).startswith(prefix), str(info.value)
+    assert str(info.value).endswith(suffix), str(info.value)
 
 
 def test_a_missing_or_multiple_config_and_a_lone_planner_are_refused(tmp_path):
