@@ -25,7 +25,7 @@ import os
 import time
 import warnings
 from collections import defaultdict
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -43,6 +43,7 @@ from activepolicy.planning import (
     TrialResult,
     run_trial,
 )
+from activepolicy.planning.planner import SEARCHES, OptimizerSettings
 from activepolicy.runs import config as config_module
 from activepolicy.runs import limits, provenance, records, rundir
 from activepolicy.runs.config import RunConfig
@@ -611,7 +612,7 @@ def run(
     in_memory: dict[int, TrialResult] = {}
 
     mode = "auto" if progress is True else "quiet" if progress is False else progress
-    reporter = Progress(mode, len(pending), cfg.optimizer.n_calls, cfg.name)
+    reporter = Progress(mode, len(pending), _search_budget(cfg.optimizer), cfg.name)
     # Workers go to the trials when there are several to run, otherwise to the q points of
     # each batch proposal (q > 1); results are the same either way.
     batch = JoblibBatch(jobs) if cfg.optimizer.q > 1 and jobs > 1 else None
@@ -675,6 +676,17 @@ def run(
              out_path / records.SUMMARY_FILE, out_path / records.TIMING_FILE, *drawn,
              out_path / provenance.PROVENANCE_FILE)
     return RunResult(cfg, summary, tuple(trials), out_path, seconds, files)
+
+
+def _search_budget(settings: OptimizerSettings) -> Callable[[int], int]:
+    """Search evaluations of a plan of d parameters (0: the method does not search)."""
+    def budget(dimension: int) -> int:
+        if dimension == 0:
+            return 1  # nothing to choose: one evaluation of the fixed path
+        if settings.method not in SEARCHES:
+            return 0
+        return settings.budget(dimension)[0]
+    return budget
 
 
 def _log_is_complete(out: Path, trial: records.TrialRecord, evaluations: list[dict]) -> bool:

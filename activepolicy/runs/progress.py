@@ -23,7 +23,7 @@ import queue
 import sys
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, TextIO
 
 __all__ = ["MODES", "Progress", "QueueSink"]
@@ -55,14 +55,17 @@ class Progress:
         ``"auto"`` is ``"bar"`` on a terminal and ``"lines"`` otherwise.
     trials : int
         Trials to run (the bar's total).
-    evaluations_per_plan : int
-        Evaluations of one plan's search, for the lines.
+    evaluations_per_plan : int or callable
+        Evaluations of one plan's search, for the lines; a callable maps the plan's search
+        dimension (the length of its theta) to them (``optimizer.n_calls_per_dim``), and 0
+        means a plan does not search (the baseline planners): no per-plan line.
     name : str
     stream : file, optional
         Default ``sys.stderr``.
     """
 
-    def __init__(self, mode: str, trials: int, evaluations_per_plan: int, name: str = "",
+    def __init__(self, mode: str, trials: int,
+                 evaluations_per_plan: int | Callable[[int], int], name: str = "",
                  stream: TextIO | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -116,11 +119,15 @@ class Progress:
                 value = f"{cost:.4g}" if ok and cost is not None else "failed"
                 self._line(f"trial {key[0]} plan {key[1]} evaluation {record['index']} "
                            f"({what}): cost {value}")
+            theta = record.get("theta")
+            per_plan = (self.per_plan(0 if theta is None else len(theta))
+                        if callable(self.per_plan) else self.per_plan)
             if (self.mode in ("lines", "verbose") and record.get("role") == "search"
-                    and self._plan_count[key] == self.per_plan):
+                    and self._plan_count[key] == per_plan):
                 best = self._plan_best.get(key)
                 text = f"{best:.4g}" if best is not None else "none (every evaluation failed)"
-                self._line(f"trial {key[0]} plan {key[1]}: {self.per_plan} evaluations, "
+                plural = "" if per_plan == 1 else "s"
+                self._line(f"trial {key[0]} plan {key[1]}: {per_plan} evaluation{plural}, "
                            f"lowest cost {text}")
 
     def trial_done(self, trial: int, plans: int) -> None:
