@@ -10,6 +10,7 @@ made, so a configuration file can set it and ``dataclasses.replace`` can change 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
@@ -26,6 +27,7 @@ __all__ = [
     "Scenario",
     "fixed_horizon_world",
     "random_exploration_map",
+    "from_map",
     "FIXED_HORIZON_LANDMARKS",
 ]
 
@@ -445,3 +447,90 @@ def random_exploration_map(
     return Scenario(
         true_pose=pose, landmarks=landmarks, prior=prior, goal=None, name="random-exploration"
     )
+
+
+def from_map(
+    landmarks: ArrayLike,
+    start: ArrayLike,
+    goal: ArrayLike | None = None,
+    walls: Walls | Sequence[ArrayLike] = (),
+    landmark_prior_std: float = 1.0,
+    landmark_prior_stds: ArrayLike | None = None,
+    robot_position_std: float = 0.05,
+    robot_heading_std: float = math.radians(1.0),
+    name: str = "map",
+) -> Scenario:
+    """A world a user describes: landmarks, a start, an optional goal and walls.
+
+    As in :func:`fixed_horizon_world`, the prior is centred on the given landmarks and start
+    (a run draws its real world from that prior per trial), with independent coordinates.
+
+    Parameters
+    ----------
+    landmarks : array_like of shape (L, 2)
+        Where the landmarks are believed to be, m (L may be 0).
+    start : array_like of shape (3,) or (2,)
+        The robot's start ``[x, y, heading]`` (heading 0 when only ``[x, y]`` is given).
+    goal : array_like of shape (2,), optional
+        Where a fixed-endpoints path must end.
+    walls : Walls or sequence of array_like of shape (k, 2), default none
+        Polygons (k >= 3 corners each) that block the view and the robot.
+    landmark_prior_std : float, default 1.0
+        Prior standard deviation of each landmark coordinate, m.
+    landmark_prior_stds : array_like of shape (L,), optional
+        Per-landmark standard deviations, m; overrides ``landmark_prior_std``.
+    robot_position_std : float, default 0.05
+        Prior standard deviation of the robot's x and y, m.
+    robot_heading_std : float, default 1 deg
+        Prior standard deviation of the robot's heading, rad.
+    name : str, default "map"
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ValueError
+        Naming the problem: a bad shape, a non-positive spread, a bad polygon, a start or goal
+        inside a wall.
+    """
+    points = _frozen_array(landmarks, "landmarks")
+    if points.size == 0:
+        points = np.zeros((0, 2))
+    if points.ndim != 2 or points.shape[1] != 2 or not np.all(np.isfinite(points)):
+        raise ValueError(f"landmarks must be a finite array of shape (L, 2), got shape "
+                         f"{points.shape}")
+    pose = np.array(_frozen_array(start, "start"))
+    if pose.shape == (2,):
+        pose = np.append(pose, 0.0)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ValueError(f"start must be a finite [x, y, heading] (or [x, y]), got {start!r}")
+    end = None
+    if goal is not None:
+        end = _frozen_array(goal, "goal")
+        if end.shape != (2,) or not np.all(np.isfinite(end)):
+            raise ValueError(f"goal must be None or a finite [x, y], got {goal!r}")
+    barriers = walls if isinstance(walls, Walls) else Walls.from_polygons(list(walls))
+    if barriers and bool(barriers.contains(pose[:2])):
+        raise ValueError(f"start {pose[:2].tolist()} lies inside a wall")
+    if barriers and end is not None and bool(barriers.contains(end)):
+        raise ValueError(f"goal {end.tolist()} lies inside a wall")
+    L = points.shape[0]
+    if landmark_prior_stds is None:
+        _positive("from_map", "landmark_prior_std", landmark_prior_std)
+        per_landmark = np.full(L, float(landmark_prior_std))
+    else:
+        per_landmark = _frozen_array(landmark_prior_stds, "landmark_prior_stds")
+        if per_landmark.shape != (L,):
+            raise ValueError(f"landmark_prior_stds must have one entry per landmark, shape "
+                             f"({L},), got shape {per_landmark.shape}")
+        bad = np.flatnonzero(~np.isfinite(per_landmark) | (per_landmark <= 0))
+        if bad.size:
+            raise ValueError(f"landmark_prior_stds[{bad[0]}] must be a finite number > 0, got "
+                             f"{per_landmark[bad[0]]!r}")
+    std = _robot_prior_std(robot_position_std, robot_heading_std)
+    std += np.repeat(per_landmark, 2).tolist()
+    prior = Belief.diagonal(np.concatenate([pose, points.ravel()]), std)
+    return Scenario(true_pose=pose, landmarks=points, prior=prior, goal=end, name=name,
+                    walls=barriers)

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sims.costs.base import Cost, CostReport
+from sims.costs.base import Cost, CostReport, collided
 from sims.rollout import Rollout, rollout
 from sims.world import Belief, Scenario
 
@@ -38,6 +38,11 @@ class AMSECost(Cost):
         Passed to :func:`sims.rollout.rollout`.
     iterations : int, optional
         Overrides ``scenario.filter.iterations`` (1 EKF, k > 1 iterated EKF).
+    time_weight, collision_penalty, clearance, clearance_weight : float >= 0, default 0
+        The terms added to the estimation measure (:attr:`sims.costs.CostReport.terms`):
+        ``time_weight`` x mean duration (s), ``collision_penalty`` x the fraction of journeys
+        that hit a wall, ``clearance_weight`` x the mean time spent within ``clearance`` (m) of a
+        wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
     backend : {"auto", "numpy", "numba"}, default "auto"
         Passed to :func:`sims.rollout.rollout`: the compiled path when numba can be imported.
     """
@@ -54,13 +59,18 @@ class AMSECost(Cost):
         max_steps: int | None = None,
         iterations: int | None = None,
         backend: str = "auto",
+        time_weight: float = 0.0,
+        collision_penalty: float = 0.0,
+        clearance: float = 0.0,
+        clearance_weight: float = 0.0,
     ) -> None:
         if iterations is not None:
             if not isinstance(scenario, Scenario):
                 raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
             scenario = replace(scenario, filter=replace(scenario.filter, iterations=iterations))
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps, backend)
+                         landmark_weight, max_steps, backend, time_weight, collision_penalty,
+                         clearance, clearance_weight)
 
     def rollout(self, waypoints: ArrayLike, belief: Belief | None = None) -> Rollout:
         """The simulation behind the cost (same seed, same samples, the cost's own noise)."""
@@ -106,12 +116,16 @@ class AMSECost(Cost):
         observed = ~np.isnan(result.observations[..., 0])
         positions = result.true_states[:, :, :2]
         driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
+        value, samples, terms, measures = self._with_terms(
+            float(np.mean(per_sample)), per_sample, positions, last, collided(result))
         return CostReport(
-            value=float(np.mean(per_sample)),
+            value=value,
             filter_trace=float(np.mean(final_var @ w)),
             n_seen=float(np.mean(observed.any(axis=1).sum(axis=1))),
             path_length=float(np.mean(driven)),
             seconds=float(seconds),
-            samples=per_sample,
+            samples=samples,
+            terms=terms,
+            measures=measures,
         )
 

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from numbers import Integral, Real
+from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,7 +20,11 @@ from sims.compiled import resolve_backend
 from sims.rollout import SampleNoise
 from sims.world import Belief, Scenario
 
-__all__ = ["CostReport", "Cost", "state_weights"]
+__all__ = ["CostReport", "Cost", "state_weights", "wall_distances", "journey_measures", "collided",
+           "TERMS"]
+
+#: The names of a cost's terms, in the order :attr:`CostReport.terms` lists them.
+TERMS = ("estimation", "time", "collision", "clearance")
 
 
 @dataclass(frozen=True)
@@ -42,6 +48,15 @@ class CostReport:
         The per-journey values whose mean is ``value`` (read-only), where the cost is such a
         mean (the AMSE, the JML bound); None otherwise (the NL bound is one recursion). Two
         reports on the same journeys give paired samples, hence a standard error of their ratio.
+        They include the weighted terms of each journey.
+    terms : mapping of str to float
+        The weighted terms whose sum is ``value`` (to rounding): "estimation" (the error
+        measure), "time" (``time_weight`` x mean duration), "collision" (``collision_penalty``
+        x fraction of journeys that hit a wall) and "clearance" (``clearance_weight`` x mean
+        clearance violation). Empty for a report made without them.
+    measures : mapping of str to float
+        The unweighted means behind the terms: "duration" (s), "collision_fraction" and
+        "clearance_violation" (m s); see :func:`journey_measures`. Empty where unknown.
     """
 
     value: float
@@ -50,12 +65,111 @@ class CostReport:
     path_length: float
     seconds: float
     samples: NDArray[np.float64] | None = field(default=None, compare=False, repr=False)
+    terms: Mapping[str, float] = field(default_factory=dict, compare=False)
+    measures: Mapping[str, float] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         if self.samples is not None:
             samples = np.array(self.samples, dtype=float).reshape(-1)
             samples.setflags(write=False)
             object.__setattr__(self, "samples", samples)
+        object.__setattr__(self, "terms", MappingProxyType({k: float(v) for k, v in
+                                                            dict(self.terms).items()}))
+        object.__setattr__(self, "measures", MappingProxyType({k: float(v) for k, v in
+                                                               dict(self.measures).items()}))
+
+
+def wall_distances(points: ArrayLike, segments: ArrayLike) -> NDArray[np.float64]:
+    """Distance from each point to the nearest of the segments.
+
+    Written out in numpy (a projection clipped to each segment) so that every journey's every
+    step is one array operation; shapely's distance, point by point, is the reference in the
+    tests.
+
+    Parameters
+    ----------
+    points : array_like of shape (..., 2)
+    segments : array_like of shape (W, 4)
+        ``[x1, y1, x2, y2]`` per segment, W >= 1.
+
+    Returns
+    -------
+    ndarray of shape (...)
+    """
+    pts = np.asarray(points, dtype=float)
+    seg = np.asarray(segments, dtype=float).reshape(-1, 4)
+    if seg.shape[0] == 0:
+        raise ValueError("wall_distances needs at least one segment")
+    flat = pts.reshape(-1, 2)
+    a, d = seg[:, :2], seg[:, 2:] - seg[:, :2]
+    length2 = np.einsum("wk,wk->w", d, d)
+    best = np.full(flat.shape[0], np.inf)
+    chunk = max(1, 2**20 // seg.shape[0])  # bounded memory: (chunk, W) at a time
+    for lo in range(0, flat.shape[0], chunk):
+        rel = flat[lo:lo + chunk, None, :] - a[None, :, :]  # (P, W, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.einsum("pwk,wk->pw", rel, d) / length2
+        u = np.clip(np.where(length2 > 0, u, 0.0), 0.0, 1.0)
+        gap = rel - u[..., None] * d[None, :, :]
+        best[lo:lo + chunk] = np.sqrt(np.min(np.einsum("pwk,pwk->pw", gap, gap), axis=1))
+    return best.reshape(pts.shape[:-1])
+
+
+def collided(journeys: object) -> NDArray[np.bool_]:
+    """Which journeys of a Rollout or Trajectories hit a wall, shape (N,)."""
+    flags = getattr(journeys, "collided", None)
+    if flags is None:  # journeys simulated without walls never collide
+        return np.zeros(np.asarray(journeys.steps).shape[0], dtype=bool)  # type: ignore[attr-defined]
+    return np.asarray(flags, dtype=bool)
+
+
+def journey_measures(
+    positions: ArrayLike,
+    steps: ArrayLike,
+    collided: ArrayLike,
+    dt: float,
+    segments: ArrayLike,
+    clearance: float,
+) -> dict[str, NDArray[np.float64]]:
+    """Per-journey duration, collision and clearance violation.
+
+    With T_i the last active step of journey i and p_t^(i) its true position after step t:
+
+    - ``duration``: T_i dt, s;
+    - ``collision``: 1 if the journey hit a wall, else 0;
+    - ``clearance_violation``: sum_{t=1..T_i} max(0, c - d(p_t^(i))) dt, m s, where c is
+      ``clearance`` and d the distance to the nearest wall edge (0 without walls or with c = 0):
+      the time spent closer than c to a wall, each step weighted by how much closer.
+
+    Parameters
+    ----------
+    positions : array_like of shape (N, T+1, 2)
+        True positions, p_0 first.
+    steps : array_like of int, shape (N,)
+    collided : array_like of bool, shape (N,)
+    dt : float
+    segments : array_like of shape (W, 4)
+        The walls' edges (W may be 0).
+    clearance : float >= 0
+
+    Returns
+    -------
+    dict of str to ndarray of shape (N,)
+    """
+    p = np.asarray(positions, dtype=float)
+    last = np.asarray(steps, dtype=np.int64)
+    seg = np.asarray(segments, dtype=float).reshape(-1, 4)
+    N = p.shape[0]
+    violation = np.zeros(N)
+    if clearance > 0 and seg.shape[0] > 0 and p.shape[1] > 1:
+        depth = np.maximum(0.0, clearance - wall_distances(p[:, 1:], seg))  # (N, T)
+        active = np.arange(1, p.shape[1])[None, :] <= last[:, None]
+        violation = np.sum(np.where(active, depth, 0.0), axis=1) * dt
+    return {
+        "duration": last * float(dt),
+        "collision": np.asarray(collided, dtype=bool).astype(float),
+        "clearance_violation": violation,
+    }
 
 
 def state_weights(
@@ -125,8 +239,20 @@ class Cost(ABC):
         landmark_weight: float,
         max_steps: int | None,
         backend: str = "auto",
+        time_weight: float = 0.0,
+        collision_penalty: float = 0.0,
+        clearance: float = 0.0,
+        clearance_weight: float = 0.0,
     ) -> None:
         """Validate and keep the settings every Monte Carlo cost has (ValueError naming one)."""
+        for name, w in (("time_weight", time_weight), ("collision_penalty", collision_penalty),
+                        ("clearance", clearance), ("clearance_weight", clearance_weight)):
+            if isinstance(w, bool) or not isinstance(w, Real) or not math.isfinite(w) or w < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
+        self.time_weight = float(time_weight)
+        self.collision_penalty = float(collision_penalty)
+        self.clearance = float(clearance)
+        self.clearance_weight = float(clearance_weight)
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
         if isinstance(n_samples, bool) or not isinstance(n_samples, Integral) or n_samples < 1:
@@ -156,6 +282,39 @@ class Cost(ABC):
         resolve_backend(backend)  # refuse a bad value now, not at the first evaluation
         self.backend = backend
         self._noise: SampleNoise | None = None
+
+    def _with_terms(
+        self,
+        value: float,
+        samples: NDArray[np.float64] | None,
+        positions: NDArray[np.float64],
+        steps: NDArray[np.int64],
+        collided: NDArray[np.bool_],
+    ) -> tuple[float, NDArray[np.float64] | None, dict[str, float], dict[str, float]]:
+        """The estimation value and samples with the weighted terms added, and the terms.
+
+        A term of weight 0 adds exactly 0.0, so a cost without terms is unchanged bit for bit.
+        """
+        per = journey_measures(positions, steps, collided, self.scenario.robot.dt,
+                               self.scenario.walls.segments, self.clearance)
+        weighted = {
+            "time": self.time_weight * per["duration"],
+            "collision": self.collision_penalty * per["collision"],
+            "clearance": self.clearance_weight * per["clearance_violation"],
+        }
+        terms = {"estimation": float(value)}
+        terms.update({name: float(np.mean(v)) for name, v in weighted.items()})
+        total = float(value)
+        for name in ("time", "collision", "clearance"):
+            total += terms[name]
+        if samples is not None:
+            samples = samples + weighted["time"] + weighted["collision"] + weighted["clearance"]
+        measures = {
+            "duration": float(np.mean(per["duration"])),
+            "collision_fraction": float(np.mean(per["collision"])),
+            "clearance_violation": float(np.mean(per["clearance_violation"])),
+        }
+        return total, samples, terms, measures
 
     @property
     def noise(self) -> SampleNoise:

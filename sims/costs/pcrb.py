@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sims.compiled import resolve_backend
-from sims.costs.base import Cost, CostReport
+from sims.costs.base import Cost, CostReport, collided
 from sims.ekf import symmetrise
 from sims.robot import motion_jacobian_state, process_noise
 from sims.rollout import Trajectories, coupled_landmarks, simulate_truth, validate_waypoints
@@ -389,6 +389,11 @@ class PCRBCost(Cost):
         The diagonal of W (defaults 1, 0, 1).
     max_steps : int, optional
         Passed to :func:`sims.rollout.simulate_truth`.
+    time_weight, collision_penalty, clearance, clearance_weight : float >= 0, default 0
+        The terms added to the estimation measure (:attr:`sims.costs.CostReport.terms`):
+        ``time_weight`` x mean duration (s), ``collision_penalty`` x the fraction of journeys
+        that hit a wall, ``clearance_weight`` x the mean time spent within ``clearance`` (m) of a
+        wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
     backend : {"auto", "numpy", "numba"}, default "auto"
         ``"numpy"``: the batched recursions of this module (the reference); ``"numba"``: the
         journeys and both recursions compiled (:mod:`sims.compiled`), one sample at a time;
@@ -407,11 +412,16 @@ class PCRBCost(Cost):
         landmark_weight: float = 1.0,
         max_steps: int | None = None,
         backend: str = "auto",
+        time_weight: float = 0.0,
+        collision_penalty: float = 0.0,
+        clearance: float = 0.0,
+        clearance_weight: float = 0.0,
     ) -> None:
         if not isinstance(variant, str) or variant not in VARIANTS:
             raise ValueError(f"variant must be 'nl' or 'jml', got {variant!r}")
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps, backend)
+                         landmark_weight, max_steps, backend, time_weight, collision_penalty,
+                         clearance, clearance_weight)
         self.variant = variant
 
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
@@ -545,15 +555,20 @@ class PCRBCost(Cost):
         value = final if self.discount is None else float(np.mean(per_sample))
         positions = traj.true_states[:, :, :2]
         driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
+        # JML is a mean over journeys of their own bounds; NL is one recursion.
+        samples = ((result.traces[:, -1] if self.discount is None else per_sample)
+                   if self.variant == "jml" else None)
+        value, samples, terms, measures = self._with_terms(value, samples, positions, last,
+                                                           collided(traj))
         return CostReport(
             value=value,
             filter_trace=final,
             n_seen=float(np.mean(traj.detections.any(axis=1).sum(axis=1))),
             path_length=float(np.mean(driven)),
             seconds=float(seconds),
-            # JML is a mean over journeys of their own bounds; NL is one recursion.
-            samples=(result.traces[:, -1] if self.discount is None else per_sample)
-            if self.variant == "jml" else None,
+            samples=samples,
+            terms=terms,
+            measures=measures,
         )
 
 

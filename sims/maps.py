@@ -1,0 +1,267 @@
+"""Map files: landmarks (and walls, a start, a goal) read from a CSV or a GeoJSON-like JSON file.
+
+Two formats, told apart by the file's suffix:
+
+- ``.csv``: a header naming the columns ``x`` and ``y`` (m) and, optionally, ``prior_std`` (m,
+  the prior standard deviation of that landmark's coordinates); one landmark per line. Blank
+  lines are skipped.
+- ``.json`` / ``.geojson``: a GeoJSON ``FeatureCollection`` (or a bare list of features) with
+
+  * ``Point`` features: landmarks, with an optional ``prior_std`` property; a point whose
+    ``role`` property is ``"start"`` (optional ``heading`` property, rad) or ``"goal"`` is the
+    robot's start or goal instead;
+  * ``Polygon`` features: walls, their outer ring (the first ring; a closed ring may repeat its
+    first corner).
+
+Coordinates are plain metres in the world frame (no geographic projection). Every error is a
+:class:`MapFileError` (a ``ValueError``) that names the file and the line or feature.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sims.walls import Walls
+from sims.world import Scenario, from_map
+
+__all__ = ["MapFileError", "MapData", "read_map", "load_map"]
+
+#: The suffixes each reader takes.
+CSV_SUFFIXES = (".csv",)
+JSON_SUFFIXES = (".json", ".geojson")
+
+
+class MapFileError(ValueError):
+    """A map file is missing, unreadable, or holds something that is not a map."""
+
+
+@dataclass(frozen=True, eq=False)
+class MapData:
+    """What a map file holds.
+
+    Attributes
+    ----------
+    landmarks : ndarray of shape (L, 2)
+    prior_stds : ndarray of shape (L,) or None
+        Per-landmark prior standard deviations, where the file gives them (all or none).
+    walls : tuple of ndarray of shape (k, 2)
+        Wall polygons, checked by :class:`sims.walls.Walls`.
+    start : ndarray of shape (3,) or None
+        ``[x, y, heading]`` of a point with ``role = "start"`` (JSON only).
+    goal : ndarray of shape (2,) or None
+        A point with ``role = "goal"`` (JSON only).
+    """
+
+    landmarks: NDArray[np.float64]
+    prior_stds: NDArray[np.float64] | None = None
+    walls: tuple[NDArray[np.float64], ...] = ()
+    start: NDArray[np.float64] | None = None
+    goal: NDArray[np.float64] | None = None
+
+
+def _number(where: str, name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise MapFileError(f"{where}: {name} must be a number, got {value!r}")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise MapFileError(f"{where}: {name} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise MapFileError(f"{where}: {name} must be a finite number, got {value!r}")
+    return number
+
+
+def _read_csv(path: Path, text: str) -> MapData:
+    rows = csv.reader(text.splitlines())
+    header: list[str] | None = None
+    landmarks: list[tuple[float, float]] = []
+    stds: list[float] = []
+    for line, row in enumerate(rows, start=1):
+        if not any(cell.strip() for cell in row):
+            continue
+        if header is None:
+            header = [cell.strip().lower() for cell in row]
+            missing = [c for c in ("x", "y") if c not in header]
+            if missing:
+                raise MapFileError(f"{path}: line {line}: the header must name the columns x "
+                                   f"and y (and optionally prior_std); missing column "
+                                   f"{missing[0]!r} in {row!r}")
+            unknown = [c for c in header if c not in ("x", "y", "prior_std")]
+            if unknown:
+                raise MapFileError(f"{path}: line {line}: unknown column {unknown[0]!r} "
+                                   "(known: x, y, prior_std)")
+            continue
+        if len(row) != len(header):
+            raise MapFileError(f"{path}: line {line}: expected {len(header)} cells "
+                               f"({', '.join(header)}), got {len(row)}")
+        cells = dict(zip(header, (cell.strip() for cell in row), strict=True))
+        where = f"{path}: line {line}"
+        landmarks.append((_number(where, "x", cells["x"]), _number(where, "y", cells["y"])))
+        if "prior_std" in cells:
+            std = _number(where, "prior_std", cells["prior_std"])
+            if std <= 0:
+                raise MapFileError(f"{where}: prior_std must be > 0, got {cells['prior_std']!r}")
+            stds.append(std)
+    if header is None:
+        raise MapFileError(f"{path}: empty file; expected a header line 'x,y' or "
+                           "'x,y,prior_std' and one landmark per line")
+    return MapData(
+        landmarks=np.array(landmarks, dtype=float).reshape(-1, 2),
+        prior_stds=np.array(stds) if header is not None and "prior_std" in header else None,
+    )
+
+
+def _features(path: Path, document: Any) -> list[Any]:
+    if isinstance(document, list):
+        return document
+    if isinstance(document, Mapping) and document.get("type") == "FeatureCollection":
+        features = document.get("features")
+        if isinstance(features, list):
+            return features
+        raise MapFileError(f"{path}: 'features' must be a list of features")
+    raise MapFileError(f"{path}: expected a GeoJSON FeatureCollection (or a list of features)")
+
+
+def _xy(where: str, value: Any) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) < 2:
+        raise MapFileError(f"{where}: expected a position [x, y], got {value!r}")
+    return _number(where, "x", value[0]), _number(where, "y", value[1])
+
+
+def _read_json(path: Path, text: str) -> MapData:
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise MapFileError(f"{path}: line {err.lineno}: not valid JSON ({err.msg})") from None
+    landmarks: list[tuple[float, float]] = []
+    stds: list[float | None] = []
+    walls: list[NDArray[np.float64]] = []
+    start = goal = None
+    for i, feature in enumerate(_features(path, document)):
+        where = f"{path}: feature {i}"
+        if not isinstance(feature, Mapping) or not isinstance(feature.get("geometry"), Mapping):
+            raise MapFileError(f"{where}: expected a Feature with a 'geometry'")
+        geometry = feature["geometry"]
+        props = feature.get("properties") or {}
+        if not isinstance(props, Mapping):
+            raise MapFileError(f"{where}: 'properties' must be an object")
+        kind = geometry.get("type")
+        coordinates = geometry.get("coordinates")
+        if kind == "Point":
+            x, y = _xy(where, coordinates)
+            role = props.get("role", "landmark")
+            if role == "start":
+                heading = _number(where, "heading", props.get("heading", 0.0))
+                start = np.array([x, y, heading])
+            elif role == "goal":
+                goal = np.array([x, y])
+            elif role == "landmark":
+                landmarks.append((x, y))
+                std = props.get("prior_std")
+                if std is not None:
+                    std = _number(where, "prior_std", std)
+                    if std <= 0:
+                        raise MapFileError(f"{where}: prior_std must be > 0, got {std!r}")
+                stds.append(std)
+            else:
+                raise MapFileError(f"{where}: role must be 'landmark', 'start' or 'goal', got "
+                                   f"{role!r}")
+        elif kind == "Polygon":
+            if not isinstance(coordinates, list) or not coordinates:
+                raise MapFileError(f"{where}: a Polygon's coordinates must be a list of rings")
+            ring = [_xy(where, corner) for corner in coordinates[0]]
+            try:
+                walls.append(Walls.from_polygons([ring]).polygons[0])
+            except ValueError as err:
+                raise MapFileError(f"{where}: {str(err).replace('wall 0', 'this wall')}") from None
+        else:
+            raise MapFileError(f"{where}: geometry type must be 'Point' or 'Polygon', got "
+                               f"{kind!r}")
+    given = [s is not None for s in stds]
+    if any(given) and not all(given):
+        missing = given.index(False)
+        raise MapFileError(f"{path}: landmark {missing} has no prior_std while others do; give "
+                           "it for every landmark or for none")
+    return MapData(
+        landmarks=np.array(landmarks, dtype=float).reshape(-1, 2),
+        prior_stds=np.array(stds, dtype=float) if stds and all(given) else None,
+        walls=tuple(walls),
+        start=start,
+        goal=goal,
+    )
+
+
+def read_map(path: str | os.PathLike) -> MapData:
+    """Read a map file (CSV or JSON, by its suffix).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    MapData
+
+    Raises
+    ------
+    MapFileError
+        Naming the file and what is wrong: it does not exist, its suffix is unknown, a column is
+        missing, a cell is not a number (with its line), a polygon is not simple or has fewer
+        than three corners.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in CSV_SUFFIXES + JSON_SUFFIXES:
+        raise MapFileError(f"{path}: unknown map format {path.suffix!r}; expected .csv, .json "
+                           "or .geojson")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise MapFileError(f"{path}: no such map file") from None
+    except IsADirectoryError:
+        raise MapFileError(f"{path}: is a directory, not a map file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise MapFileError(f"{path}: cannot read the map file ({err})") from None
+    return _read_csv(path, text) if suffix in CSV_SUFFIXES else _read_json(path, text)
+
+
+def load_map(path: str | os.PathLike, start: Any = None, goal: Any = None,
+             **kwargs: Any) -> Scenario:
+    """A :class:`sims.world.Scenario` from a map file, by :func:`sims.world.from_map`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A CSV or JSON map file (:func:`read_map`).
+    start, goal : array_like, optional
+        Override the file's start ``[x, y, heading]`` and goal ``[x, y]``; a start is needed
+        from one or the other.
+    **kwargs
+        The prior spreads and ``name``, as :func:`sims.world.from_map` takes them.
+
+    Raises
+    ------
+    MapFileError
+        For a bad file, a missing start, or a start or goal inside a wall.
+    """
+    data = read_map(path)
+    start = data.start if start is None else start
+    goal = data.goal if goal is None else goal
+    if start is None:
+        raise MapFileError(f"{path}: no start; give one, or a Point with role 'start'")
+    if data.prior_stds is not None and "landmark_prior_stds" not in kwargs:
+        kwargs["landmark_prior_stds"] = data.prior_stds
+    try:
+        return from_map(data.landmarks, start, goal, walls=data.walls, **kwargs)
+    except ValueError as err:
+        raise MapFileError(f"{path}: {err}") from None
