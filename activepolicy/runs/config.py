@@ -148,6 +148,28 @@ SCENARIO_KINDS: dict[str, dict[str, Key]] = {
     },
 }
 
+# A world a user describes (sims.world.from_map); landmarks_file is read when the config is
+# resolved and its contents stored inline, so that a resolved config stands alone.
+SCENARIO_KINDS["map"] = {
+    "landmarks": Key([], "points", "landmark positions [[x, y], ...], m"),
+    "landmarks_file": Key("", "str", "a CSV or JSON map file, relative to the config's folder "
+                          "(read into landmarks and walls)"),
+    "start": Key([], "pose", "the robot's start [x, y, heading], m and rad"),
+    "goal": Key([], "point", "where a fixed-endpoints path ends [x, y], m ([] for none)"),
+    "walls": Key([], "polygons", "wall polygons, each a list of >= 3 [x, y] corners, m"),
+    "landmark_prior_std": Key(1.0, "float", "prior std of each landmark coordinate, m",
+                              check=_std),
+    "landmark_prior_stds": Key([], "stds", "per-landmark prior stds, m ([] for "
+                               "landmark_prior_std)"),
+    "robot_position_std": Key(0.05, "float", "prior std of the robot's x and y, m",
+                              check=_std),
+    "robot_heading_std": Key(1.0 * _DEG, "float", "prior std of the robot's heading, rad",
+                             check=_std),
+}
+
+#: The margin of the default policy box around everything a map holds, m.
+MAP_BOX_MARGIN = 1.0
+
 POLICY_KINDS: dict[str, dict[str, Key]] = {
     "fixed_endpoints": {
         "n_waypoints": Key(3, "int", "free way-points between start and goal", check=_at_least(1)),
@@ -179,6 +201,13 @@ _COST_COMMON: dict[str, Key] = {
     "validation_samples": Key(0, "int",
                               "re-score the first plan with fresh noise and this many samples "
                               "(0: off)", check=_at_least(0)),
+    "time_weight": Key(0.0, "float", "weight of a journey's duration, per second",
+                       check=_at_least(0.0)),
+    "collision_penalty": Key(0.0, "float", "weight of the fraction of journeys that hit a wall",
+                             check=_at_least(0.0)),
+    "clearance": Key(0.0, "float", "distance to keep from the walls, m", check=_at_least(0.0)),
+    "clearance_weight": Key(0.0, "float", "weight of the time spent within clearance of a "
+                            "wall, by the depth, per m s", check=_at_least(0.0)),
 }
 
 COST_KINDS: dict[str, dict[str, Key]] = {
@@ -243,7 +272,7 @@ class ScenarioConfig:
 
     Attributes
     ----------
-    kind : {"fixed_horizon", "random_map"}
+    kind : {"fixed_horizon", "random_map", "map", ...}
     robot, sensor, filter : RobotSettings, SensorSettings, FilterSettings
     robot_position_std, robot_heading_std : float
         The robot's prior, m and rad.
@@ -255,6 +284,18 @@ class ScenarioConfig:
         ``random_map``: width and height, m.
     map_prior_std : float or None
         ``random_map``: prior map std per coordinate, m.
+    landmarks : tuple of (x, y) or None
+        ``map``: the landmarks (those of ``landmarks_file`` once resolved), m.
+    landmarks_file : str or None
+        ``map``: "" once resolved (the file's contents are stored inline).
+    start : tuple of 3 floats or None
+        ``map``: the robot's start [x, y, heading].
+    goal : tuple of 2 floats or None
+        ``map``: the goal, or None.
+    walls : tuple of polygons or None
+        ``map``: each polygon a tuple of (x, y) corners (none: an empty tuple).
+    landmark_prior_stds : tuple of floats or None
+        ``map``: per-landmark prior stds; empty for ``landmark_prior_std``.
     """
 
     kind: str
@@ -267,6 +308,12 @@ class ScenarioConfig:
     n_landmarks: int | None = None
     area: tuple[float, float] | None = None
     map_prior_std: float | None = None
+    landmarks: tuple[tuple[float, float], ...] | None = None
+    landmarks_file: str | None = None
+    start: tuple[float, float, float] | None = None
+    goal: tuple[float, float] | None = None
+    walls: tuple[tuple[tuple[float, float], ...], ...] | None = None
+    landmark_prior_stds: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -310,6 +357,8 @@ class CostConfig:
         Fresh journeys for re-scoring the first plan and its yardsticks (0: off).
     variant : {"nl", "jml"} or None
         ``pcrb`` only.
+    time_weight, collision_penalty, clearance, clearance_weight : float
+        The terms added to the estimation measure (:class:`sims.costs.CostReport`).
     """
 
     kind: str
@@ -322,6 +371,10 @@ class CostConfig:
     max_steps: int | None
     validation_samples: int
     variant: str | None = None
+    time_weight: float = 0.0
+    collision_penalty: float = 0.0
+    clearance: float = 0.0
+    clearance_weight: float = 0.0
 
     def state_weights(self, n_landmarks: int) -> Any:
         """W's diagonal for a state with ``n_landmarks`` landmarks, array of shape (3 + 2L,)."""
@@ -377,6 +430,8 @@ def _plain(value: Any) -> Any:
 
 def _to_dict(cfg: RunConfig) -> dict[str, Any]:
     scenario = _kind_keys(cfg.scenario, SCENARIO_KINDS)
+    if "goal" in scenario and scenario["goal"] is None:
+        scenario["goal"] = []  # TOML has no null
     for sub in SETTINGS_SECTIONS:
         scenario[sub] = dataclasses.asdict(getattr(cfg.scenario, sub))
     cost = _kind_keys(cfg.cost, COST_KINDS)
@@ -409,7 +464,8 @@ def _typed(resolved: Mapping[str, Any]) -> RunConfig:
         name=resolved["name"],
         seed=resolved["seed"],
         trials=resolved["trials"],
-        scenario=ScenarioConfig(**settings, **{k: _tupled(v) for k, v in sc.items()}),
+        scenario=ScenarioConfig(**settings, **{k: _tupled(v) if k != "goal" else
+                                              (tuple(v) or None) for k, v in sc.items()}),
         policy=PolicyConfig(**{k: _tupled(v) for k, v in resolved["policy"].items()}),
         cost=CostConfig(**cost),
         optimizer=OptimizerSettings(**resolved["optimizer"]),
@@ -490,11 +546,124 @@ def _coerce(path: str, key: Key, value: Any) -> Any:
         if not all(-MAX_LENGTH <= lo < hi <= MAX_LENGTH for lo, hi in value):
             raise ConfigError(f"{path}: each row must be [low, high] with low < high, both in "
                               f"[-{MAX_LENGTH:g}, {MAX_LENGTH:g}], got {value}")
+    elif key.kind in _GEOMETRY:
+        value = _GEOMETRY[key.kind](path, value)
     if key.check is not None:
         problem = key.check(value)
         if problem:
             raise ConfigError(f"{path}: {problem}, got {value!r}")
     return value
+
+
+def _coordinates(path: str, value: Any, count: int | None = None,
+                 what: str = "[x, y]") -> list[float]:
+    """A list of finite numbers within +-MAX_LENGTH (of ``count`` entries, if given)."""
+    if (not isinstance(value, list) or (count is not None and len(value) != count)
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
+        raise ConfigError(f"{path}: expected {what}, got {_describe(value)}")
+    out = [_float(path, v) for v in value]
+    if not all(math.isfinite(v) and abs(v) <= MAX_LENGTH for v in out):
+        raise ConfigError(f"{path}: expected finite numbers within +-{MAX_LENGTH:g}, got {out}")
+    return out
+
+
+def _points(path: str, value: Any) -> list[list[float]]:
+    if not isinstance(value, list):
+        raise ConfigError(f"{path}: expected a list of [x, y], got {_describe(value)}")
+    return [_coordinates(f"{path}[{i}]", p, 2) for i, p in enumerate(value)]
+
+
+def _pose(path: str, value: Any) -> list[float]:
+    if value == []:
+        return []
+    return _coordinates(path, value, 3, "[x, y, heading]")
+
+
+def _point(path: str, value: Any) -> list[float]:
+    if value == []:
+        return []
+    return _coordinates(path, value, 2, "[x, y] (or [] for none)")
+
+
+def _polygons(path: str, value: Any) -> list[list[list[float]]]:
+    if not isinstance(value, list):
+        raise ConfigError(f"{path}: expected a list of polygons, each a list of >= 3 [x, y], "
+                          f"got {_describe(value)}")
+    out = []
+    for i, polygon in enumerate(value):
+        corners = _points(f"{path}[{i}]", polygon)
+        if corners and corners[0] == corners[-1]:
+            corners = corners[:-1]  # a closed ring repeats its first corner
+        if len(corners) < 3:
+            raise ConfigError(f"{path}[{i}]: a wall needs at least 3 corners, got {len(corners)}")
+        out.append(corners)
+    return out
+
+
+def _stds(path: str, value: Any) -> list[float]:
+    out = _coordinates(path, value, None, "a list of numbers")
+    for i, v in enumerate(out):
+        if _std(v):
+            raise ConfigError(f"{path}[{i}]: {_std(v)}, got {v!r}")
+    return out
+
+
+_GEOMETRY: dict[str, Callable[[str, Any], Any]] = {
+    "points": _points, "pose": _pose, "point": _point, "polygons": _polygons, "stds": _stds,
+}
+
+
+def _resolve_map(scenario: dict[str, Any]) -> None:
+    """Read ``landmarks_file`` into the scenario's keys and check the world (``map`` kind)."""
+    from sims.maps import read_map
+    from sims.world import from_map
+
+    source = scenario["landmarks_file"]
+    if source:
+        if scenario["landmarks"]:
+            raise ConfigError("scenario.landmarks: give landmarks or landmarks_file, not both")
+        try:
+            data = read_map(source)
+        except ValueError as err:
+            raise ConfigError(f"scenario.landmarks_file: {err}") from None
+        scenario["landmarks"] = data.landmarks.tolist()
+        if data.prior_stds is not None and not scenario["landmark_prior_stds"]:
+            scenario["landmark_prior_stds"] = data.prior_stds.tolist()
+        scenario["walls"] = scenario["walls"] + [p.tolist() for p in data.walls]
+        if not scenario["start"] and data.start is not None:
+            scenario["start"] = data.start.tolist()
+        if not scenario["goal"] and data.goal is not None:
+            scenario["goal"] = data.goal.tolist()
+        scenario["landmarks_file"] = ""
+    if not scenario["landmarks"]:
+        raise ConfigError("scenario.landmarks: a map needs at least one landmark (landmarks "
+                          "or landmarks_file)")
+    if not scenario["start"]:
+        raise ConfigError("scenario.start: a map needs a start [x, y, heading]")
+    stds = scenario["landmark_prior_stds"]
+    if stds and len(stds) != len(scenario["landmarks"]):
+        raise ConfigError(f"scenario.landmark_prior_stds: expected one per landmark "
+                          f"({len(scenario['landmarks'])}), got {len(stds)}")
+    try:
+        from_map(scenario["landmarks"], scenario["start"], scenario["goal"] or None,
+                 walls=scenario["walls"], landmark_prior_stds=stds or None)
+    except ValueError as err:
+        message = str(err)
+        key = next((k for k in ("start", "goal", "landmark_prior_stds") if message.startswith(k)),
+                   "walls")
+        match = re.match(r"wall (\d+) (.*)", message)
+        if match:
+            raise ConfigError(f"scenario.walls[{match[1]}]: {match[2]}") from None
+        raise ConfigError(f"scenario.{key}: {message}") from None
+
+
+def _map_box(scenario: Mapping[str, Any]) -> list[list[float]]:
+    """The smallest box around a map's landmarks, start, goal and walls, plus a margin."""
+    points = [*scenario["landmarks"], scenario["start"][:2], *([scenario["goal"]] if
+              scenario["goal"] else []), *(c for p in scenario["walls"] for c in p)]
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    m = MAP_BOX_MARGIN
+    return [[min(xs) - m, max(xs) + m], [min(ys) - m, max(ys) + m]]
 
 
 def _key_text(name: str) -> str:
@@ -588,11 +757,17 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
         _check_settings(f"scenario.{sub}", cls, values)
         scenario[sub] = values
     resolved["scenario"] = scenario
+    if scenario["kind"] == "map":
+        _resolve_map(scenario)
+    has_goal = scenario["kind"] == "fixed_horizon" or bool(scenario.get("goal"))
 
-    resolved["policy"] = _kinded("policy", raw.get("policy", {}), POLICY_KINDS,
-                                 "fixed_endpoints" if scenario["kind"] == "fixed_horizon"
-                                 else "relative")
+    policy_raw = raw.get("policy", {})
+    resolved["policy"] = _kinded("policy", policy_raw, POLICY_KINDS,
+                                 "fixed_endpoints" if has_goal else "relative")
     policy = resolved["policy"]
+    if (scenario["kind"] == "map" and policy["kind"] == "fixed_endpoints"
+            and "box" not in policy_raw):
+        policy["box"] = _map_box(scenario)
     if policy["kind"] == "relative" and policy["min_distance"] >= policy["max_distance"]:
         raise ConfigError(
             f"policy.min_distance: must be < policy.max_distance ({policy['max_distance']}), "
@@ -600,9 +775,9 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
         )
     if policy["kind"] == "relative" and policy["max_turn"] > math.pi:
         raise ConfigError(f"policy.max_turn: must be <= pi, got {policy['max_turn']}")
-    if policy["kind"] == "fixed_endpoints" and scenario["kind"] != "fixed_horizon":
+    if policy["kind"] == "fixed_endpoints" and not has_goal:
         raise ConfigError("policy.kind: 'fixed_endpoints' needs a goal; use it with "
-                          "scenario.kind = 'fixed_horizon'")
+                          "scenario.kind = 'fixed_horizon', or a 'map' with a goal")
     resolved["cost"] = _kinded("cost", raw.get("cost", {}), COST_KINDS, "amse")
 
     for name, keys in SECTIONS.items():
@@ -685,9 +860,22 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: starts with a UTF-8 byte-order mark (BOM), which TOML does "
                           "not allow; save the file as UTF-8 without a BOM")
     try:
-        return tomllib.loads(text)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    _anchor_files(raw, path.parent)
+    for variant in raw.get("variants", []) if isinstance(raw.get("variants"), list) else []:
+        _anchor_files(variant, path.parent)
+    return raw
+
+
+def _anchor_files(raw: Any, folder: Path) -> None:
+    """Make a relative ``scenario.landmarks_file`` relative to the config file's folder."""
+    scenario = raw.get("scenario") if isinstance(raw, Mapping) else None
+    if isinstance(scenario, dict) and isinstance(scenario.get("landmarks_file"), str):
+        name = scenario["landmarks_file"]
+        if name and not Path(name).is_absolute():
+            scenario["landmarks_file"] = str(folder / name)
 
 
 def load(path: str | Path) -> RunConfig:

@@ -53,6 +53,7 @@ from sims.geometry import wrap_angle
 from sims.world import (
     Scenario,
     fixed_horizon_world,
+    from_map,
     random_exploration_map,
 )
 
@@ -107,6 +108,17 @@ def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
             robot_position_std=sc.robot_position_std,
             robot_heading_std=sc.robot_heading_std,
         )
+    elif sc.kind == "map":
+        scenario = from_map(
+            sc.landmarks,
+            sc.start,
+            sc.goal,
+            walls=sc.walls,
+            landmark_prior_std=sc.landmark_prior_std,
+            landmark_prior_stds=sc.landmark_prior_stds or None,
+            robot_position_std=sc.robot_position_std,
+            robot_heading_std=sc.robot_heading_std,
+        )
     else:
         rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_MAP, 0))
         scenario = random_exploration_map(
@@ -126,9 +138,10 @@ def real_world(cfg: RunConfig, scenario: Scenario, trial: int) -> np.ndarray:
     A random map is itself a draw (its prior map is the truth plus noise), so its truth is
     kept. The fixed-horizon world centres its prior on its landmarks, so the real world is drawn
     from the prior, x_0 ~ N(m, P), with the trial's own stream: the robot does not know where
-    the landmarks are any better than its prior says.
+    the landmarks are any better than its prior says. A ``map`` is treated the same way: its
+    prior is centred on the landmarks the user gave.
     """
-    if cfg.scenario.kind != "fixed_horizon":
+    if cfg.scenario.kind not in ("fixed_horizon", "map"):
         return scenario.true_state.copy()
     rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_TRUTH, 0))
     prior = scenario.prior
@@ -167,6 +180,10 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
         heading_weight=c.heading_weight,
         landmark_weight=c.landmark_weight,
         max_steps=c.max_steps,
+        time_weight=c.time_weight,
+        collision_penalty=c.collision_penalty,
+        clearance=c.clearance,
+        clearance_weight=c.clearance_weight,
     )
     if c.kind == "amse":
         return AMSECost(scenario, **common)

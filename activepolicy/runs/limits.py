@@ -90,8 +90,10 @@ def _path_length(cfg: RunConfig) -> float:
     p = cfg.policy
     if p.kind == "relative":
         return p.n_waypoints * p.max_distance
-    xs = [*p.box[0], _FIXED_START[0], _FIXED_GOAL[0]]
-    ys = [*p.box[1], _FIXED_START[1], _FIXED_GOAL[1]]
+    start, goal = ((cfg.scenario.start, cfg.scenario.goal) if cfg.scenario.kind == "map"
+                   else (_FIXED_START, _FIXED_GOAL))
+    xs = [*p.box[0], start[0], goal[0]]
+    ys = [*p.box[1], start[1], goal[1]]
     diameter = math.hypot(max(xs) - min(xs), max(ys) - min(ys))
     return (p.n_waypoints + 1) * diameter
 
@@ -99,7 +101,8 @@ def _path_length(cfg: RunConfig) -> float:
 def estimate(cfg: RunConfig) -> Estimate:
     """The steps and memory of one evaluation of ``cfg``, from its settings alone."""
     sc = cfg.scenario
-    n_landmarks = len(FIXED_HORIZON_LANDMARKS) if sc.kind == "fixed_horizon" else sc.n_landmarks
+    n_landmarks = (len(FIXED_HORIZON_LANDMARKS) if sc.kind == "fixed_horizon"
+                   else len(sc.landmarks) if sc.kind == "map" else sc.n_landmarks)
     robot = sc.robot
     k = cfg.policy.n_waypoints + (1 if cfg.policy.kind == "fixed_endpoints" else 0)
     steps = (float(cfg.cost.max_steps) if cfg.cost.max_steps
