@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sims.costs.base import Cost, CostReport, collided
+from sims.costs.base import Cost, CostReport
 from sims.rollout import Rollout, rollout
 from sims.world import Belief, Scenario
 
@@ -117,7 +117,7 @@ class AMSECost(Cost):
         positions = result.true_states[:, :, :2]
         driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
         value, samples, terms, measures = self._with_terms(
-            float(np.mean(per_sample)), per_sample, positions, last, collided(result))
+            float(np.mean(per_sample)), per_sample, positions, last, result.collided)
         return CostReport(
             value=value,
             filter_trace=float(np.mean(final_var @ w)),

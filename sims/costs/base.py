@@ -20,7 +20,7 @@ from sims.compiled import resolve_backend
 from sims.rollout import SampleNoise
 from sims.world import Belief, Scenario
 
-__all__ = ["CostReport", "Cost", "state_weights", "wall_distances", "journey_measures", "collided",
+__all__ = ["CostReport", "Cost", "state_weights", "wall_distances", "journey_measures",
            "TERMS"]
 
 #: The names of a cost's terms, in the order :attr:`CostReport.terms` lists them.
@@ -113,14 +113,6 @@ def wall_distances(points: ArrayLike, segments: ArrayLike) -> NDArray[np.float64
         gap = rel - u[..., None] * d[None, :, :]
         best[lo:lo + chunk] = np.sqrt(np.min(np.einsum("pwk,pwk->pw", gap, gap), axis=1))
     return best.reshape(pts.shape[:-1])
-
-
-def collided(journeys: object) -> NDArray[np.bool_]:
-    """Which journeys of a Rollout or Trajectories hit a wall, shape (N,)."""
-    flags = getattr(journeys, "collided", None)
-    if flags is None:  # journeys simulated without walls never collide
-        return np.zeros(np.asarray(journeys.steps).shape[0], dtype=bool)  # type: ignore[attr-defined]
-    return np.asarray(flags, dtype=bool)
 
 
 def journey_measures(

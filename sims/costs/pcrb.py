@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sims.compiled import resolve_backend
-from sims.costs.base import Cost, CostReport, collided
+from sims.costs.base import Cost, CostReport
 from sims.ekf import symmetrise
 from sims.robot import motion_jacobian_state, process_noise
 from sims.rollout import Trajectories, coupled_landmarks, simulate_truth, validate_waypoints
@@ -559,7 +559,7 @@ class PCRBCost(Cost):
         samples = ((result.traces[:, -1] if self.discount is None else per_sample)
                    if self.variant == "jml" else None)
         value, samples, terms, measures = self._with_terms(value, samples, positions, last,
-                                                           collided(traj))
+                                                           traj.collided)
         return CostReport(
             value=value,
             filter_trace=final,

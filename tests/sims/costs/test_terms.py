@@ -24,14 +24,8 @@ def _world():
 
 
 def _with_flags(result, flags):
-    """The journeys with their collision flags set by hand (as the simulator records them)."""
-    names = {f.name for f in dataclasses.fields(result)}
-    if "collided" in names:
-        return dataclasses.replace(result, collided=flags)
-    made = type("Journeys", (type(result),), {})  # journeys before walls stop them
-    copy = made(**{f.name: getattr(result, f.name) for f in dataclasses.fields(result)})
-    object.__setattr__(copy, "collided", flags)
-    return copy
+    """The journeys with their collision flags set by hand."""
+    return dataclasses.replace(result, collided=flags)
 
 
 def test_wall_distances_match_shapely():
@@ -150,3 +144,16 @@ def test_a_negative_or_non_finite_weight_is_refused_by_name(name):
     for bad in (-1.0, float("nan"), True):
         with pytest.raises(ValueError, match=f"^{name} must be a finite number >= 0"):
             AMSECost(_world(), n_samples=2, **{name: bad})
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_the_collision_term_counts_the_journeys_a_wall_stops(backend):
+    scenario = _world()
+    through = np.array([[4.0, 3.0], [8.0, 0.0]])  # the first leg runs into the wall
+    cost = AMSECost(scenario, n_samples=8, seed=3, backend=backend, collision_penalty=10.0)
+    report = cost(through)
+    result = cost.rollout(through)
+    assert result.collided.all()
+    assert report.measures["collision_fraction"] == 1.0
+    assert report.terms["collision"] == 10.0
+    np.testing.assert_allclose(report.measures["duration"], result.steps.mean() * 0.5)
