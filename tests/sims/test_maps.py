@@ -1,0 +1,159 @@
+"""Worlds a user describes: sims.world.from_map and the map files of sims.maps."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sims.maps import MapFileError, load_map, read_map
+from sims.world import from_map
+
+ROOT = Path(__file__).resolve().parents[2]
+SQUARE = [[2.0, 2.0], [3.0, 2.0], [3.0, 3.0], [2.0, 3.0]]
+
+
+def _feature(kind, coordinates, **properties):
+    return {"type": "Feature", "properties": properties,
+            "geometry": {"type": kind, "coordinates": coordinates}}
+
+
+def _write_json(tmp_path, features, name="map.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": features}))
+    return path
+
+
+def test_from_map_centres_the_prior_on_the_landmarks_and_start():
+    world = from_map([[1.0, 2.0], [4.0, -1.0]], [0.5, 0.0, 0.3], goal=[6.0, 0.0],
+                     walls=[SQUARE], landmark_prior_stds=[0.5, 2.0],
+                     robot_position_std=0.1, robot_heading_std=0.02, name="mine")
+    np.testing.assert_array_equal(world.prior.mean, [0.5, 0.0, 0.3, 1.0, 2.0, 4.0, -1.0])
+    np.testing.assert_array_equal(np.diag(world.prior.cov),
+                                  np.square([0.1, 0.1, 0.02, 0.5, 0.5, 2.0, 2.0]))
+    np.testing.assert_array_equal(world.true_state, world.prior.mean)
+    np.testing.assert_array_equal(world.goal, [6.0, 0.0])
+    assert world.name == "mine" and len(world.walls) == 1
+    same = from_map([[1.0, 2.0]], [0.0, 0.0], landmark_prior_std=0.7)
+    np.testing.assert_array_equal(same.true_pose, [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(np.diag(same.prior.cov)[3:], [0.49, 0.49])
+    assert np.diag(same.prior.cov)[2] == math.radians(1.0) ** 2 and same.goal is None
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(start=[2.5, 2.5, 0.0]), r"^start \[2.5, 2.5\] lies inside a wall"),
+    (dict(goal=[2.5, 2.5]), r"^goal \[2.5, 2.5\] lies inside a wall"),
+    (dict(walls=[[[0, 0], [1, 0]]]), "wall 0 must have at least 3 corners, got 2"),
+    (dict(walls=[SQUARE, [[0, 0], [1, 1], [1, 0], [0, 1]]]),
+     r"wall 1 is not a simple polygon \(Self-intersection"),
+    (dict(landmark_prior_stds=[1.0]), r"one entry per landmark, shape \(2,\), got shape \(1,\)"),
+    (dict(landmark_prior_stds=[1.0, 0.0]), r"landmark_prior_stds\[1\] must be a finite number"),
+    (dict(landmark_prior_std=-1.0), "landmark_prior_std must be > 0"),
+    (dict(start=[1.0]), "start must be a finite"),
+    (dict(landmarks=[1.0, 2.0, 3.0]), r"landmarks must be a finite array of shape \(L, 2\)"),
+])
+def test_from_map_names_the_problem(kwargs, message):
+    args = dict(landmarks=[[1.0, 2.0], [4.0, -1.0]], start=[0.0, 0.0, 0.0], walls=[SQUARE])
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        from_map(**args)
+
+
+def test_a_csv_map_with_and_without_prior_stds(tmp_path):
+    path = tmp_path / "landmarks.csv"
+    path.write_text("x, y, prior_std\n1, 2, 0.5\n\n-3.5, 4e0, 1.5\n")
+    data = read_map(path)
+    np.testing.assert_array_equal(data.landmarks, [[1.0, 2.0], [-3.5, 4.0]])
+    np.testing.assert_array_equal(data.prior_stds, [0.5, 1.5])
+    assert data.walls == () and data.start is None
+    path.write_text("y,x\n2,1\n")
+    plain = read_map(path)
+    np.testing.assert_array_equal(plain.landmarks, [[1.0, 2.0]])
+    assert plain.prior_stds is None
+    world = load_map(tmp_path / "landmarks.csv", start=[0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(world.landmarks, [[1.0, 2.0]])
+
+
+@pytest.mark.parametrize("text, message", [
+    ("x,z\n1,2\n", r"line 1: .*missing column 'y'"),
+    ("x,y\n1,2\n3,north\n", r"line 3: y must be a number, got 'north'"),
+    ("x,y\n1,2\n3\n", r"line 3: expected 2 cells \(x, y\), got 1"),
+    ("x,y,prior_std\n1,2,-1\n", r"line 2: prior_std must be > 0"),
+    ("x,y,colour\n1,2,red\n", r"line 1: unknown column 'colour'"),
+    ("x,y\n1,nan\n", r"line 2: y must be a finite number"),
+    ("", "empty file"),
+])
+def test_a_bad_csv_names_the_line(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(MapFileError, match=message):
+        read_map(path)
+
+
+def test_a_json_map_with_landmarks_walls_start_and_goal(tmp_path):
+    ring = [*SQUARE, SQUARE[0]]
+    path = _write_json(tmp_path, [
+        _feature("Point", [0.0, 1.0], role="start", heading=0.5),
+        _feature("Point", [5.0, 5.0], role="goal"),
+        _feature("Point", [1.0, 4.0], prior_std=0.3),
+        _feature("Point", [4.0, 1.0], prior_std=0.6),
+        _feature("Polygon", [ring]),
+    ])
+    data = read_map(path)
+    np.testing.assert_array_equal(data.landmarks, [[1.0, 4.0], [4.0, 1.0]])
+    np.testing.assert_array_equal(data.prior_stds, [0.3, 0.6])
+    np.testing.assert_array_equal(data.start, [0.0, 1.0, 0.5])
+    np.testing.assert_array_equal(data.goal, [5.0, 5.0])
+    np.testing.assert_array_equal(data.walls[0], SQUARE)  # the closing corner dropped
+    world = load_map(path)
+    np.testing.assert_array_equal(world.true_pose, [0.0, 1.0, 0.5])
+    np.testing.assert_allclose(np.diag(world.prior.cov)[3:], np.square([0.3, 0.3, 0.6, 0.6]))
+    assert len(world.walls) == 1
+
+
+@pytest.mark.parametrize("features, message", [
+    ([_feature("Polygon", [[[0, 0], [1, 0], [0, 0]]])], "feature 0: this wall must have at "
+     "least 3 corners, got 2"),
+    ([_feature("Point", [9, 9]), _feature("Polygon", [[[0, 0], [2, 2], [2, 0], [0, 2]]])],
+     r"feature 1: this wall is not a simple polygon \(Self-intersection"),
+    ([_feature("Point", [2.5, 2.5], role="start"), _feature("Point", [9, 9]),
+      _feature("Polygon", [SQUARE])], r"start \[2.5, 2.5\] lies inside a wall"),
+    ([_feature("Point", ["a", 1])], "feature 0: x must be a number, got 'a'"),
+    ([_feature("LineString", [[0, 0], [1, 1]])], "feature 0: geometry type must be 'Point'"),
+    ([_feature("Point", [1, 1], role="door")], "feature 0: role must be 'landmark'"),
+    ([_feature("Point", [1, 1], prior_std=1.0), _feature("Point", [2, 1])],
+     "landmark 1 has no prior_std while others do"),
+    ([_feature("Point", [1, 1])], "no start"),
+])
+def test_a_bad_json_map_names_the_feature(tmp_path, features, message):
+    path = _write_json(tmp_path, features)
+    with pytest.raises(MapFileError, match=message):
+        load_map(path)
+
+
+def test_files_that_are_not_maps(tmp_path):
+    with pytest.raises(MapFileError, match=r"nowhere.csv: no such map file"):
+        read_map(tmp_path / "nowhere.csv")
+    with pytest.raises(MapFileError, match=r"unknown map format '.txt'"):
+        read_map(tmp_path / "map.txt")
+    (tmp_path / "broken.json").write_text('{"type": "FeatureCollection",\n "features": [}')
+    with pytest.raises(MapFileError, match=r"broken.json: line 2: not valid JSON"):
+        read_map(tmp_path / "broken.json")
+    (tmp_path / "other.json").write_text('{"type": "Feature"}')
+    with pytest.raises(MapFileError, match="expected a GeoJSON FeatureCollection"):
+        read_map(tmp_path / "other.json")
+
+
+def test_the_shipped_office_map_has_its_start_and_goal_in_different_rooms():
+    world = load_map(ROOT / "configs" / "maps" / "office.json")
+    assert world.n_landmarks == 12 and len(world.walls) == 8
+    # The rooms are split by the walls at x = 7 and x = 14.
+    assert world.true_pose[0] < 7.0 < 14.0 < world.goal[0]
+    # Every landmark lies just in front of a wall: within 0.5 m of one, outside all.
+    from sims.costs.base import wall_distances
+
+    assert not world.walls.contains(world.landmarks).any()
+    assert np.all(wall_distances(world.landmarks, world.walls.segments) <= 0.5)
