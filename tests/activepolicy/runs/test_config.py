@@ -100,6 +100,9 @@ def test_every_bundled_config_loads_and_round_trips(path):
         for section, table in said.items():
             if isinstance(table, dict):
                 for key, value in table.items():
+                    if (section, key) == ("scenario", "landmarks_file"):
+                        assert cfg[section]["landmarks"]  # the file is read in, stored inline
+                        continue
                     if isinstance(value, dict):  # a sub-table: what it says is what was resolved
                         for sub, v in value.items():
                             assert cfg[section][key][sub] == v, f"{section}.{key}.{sub}"
