@@ -12,7 +12,7 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from numbers import Real
 from typing import Any
 
@@ -168,6 +168,11 @@ class Evaluation:
     #: The per-journey values of the cost, kept where a scorer is asked to (the validation of
     #: the first plan, so that its ratios get a standard error); None elsewhere.
     samples: np.ndarray | None = None
+    #: The cost's weighted terms ("estimation", "time", "collision", "clearance") and the
+    #: unweighted means behind them ("duration", "collision_fraction", "clearance_violation"),
+    #: as :class:`sims.costs.CostReport` gives them; empty when the cost gave none.
+    terms: Mapping[str, float] = field(default_factory=dict)
+    measures: Mapping[str, float] = field(default_factory=dict)
 
     def to_record(self) -> dict[str, Any]:
         return {
@@ -186,6 +191,8 @@ class Evaluation:
             "error": self.error,
             "label": self.label,
             **({} if self.samples is None else {"samples": self.samples}),
+            **({"terms": dict(self.terms)} if self.terms else {}),
+            **({"measures": dict(self.measures)} if self.measures else {}),
         }
 
     @classmethod
@@ -211,6 +218,8 @@ class Evaluation:
             label=str(record.get("label") or ""),
             samples=None if record.get("samples") is None
             else np.asarray(record["samples"], dtype=float),
+            terms={str(k): float(v) for k, v in (record.get("terms") or {}).items()},
+            measures={str(k): float(v) for k, v in (record.get("measures") or {}).items()},
         )
 
     @property
@@ -320,6 +329,8 @@ class Scorer:
                 seconds=float(report.seconds),
                 status="ok",
                 samples=report.samples if self.keep_samples else None,
+                terms=report.terms,
+                measures=report.measures,
             )
         except PROGRAMMING_ERRORS:
             raise  # a bug in the cost (or what it returned), not a Monte Carlo fault: never skipped
