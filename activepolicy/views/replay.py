@@ -14,6 +14,8 @@ The recording has two timelines:
 Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
 
     world/trial_TTT                          y-up transform of the trial's world
+    world/trial_TTT/walls                    the map's wall polygons, if any (static)
+    world/trial_TTT/robot/collisions         where a wall stopped the real robot (static)
     world/trial_TTT/landmarks/true           true landmarks (static)
     world/trial_TTT/landmarks/prior          95% ellipses of the prior map (static)
     world/trial_TTT/landmarks/estimate       the filter's landmark means          (step)
@@ -29,6 +31,8 @@ Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
     world/trial_TTT/plans/chosen             the chosen plan (bold)               (step)
     world/trial_TTT/plans/candidate          the path being evaluated             (evaluation)
     world/trial_TTT/plans/best               the best path of the plan so far     (evaluation)
+    world/trial_TTT/plans/collided           the candidate, when some of its
+                                             simulated journeys hit a wall         (evaluation)
     cost/trial_TTT/search                    cost of each search evaluation       (evaluation, step)
     cost/trial_TTT/final                     final-stage re-scores of each plan   (evaluation, step)
     cost/trial_TTT/best                      best cost so far within its plan     (evaluation)
@@ -75,6 +79,7 @@ __all__ = [
     "recording_id",
     "ellipse_outlines",
     "ordered_evaluations",
+    "blocked_steps",
     "write_recording",
     "check_recording",
 ]
@@ -99,6 +104,8 @@ _RAY = (255, 230, 90, 140)
 _TRIED = (255, 165, 0, 60)
 _CHOSEN = (255, 165, 0, 255)
 _CANDIDATE = (230, 90, 230, 255)
+_WALL = (200, 170, 130, 255)
+_COLLISION = (255, 40, 40, 255)
 _TRIAL_COLOURS = (
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
@@ -274,11 +281,31 @@ class _Writer:
         plan_rows = {int(trial.plan_steps[p]): i for p, i in sorted(first_eval.items())
                      if p < trial.plan_steps.size}
 
+        self._walls(root, trial)
         self._landmarks(root, trial, plan_rows, L)
         self._robot(root, trial, plan_rows, n_steps)
         self._plans(root, trial, evaluations)
         self._curves(k, trial, plan_rows)
         self._costs(k, trial, evaluations)
+
+    def _walls(self, root: str, trial: records.TrialRecord) -> None:
+        """The walls of a map, and the steps at which one stopped the real robot."""
+        rr = self.rr
+        walls = getattr(self.cfg.scenario, "walls", None) or ()
+        if not walls:
+            return
+        rings = [np.vstack([p, p[:1]]).astype(np.float32)
+                 for p in (np.asarray(w, dtype=float) for w in walls)]
+        self.static(f"{root}/walls", rr.LineStrips2D(
+            rings, radii=rr.components.Radius.ui_points(2.0), colors=[_WALL], draw_order=8.0))
+        segments = np.vstack([np.hstack([r[:-1], r[1:]]) for r in rings]).astype(float)
+        robot = self.cfg.scenario.robot
+        blocked = blocked_steps(trial.true_states, segments, 2.0 * robot.v_max * robot.dt)
+        if blocked.size:
+            self.static(f"{root}/robot/collisions", rr.Points2D(
+                trial.true_states[blocked, :2].astype(np.float32),
+                radii=rr.components.Radius.ui_points(7.0), colors=[_COLLISION],
+                labels=[f"hit a wall at step {t}" for t in blocked], draw_order=50.0))
 
     def _landmarks(self, root: str, trial: records.TrialRecord, plan_rows: Mapping[int, int],
                    L: int) -> None:
@@ -375,6 +402,7 @@ class _Writer:
         self.line_style(best_entity, 3.0, _CHOSEN, 28.0)
         paths, labels, so_far = [], [], []
         best_rows, best_labels, best_index = [], [], []
+        hit_rows, hit_labels, hit_index = [], [], []
         current: list[np.ndarray] = []
         plan_of_current = None
         best = (math.inf, None)
@@ -384,6 +412,11 @@ class _Writer:
             paths.append([path])
             text = f"{cost:.4g}" if math.isfinite(cost) else "failed"
             labels.append(f"plan {plan} {role} {int(e['index'])}: cost {text}")
+            hit = float((e.get("measures") or {}).get("collision_fraction", 0.0))
+            if hit > 0:
+                hit_rows.append([path])
+                hit_labels.append(f"{hit:.0%} of the journeys hit a wall")
+                hit_index.append(i)
             if role != "search":  # a final-stage re-score or a yardstick: shown on its own
                 so_far.append([])
                 continue
@@ -403,6 +436,15 @@ class _Writer:
         if best_rows:
             self.send(best_entity, {TIMELINE_EVALUATION: best_index},
                       self.strips(best_rows, best_labels))
+        if hit_rows:
+            # A row at every evaluation (empty when its journeys were clear), so that a
+            # colliding candidate's mark does not linger on the next one.
+            collided = f"{root}/plans/collided"
+            self.line_style(collided, 2.5, _COLLISION, 29.5)
+            rows = {i: (r, t) for i, r, t in zip(hit_index, hit_rows, hit_labels, strict=True)}
+            self.send(collided, {TIMELINE_EVALUATION: index},
+                      self.strips([rows[i][0] if i in rows else [] for i in index],
+                                  [rows[i][1] if i in rows else "" for i in index]))
 
     def _curves(self, k: int, trial: records.TrialRecord, plan_rows: Mapping[int, int]) -> None:
 
@@ -462,6 +504,36 @@ class _Writer:
                                                names=[f"trial {k}: chosen plan"]))
             self.send(entity, {TIMELINE_STEP: trial.plan_steps.astype(int)},
                       self.scalars(trial.plan_costs))
+
+
+def blocked_steps(true_states: np.ndarray, segments: np.ndarray, reach: float) -> np.ndarray:
+    """The steps t >= 1 at which a wall stopped the real robot, read from its true path.
+
+    The simulator leaves the true pose where it was when a step would meet a wall (and ends
+    the journey there). Such a step is one whose position repeats exactly, within one step's
+    reach of a wall edge (any other step moves the robot, with continuous odometry noise; the
+    distance rules out a robot turning on the spot without noise, far from the walls).
+
+    Parameters
+    ----------
+    true_states : ndarray of shape (T+1, n)
+    segments : ndarray of shape (W, 4)
+        The walls' edges.
+    reach : float
+        The longest step, m (``v_max * dt`` plus its noise).
+
+    Returns
+    -------
+    ndarray of int
+    """
+    from sims.costs.base import wall_distances
+
+    positions = np.asarray(true_states, dtype=float)[:, :2]
+    if positions.shape[0] < 2 or len(segments) == 0:
+        return np.zeros(0, dtype=int)
+    same = np.all(positions[1:] == positions[:-1], axis=1)
+    near = wall_distances(positions[1:], segments) <= reach
+    return np.flatnonzero(same & near) + 1
 
 
 def _landmark_blocks(covs: np.ndarray, L: int) -> np.ndarray:
