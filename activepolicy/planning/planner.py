@@ -329,8 +329,8 @@ class Scorer:
                 seconds=float(report.seconds),
                 status="ok",
                 samples=report.samples if self.keep_samples else None,
-                terms=report.terms,
-                measures=report.measures,
+                terms=dict(report.terms),
+                measures=dict(report.measures),
             )
         except PROGRAMMING_ERRORS:
             raise  # a bug in the cost (or what it returned), not a Monte Carlo fault: never skipped

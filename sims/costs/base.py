@@ -11,7 +11,6 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from numbers import Integral, Real
-from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -73,10 +72,11 @@ class CostReport:
             samples = np.array(self.samples, dtype=float).reshape(-1)
             samples.setflags(write=False)
             object.__setattr__(self, "samples", samples)
-        object.__setattr__(self, "terms", MappingProxyType({k: float(v) for k, v in
-                                                            dict(self.terms).items()}))
-        object.__setattr__(self, "measures", MappingProxyType({k: float(v) for k, v in
-                                                               dict(self.measures).items()}))
+        # Plain dicts (copies), not read-only proxies: a report travels to and from worker
+        # processes, and a mapping proxy cannot be pickled.
+        object.__setattr__(self, "terms", {str(k): float(v) for k, v in dict(self.terms).items()})
+        object.__setattr__(self, "measures",
+                           {str(k): float(v) for k, v in dict(self.measures).items()})
 
 
 def wall_distances(points: ArrayLike, segments: ArrayLike) -> NDArray[np.float64]:

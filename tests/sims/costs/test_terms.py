@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -121,6 +122,8 @@ def test_each_amse_term_against_a_direct_computation():
     assert report.measures["duration"] == pytest.approx(duration.mean(), rel=1e-12)
     assert report.measures["collision_fraction"] == 0.5
     assert report.measures["clearance_violation"] == pytest.approx(violation.mean(), rel=1e-9)
+    again = pickle.loads(pickle.dumps(report))  # reports travel to and from workers
+    assert again.terms == report.terms and again.measures == report.measures
 
 
 def test_the_pcrb_adds_the_same_terms_on_its_journeys():
