@@ -7,13 +7,14 @@ each seed plans one path (OLC, as the config says) and re-scores the chosen way-
 fresh journeys (``cost.validation_samples``: a new cost seed from the stream STREAM_VALIDATION,
 the same journeys for every row of that seed, as in ``benchmarks/planning_quality.py``).
 
-1. Collisions: the planner with the config's ``collision_penalty`` against the estimation term
-   alone (``collision_penalty = 0``); for each seed, how many of the 500 fresh journeys of the
-   chosen plan hit a wall.
-2. Time: ``time_weight`` in (0, 0.25, 1) per second, with the collision penalty; the chosen
+1. Collisions: the planner with the config's terms (``collision_penalty`` and the soft
+   ``clearance`` term), with the collision penalty alone (``clearance_weight = 0``), and with
+   the estimation term alone (every weight 0); for each seed, how many of the 500 fresh
+   journeys of the chosen plan hit a wall.
+2. Time: ``time_weight`` in (0, 0.25, 1) per second, with the config's other terms; the chosen
    plan's mean duration and driven length, and its estimation error (the AMSE of the fresh
    journeys, without the terms), as means over the seeds, with the error's ratio to weight 0
-   (geometric mean over seeds of the paired ratios).
+   (geometric mean over seeds of the ratios).
 
 The plan's own optimised cost is not used anywhere.
 """
@@ -70,14 +71,13 @@ def chosen_on_fresh_journeys(cfg: config.RunConfig) -> dict[str, Any]:
 
 def jobs_of(cfg: config.RunConfig, seeds: list[int]) -> list[tuple[str, config.RunConfig]]:
     """Every run: (row name, config)."""
-    penalty = cfg.cost.collision_penalty
     out = []
     for seed in seeds:
         out.append(("estimation_only", variant(cfg, seed, collision_penalty=0.0,
-                                               time_weight=0.0)))
+                                               clearance_weight=0.0, time_weight=0.0)))
+        out.append(("penalty_only", variant(cfg, seed, clearance_weight=0.0, time_weight=0.0)))
         for w in TIME_WEIGHTS:
-            out.append((f"penalty_time_{w:g}", variant(cfg, seed, collision_penalty=penalty,
-                                                       time_weight=w)))
+            out.append((f"terms_time_{w:g}", variant(cfg, seed, time_weight=w)))
     return out
 
 
@@ -86,25 +86,29 @@ def _run(job: tuple[str, config.RunConfig]) -> tuple[str, dict[str, Any]]:
     return name, chosen_on_fresh_journeys(cfg)
 
 
-def table(rows: dict[str, list[dict[str, Any]]], penalty: float) -> str:
+def table(rows: dict[str, list[dict[str, Any]]], cost: Any) -> str:
     """The two tables of the benchmark, as Markdown."""
     n = len(rows["estimation_only"])
+    penalty = f"collision_penalty = {cost.collision_penalty:g}"
+    terms = (f"{penalty}, clearance = {cost.clearance:g} m, clearance_weight = "
+             f"{cost.clearance_weight:g}")
     lines = [f"Collisions of the chosen plan in {VALIDATION_SAMPLES} fresh journeys, {n} seeds:",
              "", "| cost | seeds with no collision | collisions per seed (by seed) |",
              "|---|---|---|"]
-    for name, label in (("penalty_time_0", f"estimation + collision_penalty = {penalty:g}"),
+    for name, label in (("terms_time_0", f"estimation + {terms}"),
+                        ("penalty_only", f"estimation + {penalty}"),
                         ("estimation_only", "estimation alone")):
         hits = [r["collisions"] for r in rows[name]]
         lines.append(f"| {label} | {sum(h == 0 for h in hits)} of {n} | "
                      f"{', '.join(str(h) for h in hits)} |")
-    lines += ["", f"time_weight (with collision_penalty = {penalty:g}), means over {n} seeds of "
+    lines += ["", f"time_weight (with {terms}), means over {n} seeds of "
               f"the chosen plan on {VALIDATION_SAMPLES} fresh journeys:", "",
               "| time_weight (1/s) | duration (s) | driven length (m) | estimation error (m²) "
               "| error / error at weight 0 (geometric mean) | seeds with no collision |",
               "|---|---|---|---|---|---|"]
-    base = np.array([r["estimation"] for r in rows["penalty_time_0"]])
+    base = np.array([r["estimation"] for r in rows["terms_time_0"]])
     for w in TIME_WEIGHTS:
-        rs = rows[f"penalty_time_{w:g}"]
+        rs = rows[f"terms_time_{w:g}"]
         error = np.array([r["estimation"] for r in rs])
         ratio = math.exp(float(np.mean(np.log(error / base))))
         lines.append(
@@ -133,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: dict[str, list[dict[str, Any]]] = {}
     for name, row in done:
         rows.setdefault(name, []).append(row)
-    print(table(rows, cfg.cost.collision_penalty))
+    print(table(rows, cfg.cost))
     print(f"\n{len(jobs)} runs in {time.perf_counter() - start:.0f} s")
     if args.out is not None:
         args.out.write_text(json.dumps(rows, indent=1), encoding="utf-8")
