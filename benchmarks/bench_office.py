@@ -11,7 +11,7 @@ the same journeys for every row of that seed, as in ``benchmarks/planning_qualit
    ``clearance`` term), with the collision penalty alone (``clearance_weight = 0``), and with
    the estimation term alone (every weight 0); for each seed, how many of the 500 fresh
    journeys of the chosen plan hit a wall.
-2. Time: ``time_weight`` in (0, 0.25, 1) per second, with the config's other terms; the chosen
+2. Time: ``time_weight`` in (0, 0.01, 0.04) per second, with the config's other terms; the chosen
    plan's mean duration and driven length, and its estimation error (the AMSE of the fresh
    journeys, without the terms), as means over the seeds, with the error's ratio to weight 0
    (geometric mean over seeds of the ratios).
@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "office.toml"
 #: Fresh journeys of every re-score.
 VALIDATION_SAMPLES = 500
-TIME_WEIGHTS = (0.0, 0.25, 1.0)
+TIME_WEIGHTS = (0.0, 0.01, 0.04)
 
 
 def variant(cfg: config.RunConfig, seed: int, **cost: float) -> config.RunConfig:
