@@ -190,19 +190,14 @@ def test_the_shipped_reference_suite_resolves():
     assert {(c.config.seed, c.config.trials) for c in shorter.cells} == {(4, 2)}
 
 
-def test_the_shipped_planners_suite_resolves_once_its_methods_and_kinds_exist():
+def test_the_shipped_planners_suite_has_every_method_on_every_scenario_kind():
     from activepolicy.planning.planner import METHODS
 
-    needed_methods = {"blind", "greedy", "nearest_uncertain"}
-    needed_kinds = {"two_rooms", "loop", "sparse"}
-    if not (needed_methods <= set(METHODS) and needed_kinds <= set(config.SCENARIO_KINDS)):
-        with pytest.raises(config.ConfigError):
-            benchmark.load_suite(SUITES / "planners.toml")
-        pytest.skip("planners.toml needs optimizer.method values "
-                    f"{sorted(needed_methods - set(METHODS))} and scenario kinds "
-                    f"{sorted(needed_kinds - set(config.SCENARIO_KINDS))}")
     suite = benchmark.load_suite(SUITES / "planners.toml")
-    assert suite.trials == 20 and len(suite.cells) == 5 * 6
+    assert suite.trials == 20 and len(suite.cells) == 5 * 7
+    assert {cell.config.optimizer.method for cell in suite.cells} == set(METHODS)
+    assert {cell.config.scenario.kind for cell in suite.cells} == {
+        "fixed_horizon", "random_map", "two_rooms", "loop", "sparse"}
     assert suite.baselines == ("random", "blind", "greedy", "nearest_uncertain")
 
 
