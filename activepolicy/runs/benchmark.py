@@ -518,9 +518,19 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
                                             / np.mean(list(straight.values()))),
                 }
             rows.append(row)
+        # The suite's first planner (the one under test) against every other, pairwise: the
+        # goals "beats each baseline" are read here, not only against the best.
+        first = suite.planners[0]
+        each = [{"against": p,
+                 "final_squared_error": paired_difference(
+                     numbers[first]["final_squared_error"], numbers[p]["final_squared_error"]),
+                 "landmarks_seen": paired_difference(
+                     numbers[first]["landmarks_seen"], numbers[p]["landmarks_seen"])}
+                for p in suite.planners if p != first]
         scenarios.append({"name": scenario, "weights": dict(weights),
                           "baselines": list(suite.baselines), "best_baseline": best,
-                          "planners": rows})
+                          "planners": rows, "first_against_each": {"planner": first,
+                                                                   "rows": each}})
     return {
         "suite": suite.name,
         "seed": suite.seed,
@@ -532,6 +542,8 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
             "landmarks_seen": "distinct landmarks the real robot observed",
             "difference": "paired over the same trials (same maps): planner minus the best "
                           "baseline; significant when |mean| > 2 standard errors",
+            "first_against_each": "the suite's first planner minus every other planner, "
+                                  "paired over the same trials",
             "first_plan_vs_straight": "the first plan's cost against the straight path's, both "
                                       "re-scored on cost.validation_samples fresh journeys",
         },

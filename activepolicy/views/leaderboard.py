@@ -80,6 +80,20 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
                 f"| {_difference(diff.get('landmarks_seen'))} "
                 f"| {_number(per_plan['mean'] if per_plan else None)} |"
             )
+        each = scenario.get("first_against_each") or {}
+        if each.get("rows"):
+            first = each["planner"]
+            lines += [
+                "",
+                f"{first} against each planner (paired over the same maps; negative Δ of error "
+                "and positive Δ of landmarks favour " + first + "):",
+                "",
+                f"| {first} − | Δ final squared error | Δ landmarks seen |",
+                "|---|---|---|",
+            ]
+            for pair in each["rows"]:
+                lines.append(f"| {pair['against']} | {_difference(pair['final_squared_error'])} "
+                             f"| {_difference(pair['landmarks_seen'])} |")
         straight = [r for r in scenario["planners"] if r.get("first_plan_vs_straight")]
         if straight:
             lines += [

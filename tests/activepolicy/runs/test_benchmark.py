@@ -297,6 +297,20 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                                                          pytest.approx(high, rel=1e-9))
                 assert got["significant"] is bool(abs(d.mean()) > 2 * sem)
 
+        # The suite's first planner against every other, pairwise, in the suite's order.
+        each = scenario["first_against_each"]
+        first = suite.planners[0]
+        assert each["planner"] == first
+        assert [pair["against"] for pair in each["rows"]] == list(suite.planners[1:])
+        for pair in each["rows"]:
+            d = np.array([a[0] - b[0] for a, b in
+                          zip(direct[first], direct[pair["against"]], strict=True)])
+            got = pair["final_squared_error"]
+            assert got["mean"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
+            assert got["significant"] is bool(abs(d.mean()) > 2 * scipy.stats.sem(d))
+    table = (out / benchmark.LEADERBOARD_MD).read_text()
+    assert f"{suite.planners[0]} against each planner" in table
+
 
 def test_the_fixed_horizon_plans_are_set_against_the_straight_path(finished):
     out, board = finished["out"], finished["board"]
