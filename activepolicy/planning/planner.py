@@ -42,6 +42,7 @@ ACQUISITIONS = ("ei", "pi", "lcb")
 #: The ask/tell searches of :func:`make_search`, then the baselines (which search nothing).
 SEARCHES = ("bayesopt", "random")
 METHODS = (*SEARCHES, *BASELINES)
+STARTS = ("design", "greedy")
 OUTPUT_TRANSFORMS = ("none", "log", "yeo-johnson", "auto")
 INCUMBENTS = ("observed", "posterior_mean", "auto")
 
@@ -110,6 +111,11 @@ class OptimizerSettings:
         and its initial design ``min(n_init, budget)`` points; so controllers whose plans have
         different numbers of parameters (OLC1 against OLFC3, say) compare at an equal budget per
         parameter. 0 (the default) is off. See :meth:`budget`.
+    start : {"design", "greedy"}
+        How a search begins. "design" (the default): the seeded Latin-hypercube design.
+        "greedy": the search's first evaluation is the ``greedy`` baseline's theta (the
+        next-best-view plan, found without Monte Carlo), then ``n_init - 1`` design points, so
+        the search is told at once where a good plan lies and the budget is the same.
     """
 
     n_calls: int = 40
@@ -127,6 +133,7 @@ class OptimizerSettings:
     final_candidates: int = 3
     final_samples: int = 0
     n_calls_per_dim: int = 0
+    start: str = "design"
 
     def __post_init__(self) -> None:
         for name in ("n_calls", "n_init", "q"):
@@ -151,7 +158,7 @@ class OptimizerSettings:
         if self.on_error not in ("skip", "stop"):
             raise ValueError(f"on_error must be 'skip' or 'stop', got {self.on_error!r}")
         for name, choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFORMS),
-                              ("incumbent", INCUMBENTS)):
+                              ("incumbent", INCUMBENTS), ("start", STARTS)):
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         for name in ("final_candidates", "final_samples"):
@@ -492,6 +499,15 @@ def plan(
     optimizer = make_search(bounds, settings, seed)
     evaluate_batch = batch_evaluator or _serial
     evaluations: list[Evaluation] = []
+    if settings.start == "greedy":
+        # Warm start: the next-best-view plan is the search's first point; telling it before
+        # the first ask leaves n_init - 1 design points to follow.
+        theta0 = baseline_theta("greedy", policy, cost, belief, seed)
+        evaluation = scorer.compute(theta0, "search", 0, "greedy start")
+        scorer.record(evaluation)
+        evaluations.append(evaluation)
+        _check_evaluation(evaluation, settings, trial, plan_index)
+        optimizer.tell(evaluation.theta[None, :], np.asarray([evaluation.cost]), warn=False)
     while len(evaluations) < n_calls:
         n_points = min(settings.q, n_calls - len(evaluations))
         thetas = optimizer.ask(n_points=n_points)

@@ -27,7 +27,13 @@ from typing import Any
 import tomli_w
 
 from activepolicy.planning import ControllerSettings, OptimizerSettings
-from activepolicy.planning.planner import ACQUISITIONS, INCUMBENTS, METHODS, OUTPUT_TRANSFORMS
+from activepolicy.planning.planner import (
+    ACQUISITIONS,
+    INCUMBENTS,
+    METHODS,
+    OUTPUT_TRANSFORMS,
+    STARTS,
+)
 from activepolicy.planning.policies import DEFAULT_BOX
 from sims.costs import state_weights
 from sims.world import FilterSettings, RobotSettings, SensorSettings
@@ -267,7 +273,7 @@ SECTIONS["optimizer"]["choose"] = dataclasses.replace(
 SECTIONS["optimizer"]["on_error"] = dataclasses.replace(
     SECTIONS["optimizer"]["on_error"], choices=("skip", "stop"))
 for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFORMS),
-                        ("incumbent", INCUMBENTS)):
+                        ("incumbent", INCUMBENTS), ("start", STARTS)):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        choices=_choices)
 for _name in ("final_candidates", "final_samples", "n_calls_per_dim"):

@@ -210,6 +210,31 @@ def test_greedy_through_plan_scores_its_choice_once_and_needs_the_costs_scenario
              seed=0)
 
 
+@pytest.mark.parametrize("method", ["bayesopt", "random"])
+def test_a_greedy_start_is_the_searchs_first_point_within_the_same_budget(method):
+    scenario = _two_landmarks()
+    policy = _policies()[0]
+    settings = OptimizerSettings(method=method, n_calls=8, n_init=4, final_candidates=0,
+                                 start="greedy")
+    cost = _CountingCost(scenario)
+    record = plan(policy, cost, scenario.prior, settings, seed=2)
+    search = [e for e in record.evaluations if e.role == "search"]
+    assert len(search) == 8 == cost.calls
+    np.testing.assert_array_equal(search[0].theta,
+                                  greedy_theta(policy, scenario.prior, scenario))
+    assert search[0].label == "greedy start" and search[0].index == 0
+    # n_init - 1 design points follow: the design of the same seed without its last row
+    plain = plan(policy, _CountingCost(scenario), scenario.prior,
+                 replace(settings, start="design"), seed=2)
+    design = [e.theta for e in plain.evaluations if e.label == "initial design"]
+    assert len(design) == 4
+    np.testing.assert_array_equal(np.array([e.theta for e in search[1:4]]),
+                                  np.array(design[1:4]))
+    assert record.cost <= search[0].cost  # the search keeps the best it has seen
+    with pytest.raises(ValueError, match="start must be one of"):
+        OptimizerSettings(start="nearest")
+
+
 @pytest.mark.parametrize("method", BASELINES)
 def test_a_resumed_baseline_plan_reuses_its_logged_score(method):
     scenario = _two_landmarks()
