@@ -6,9 +6,10 @@ cost it plans with: for every cell of a finished benchmark directory and every t
 plan's way-points are scored again from the belief they were planned from, with the cell's
 planning cost on ``--samples`` fresh journeys (a seed of the validation stream that no planner
 saw; the same journeys for every planner of a scenario, so the comparison is paired). It prints,
-per scenario, each planner's mean fresh cost, and the first planner of the suite minus every
-other, paired over trials with a 95% t-interval, beside the same difference of the real run's
-final squared error from ``leaderboard.json``; ``--figure`` draws both.
+per scenario, each planner's mean fresh cost, and the first planner of the suite (or
+``--planner``) minus every other, paired over trials with a 95% t-interval, beside the same
+difference of the real run's final squared error from ``leaderboard.json``; ``--figure`` draws
+both.
 
 Only planners whose first plan has as many way-points as the first planner's are compared on the
 fresh cost: the cost of a one-way-point plan is measured at another horizon.
@@ -58,17 +59,21 @@ def first_plan_costs(suite: benchmark.Suite, out: Path, samples: int) -> dict:
     return {"costs": costs, "sizes": sizes}
 
 
-def compare(suite: benchmark.Suite, out: Path, fresh: dict) -> list[dict]:
-    """Per scenario, the first planner minus each other: fresh first-plan cost, final error."""
+def compare(suite: benchmark.Suite, out: Path, fresh: dict,
+            first: str | None = None) -> list[dict]:
+    """Per scenario, ``first`` (default the suite's first planner) minus each other planner:
+    the fresh cost of the first plan, and the real run's final squared error."""
     board = json.loads((out / benchmark.LEADERBOARD_JSON).read_text(encoding="utf-8"))
     finals = {s["name"]: {r["name"]: dict(zip(r["final_squared_error"]["trials"],
                                                r["final_squared_error"]["values"], strict=True))
                           for r in s["planners"]} for s in board["scenarios"]}
-    first = suite.planners[0]
+    first = suite.planners[0] if first is None else first
+    if first not in suite.planners:
+        raise SystemExit(f"--planner {first!r} is not a planner of the suite {suite.planners}")
     rows = []
     for scenario in suite.scenarios:
         costs, sizes = fresh["costs"][scenario], fresh["sizes"][scenario]
-        for planner in suite.planners[1:]:
+        for planner in [p for p in suite.planners if p != first]:
             comparable = sizes.get(planner) == sizes.get(first)
             final_a = {int(k): v for k, v in finals[scenario][first].items()}
             final_b = {int(k): v for k, v in finals[scenario][planner].items()}
@@ -139,12 +144,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=500)
     parser.add_argument("--out", type=Path, help="write the numbers as JSON here")
     parser.add_argument("--figure", type=Path, help="draw the differences here (PNG)")
+    parser.add_argument("--planner", help="the planner set against the others (default: the "
+                                          "suite's first)")
     args = parser.parse_args(argv)
     if args.samples < 1:
         parser.error(f"--samples must be >= 1, got {args.samples}")
     suite = benchmark.load_suite(args.suite)
     fresh = first_plan_costs(suite, args.directory, args.samples)
-    rows = compare(suite, args.directory, fresh)
+    rows = compare(suite, args.directory, fresh, args.planner)
     print(table(rows))
     if args.out:
         args.out.write_text(json.dumps({"fresh": fresh, "rows": rows}, indent=1) + "\n",

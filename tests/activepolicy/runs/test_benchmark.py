@@ -194,7 +194,7 @@ def test_the_shipped_planners_suite_has_every_method_on_every_scenario_kind():
     from activepolicy.planning.planner import METHODS
 
     suite = benchmark.load_suite(SUITES / "planners.toml")
-    assert suite.trials == 20 and len(suite.cells) == 5 * 7
+    assert suite.trials == 20 and len(suite.cells) == 5 * 8
     assert {cell.config.optimizer.method for cell in suite.cells} == set(METHODS)
     assert {cell.config.scenario.kind for cell in suite.cells} == {
         "fixed_horizon", "random_map", "two_rooms", "loop", "sparse"}
