@@ -6,16 +6,15 @@ import copy
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.stats
 import tomli_w
+from killing import kill_when
 
 from activepolicy import cli
 from activepolicy.runs import benchmark, config, experiment, records
@@ -432,21 +431,8 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
 
     out = tmp_path / "out"
     watched = out / "map" / "bo" / records.EVALUATIONS_FILE  # the second cell's log
-    proc = subprocess.Popen([sys.executable, "-m", "activepolicy", "benchmark", str(suite_path),
-                             "--out", str(out), "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if watched.exists() and watched.read_bytes().count(b"\n") >= 2:
-                os.kill(proc.pid, signal.SIGKILL)
-                break
-            time.sleep(0.002)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL, "the benchmark finished before it could be killed"
+    kill_when([sys.executable, "-m", "activepolicy", "benchmark", str(suite_path), "--out",
+               str(out), "--no-progress"], watched, 2, "benchmark", cwd=tmp_path, timeout=120)
     assert (out / "map" / "rs" / records.SUMMARY_FILE).exists()  # the first cell was done
     assert not (out / "map" / "bo" / records.SUMMARY_FILE).exists()
     assert not (out / benchmark.LEADERBOARD_JSON).exists()

@@ -7,17 +7,15 @@ config, made once per module.
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from killing import kill_when
 
 from activepolicy.planning import EvaluationFailedWarning, PlanningError
 from activepolicy.runs import config, experiment, records
@@ -97,24 +95,8 @@ def test_reference_run_replans_so_that_resume_crosses_plans(reference):
 
 def _kill_after(small_config: Path, out: Path, lines: int) -> None:
     """Start a run and SIGKILL it as soon as its log has ``lines`` lines."""
-    log = out / records.EVALUATIONS_FILE
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "activepolicy", "run", str(small_config), "--out", str(out)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.monotonic() + 240
-        while time.monotonic() < deadline and proc.poll() is None:
-            if log.exists() and log.read_bytes().count(b"\n") >= lines:
-                os.kill(proc.pid, signal.SIGKILL)
-                break
-            time.sleep(0.002)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == -signal.SIGKILL, "the run finished before it could be killed"
-
+    kill_when([sys.executable, "-m", "activepolicy", "run", str(small_config), "--out", str(out)],
+              out / records.EVALUATIONS_FILE, lines, "run")
 
 
 def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
