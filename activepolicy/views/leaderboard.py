@@ -155,7 +155,8 @@ def plot_leaderboard(board: Mapping[str, Any], path: str | Path) -> Path:
         _errorbars(right, rows, "landmarks_seen", f"{scenario['name']}: landmarks seen")
     fig.suptitle(f"{board['suite']}: {board['trials']} trials per cell "
                  "(grey: baselines)", fontsize=11)
-    fig.tight_layout()
+    # leave the suptitle its own 0.45 inch at the top, clear of the first row's titles
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.45 / fig.get_figheight()))
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110)
     path = Path(path)
