@@ -428,10 +428,6 @@ def _final_squared_error(trial: records.TrialRecord, weights: Mapping[str, float
     return float(records.trial_curves(trial, w)["squared_error"][-1])
 
 
-def _landmarks_seen(trial: records.TrialRecord) -> int:
-    return int(np.any(trial.observed, axis=0).sum()) if trial.n_steps else 0
-
-
 def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]:
     """Per-trial measures of one cell, read back from its records."""
     error: dict[int, float] = {}
@@ -439,7 +435,7 @@ def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]
     per_plan: dict[int, float] = {}
     for trial in records.list_trials(run_dir):
         error[trial.trial] = _final_squared_error(trial, weights)
-        seen[trial.trial] = float(_landmarks_seen(trial))
+        seen[trial.trial] = float(trial.landmarks_seen)
         timing = run_dir / records.TRIALS_DIR / f"timing_{trial.trial:03d}.json"
         if timing.exists():
             t = records.read_json(timing)

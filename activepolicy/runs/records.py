@@ -373,6 +373,11 @@ class TrialRecord:
     def n_steps(self) -> int:
         return self.true_states.shape[0] - 1
 
+    @property
+    def landmarks_seen(self) -> int:
+        """Distinct landmarks the real robot observed."""
+        return int(np.any(self.observed, axis=0).sum()) if self.n_steps else 0
+
 
 def trial_path(run_dir: str | os.PathLike, trial: int) -> Path:
     return Path(run_dir) / TRIALS_DIR / f"trial_{trial:03d}.npz"
