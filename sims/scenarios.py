@@ -24,7 +24,7 @@ from numbers import Integral
 import numpy as np
 from numpy.typing import NDArray
 
-from sims.world import Belief, Scenario
+from sims.world import Scenario, map_around_truth
 
 __all__ = ["two_rooms", "loop", "sparse", "loop_centreline", "DEFAULT_REACH"]
 
@@ -81,19 +81,7 @@ def _scenario(
     ]
     if not isinstance(unknown, bool | np.bool_):
         raise ValueError(f"{owner}: unknown must be True or False, got {unknown!r}")
-    prior_map = landmarks + s * generator.standard_normal(landmarks.shape)
-    pose = np.zeros(3)
-    prior = Belief.diagonal(
-        np.concatenate([pose, prior_map.ravel()]), std + [s] * landmarks.size
-    )
-    return Scenario(
-        true_pose=pose,
-        landmarks=landmarks,
-        prior=prior,
-        goal=None,
-        name=name,
-        unknown=np.full(landmarks.shape[0], bool(unknown)),
-    )
+    return map_around_truth(generator, landmarks, s, std, name, unknown)
 
 
 def two_rooms(

@@ -473,14 +473,30 @@ def random_exploration_map(
     low = np.array([0.0, -height / 2.0])
     high = np.array([width, height / 2.0])
     landmarks = generator.uniform(low, high, size=(int(n_landmarks), 2))
+    return map_around_truth(generator, landmarks, map_prior_std,
+                            _robot_prior_std(robot_position_std, robot_heading_std),
+                            "random-exploration")
+
+
+def map_around_truth(
+    generator: np.random.Generator,
+    landmarks: NDArray[np.float64],
+    map_prior_std: float,
+    robot_std: list[float],
+    name: str,
+    unknown: bool = False,
+) -> Scenario:
+    """An exploration scenario: the robot at the origin facing +x, its prior ``robot_std``
+    ([x, y, heading]), and the prior map the truth plus N(0, map_prior_std^2) per coordinate
+    drawn from ``generator``; ``unknown`` marks every landmark unknown to the filter, or none.
+    The arguments are the caller's to check (the generators of this module and of
+    :mod:`sims.scenarios`)."""
     prior_map = landmarks + map_prior_std * generator.standard_normal(landmarks.shape)
     pose = np.zeros(3)
-    std = _robot_prior_std(robot_position_std, robot_heading_std)
-    std += [map_prior_std] * landmarks.size
+    std = list(robot_std) + [map_prior_std] * landmarks.size
     prior = Belief.diagonal(np.concatenate([pose, prior_map.ravel()]), std)
-    return Scenario(
-        true_pose=pose, landmarks=landmarks, prior=prior, goal=None, name="random-exploration"
-    )
+    return Scenario(true_pose=pose, landmarks=landmarks, prior=prior, goal=None, name=name,
+                    unknown=np.full(landmarks.shape[0], bool(unknown)))
 
 
 def from_map(
