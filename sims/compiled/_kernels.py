@@ -850,13 +850,97 @@ def nl_model(states, controls, detections, steps, landmarks, robot, sensor, F, Q
 
 
 @njit(cache=True)
+def _predict_average(P, n, F, Q):
+    """B^- = F B F^T + Q in place, F an average of unicycle Jacobians (sims.costs.pcrb)."""
+    # F is the identity except F[0, 2] and F[1, 2].
+    f02, f12 = F[0, 2], F[1, 2]
+    for k in range(n):
+        p2 = P[2, k]
+        P[0, k] = P[0, k] + f02 * p2
+        P[1, k] = P[1, k] + f12 * p2
+    for a in range(3):
+        P[a, 0] = P[a, 0] + f02 * P[a, 2]
+        P[a, 1] = P[a, 1] + f12 * P[a, 2]
+    for a in range(3):
+        for b in range(3):
+            P[a, b] += Q[a, b]
+    for a in range(3):
+        for b in range(a):
+            mm = 0.5 * (P[a, b] + P[b, a])
+            P[a, b] = mm
+            P[b, a] = mm
+    for k in range(3, n):
+        P[k, 0] = P[0, k]
+        P[k, 1] = P[1, k]
+        P[k, 2] = P[2, k]
+
+
+@njit(cache=True)
+def _add_information(P, n, info, support, V, acc):
+    """B+ = ((B^-)^-1 + I)^-1 in place for a dense information matrix I (n, n).
+
+    I is non-zero only on its support s (the robot and the landmarks informed at this step);
+    written I = G G^T over that support (an eigendecomposition of the s x s block, eigenvalues
+    clipped at 0), the step is the low-rank form of sims.costs.pcrb.add_measurements,
+    O(n^2 s) instead of the dense O(n^3). Returns False if I + G^T P G is not positive definite.
+    """
+    s = 0
+    for k in range(n):
+        nonzero = False
+        for q in range(n):
+            if info[k, q] != 0.0:
+                nonzero = True
+                break
+        if nonzero:
+            support[s] = k
+            s += 1
+    if s == 0:
+        return True
+    block = np.empty((s, s))
+    for a in range(s):
+        for b in range(s):
+            block[a, b] = 0.5 * (info[support[a], support[b]] + info[support[b], support[a]])
+    values, vectors = np.linalg.eigh(block)
+    G = np.zeros((s, s))
+    for b in range(s):
+        root = math.sqrt(values[b]) if values[b] > 0.0 else 0.0
+        for a in range(s):
+            G[a, b] = vectors[a, b] * root
+    # (P G)^T rows: (G^T P)[b, k] = sum_a G[a, b] P[support[a], k]
+    for b in range(s):
+        for k in range(n):
+            V[b, k] = 0.0
+        for a in range(s):
+            g = G[a, b]
+            if g != 0.0:
+                for k in range(n):
+                    V[b, k] += g * P[support[a], k]
+    S = np.empty((s, s))
+    for a in range(s):
+        for b in range(s):
+            acc_ab = 0.0
+            for c in range(s):
+                acc_ab += G[c, a] * V[b, support[c]]
+            S[a, b] = acc_ab
+    for a in range(s):
+        for b in range(a):
+            mm = 0.5 * (S[a, b] + S[b, a])
+            S[a, b] = mm
+            S[b, a] = mm
+        S[a, a] += 1.0
+    C = np.zeros((s, s))
+    if not _cholesky(S, s, C):
+        return False
+    _forward(C, s, V, n)
+    _gram_downdate(P, n, V, s, acc)
+    return True
+
+
+@njit(cache=True)
 def nl_recursion(P0, F, Q, info, w, traces):
     """One recursion of the averaged model, B+ = ((F B F^T + Q)^-1 + I_t)^-1.
 
-    The information of a step is non-zero only on the robot and the landmarks some journey
-    detected then (its support s); written I = G G^T over that support (an eigendecomposition
-    of the s x s block, eigenvalues clipped at 0), the step is the low-rank form of
-    sims.costs.pcrb.add_measurements, O(n^2 s) instead of the dense O(n^3). Returns B_T, or
+    Each step is :func:`_predict_average` then :func:`_add_information`. Returns B_T, or
     fills ``traces`` with NaN from the step whose factorisation failed.
     """
     n = P0.shape[0]
@@ -870,80 +954,88 @@ def nl_recursion(P0, F, Q, info, w, traces):
         tr += w[k] * P[k, k]
     traces[0] = tr
     for t in range(T):
-        # F is an average of unicycle Jacobians: the identity except F[0, 2] and F[1, 2].
-        f02, f12 = F[t, 0, 2], F[t, 1, 2]
-        for k in range(n):
-            p2 = P[2, k]
-            P[0, k] = P[0, k] + f02 * p2
-            P[1, k] = P[1, k] + f12 * p2
-        for a in range(3):
-            P[a, 0] = P[a, 0] + f02 * P[a, 2]
-            P[a, 1] = P[a, 1] + f12 * P[a, 2]
-        for a in range(3):
-            for b in range(3):
-                P[a, b] += Q[t, a, b]
-        for a in range(3):
-            for b in range(a):
-                mm = 0.5 * (P[a, b] + P[b, a])
-                P[a, b] = mm
-                P[b, a] = mm
-        for k in range(3, n):
-            P[k, 0] = P[0, k]
-            P[k, 1] = P[1, k]
-            P[k, 2] = P[2, k]
-        s = 0
-        for k in range(n):
-            nonzero = False
-            for q in range(n):
-                if info[t, k, q] != 0.0:
-                    nonzero = True
-                    break
-            if nonzero:
-                support[s] = k
-                s += 1
-        if s > 0:
-            block = np.empty((s, s))
-            for a in range(s):
-                for b in range(s):
-                    block[a, b] = 0.5 * (info[t, support[a], support[b]]
-                                         + info[t, support[b], support[a]])
-            values, vectors = np.linalg.eigh(block)
-            G = np.zeros((s, s))
-            for b in range(s):
-                root = math.sqrt(values[b]) if values[b] > 0.0 else 0.0
-                for a in range(s):
-                    G[a, b] = vectors[a, b] * root
-            # (P G)^T rows: (G^T P)[b, k] = sum_a G[a, b] P[support[a], k]
-            for b in range(s):
-                for k in range(n):
-                    V[b, k] = 0.0
-                for a in range(s):
-                    g = G[a, b]
-                    if g != 0.0:
-                        for k in range(n):
-                            V[b, k] += g * P[support[a], k]
-            S = np.empty((s, s))
-            for a in range(s):
-                for b in range(s):
-                    acc_ab = 0.0
-                    for c in range(s):
-                        acc_ab += G[c, a] * V[b, support[c]]
-                    S[a, b] = acc_ab
-            for a in range(s):
-                for b in range(a):
-                    mm = 0.5 * (S[a, b] + S[b, a])
-                    S[a, b] = mm
-                    S[b, a] = mm
-                S[a, a] += 1.0
-            C = np.zeros((s, s))
-            if not _cholesky(S, s, C):
-                for q in range(t + 1, T + 1):
-                    traces[q] = np.nan
-                return P
-            _forward(C, s, V, n)
-            _gram_downdate(P, n, V, s, acc)
+        _predict_average(P, n, F[t], Q[t])
+        if not _add_information(P, n, info[t], support, V, acc):
+            for q in range(t + 1, T + 1):
+                traces[q] = np.nan
+            return P
         tr = 0.0
         for k in range(n):
             tr += w[k] * P[k, k]
         traces[t + 1] = tr
     return P
+
+
+@njit(cache=True)
+def landmark_information(states, visible, steps, landmarks, sensor, blocks):
+    """Sums over the journeys of H_k^T R_k^-1 H_k on (robot, landmark k) where k is in view.
+
+    The JML bound's per-landmark information (sims.costs.pcrb._Terms.landmark_information):
+    ``visible`` (N, T, L) are the in-view masks, ``landmarks`` the working landmarks in order,
+    ``blocks`` (T, La, 5, 5) the sums over the robot's 3 and landmark k's 2 coordinates.
+    """
+    N, T = visible.shape[0], visible.shape[1]
+    Hr = np.zeros((2, 3))
+    Hl = np.zeros((2, 2))
+    h = np.zeros((2, 5))
+    for i in range(N):
+        for t in range(min(T, steps[i])):
+            px, py = states[i, t + 1, 0], states[i, t + 1, 1]
+            for k in range(landmarks.shape[0]):
+                j = landmarks[k]
+                if not visible[i, t, j]:
+                    continue
+                _whitened_rows(px, py, states[i, 0, 3 + 2 * j], states[i, 0, 4 + 2 * j], 0,
+                               sensor, Hr, Hl)
+                for b in range(2):
+                    h[b, 0], h[b, 1], h[b, 2] = Hr[b, 0], Hr[b, 1], Hr[b, 2]
+                    h[b, 3], h[b, 4] = Hl[b, 0], Hl[b, 1]
+                for p in range(5):
+                    for q in range(5):
+                        blocks[t, k, p, q] += h[0, p] * h[0, q] + h[1, p] * h[1, q]
+
+
+@njit(cache=True)
+def miss_patterns(P0, F, Q, blocks, delta, w, traces, finals, status):
+    """JML-PCRB: one recursion of the averaged model per miss pattern delta (M, T, La).
+
+    Pattern m's information at step t is sum_k delta[m, t, k] blocks[t, k] placed on the robot
+    and working landmark k (coordinates 3 + 2k, 4 + 2k); each step is that of
+    :func:`nl_recursion`. Fills ``traces`` (M, T+1) and ``finals`` (M, n, n); a pattern whose
+    factorisation failed gets ``status`` = its step + 1 and NaN traces from there.
+    """
+    n = P0.shape[0]
+    M, T, La = delta.shape[0], delta.shape[1], delta.shape[2]
+    P = np.empty((n, n))
+    info = np.zeros((n, n))
+    support = np.empty(n, dtype=np.int64)
+    V = np.zeros((n, n))
+    acc = np.zeros((4, n))
+    for m in range(M):
+        P[:, :] = P0
+        tr = 0.0
+        for k in range(n):
+            tr += w[k] * P[k, k]
+        traces[m, 0] = tr
+        for t in range(T):
+            _predict_average(P, n, F[t], Q[t])
+            info[:, :] = 0.0
+            for k in range(La):
+                if not delta[m, t, k]:
+                    continue
+                c = 3 + 2 * k
+                for p in range(5):
+                    ip = p if p < 3 else c + p - 3
+                    for q in range(5):
+                        iq = q if q < 3 else c + q - 3
+                        info[ip, iq] += blocks[t, k, p, q]
+            if not _add_information(P, n, info, support, V, acc):
+                status[m] = t + 1
+                for q in range(t + 1, T + 1):
+                    traces[m, q] = np.nan
+                break
+            tr = 0.0
+            for k in range(n):
+                tr += w[k] * P[k, k]
+            traces[m, t + 1] = tr
+        finals[m] = P

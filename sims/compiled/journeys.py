@@ -8,7 +8,8 @@ from numpy.typing import NDArray
 from sims.compiled import _kernels
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
-__all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl_bound", "NO_WALLS"]
+__all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl_bound",
+           "miss_pattern_bound", "NO_WALLS"]
 
 #: An empty (0, 4) array of wall segments [x1, y1, x2, y2]: a world without walls.
 NO_WALLS = np.zeros((0, 4))
@@ -160,9 +161,10 @@ def jml_bound(
     trajectories, P0: NDArray[np.float64], active: NDArray[np.bool_], robot: RobotSettings,
     sensor: SensorSettings, w: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-    """JML traces (N, T+1), the mean final bound (n, n), and the first failed sample + 1 (or 0).
+    """ekf_at_truth traces (N, T+1), the mean final covariance (n, n), and the first failed
+    sample + 1 (or 0).
 
-    The same recursion as ``sims.costs.pcrb._Terms.jml``, one sample per kernel call.
+    The same recursion as ``sims.costs.pcrb._Terms.ekf_at_truth``, one sample per kernel call.
     """
     states, controls, detections, steps = _contiguous(trajectories)
     N, T = controls.shape[:2]
@@ -180,11 +182,14 @@ def jml_bound(
 def nl_bound(
     trajectories, P0_work: NDArray[np.float64], landmarks: NDArray[np.int64],
     robot: RobotSettings, sensor: SensorSettings, w_work: NDArray[np.float64],
+    detection: float = 1.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """NL traces (T+1,) over the working coordinates, and the final working bound.
 
     ``landmarks`` are the working landmarks in order; ``P0_work`` and ``w_work`` are over the
-    robot and those landmarks. Traces are NaN from a step whose factorisation failed.
+    robot and those landmarks. The information is scaled by ``detection`` (p_detect, when
+    ``trajectories.detections`` are the in-view masks). Traces are NaN from a step whose
+    factorisation failed.
     """
     states, controls, detections, steps = _contiguous(trajectories)
     N, T = controls.shape[:2]
@@ -195,6 +200,41 @@ def nl_bound(
     _kernels.nl_model(states, controls, detections, steps, _plain(landmarks, np.int64),
                       robot_parameters(robot), sensor_parameters(sensor), F, Q, info)
     traces = np.empty(T + 1)
-    final = _kernels.nl_recursion(_plain(P0_work), F / N, Q / N, info / N, _plain(w_work),
-                                  traces)
+    info = info / N if detection == 1.0 else info / N * detection
+    final = _kernels.nl_recursion(_plain(P0_work), F / N, Q / N, info, _plain(w_work), traces)
     return traces, final
+
+
+def miss_pattern_bound(
+    trajectories, P0_work: NDArray[np.float64], landmarks: NDArray[np.int64],
+    delta: NDArray[np.bool_], robot: RobotSettings, sensor: SensorSettings,
+    w_work: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """JML traces per miss pattern (M, T+1) over the working coordinates, the final working
+    bounds (M, n_w, n_w), and the first failed pattern + 1 (or 0).
+
+    ``trajectories.detections`` are the in-view masks (``sims.costs.pcrb.in_sight``);
+    ``delta`` (M, T, La) the patterns of the working landmarks, in their order. The same
+    recursion as ``sims.costs.pcrb._Terms.jml``, one pattern per loop iteration.
+    """
+    states, controls, visible, steps = _contiguous(trajectories)
+    N, T = controls.shape[:2]
+    nw = P0_work.shape[0]
+    M = delta.shape[0]
+    landmarks = _plain(landmarks, np.int64)
+    F = np.zeros((T, 3, 3))
+    Q = np.zeros((T, 3, 3))
+    # NL's model with nothing observed gives the averaged motion alone.
+    _kernels.nl_model(states, controls, np.zeros_like(visible), steps, landmarks,
+                      robot_parameters(robot), sensor_parameters(sensor), F, Q,
+                      np.zeros((T, nw, nw)))
+    blocks = np.zeros((T, landmarks.size, 5, 5))
+    _kernels.landmark_information(states, visible, steps, landmarks, sensor_parameters(sensor),
+                                  blocks)
+    traces = np.empty((M, T + 1))
+    finals = np.empty((M, nw, nw))
+    status = np.zeros(M, dtype=np.int64)
+    _kernels.miss_patterns(_plain(P0_work), F / N, Q / N, blocks / N, _plain(delta, np.bool_),
+                           _plain(w_work), traces, finals, status)
+    failed = int(np.argmax(status > 0)) + 1 if status.any() else 0
+    return traces, finals, failed

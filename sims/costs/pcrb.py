@@ -1,4 +1,4 @@
-"""Posterior Cramer-Rao bound of EKF-SLAM along a path: the NL and JML costs of DESIGN section 4.
+"""Posterior Cramer-Rao bounds of EKF-SLAM along a path: the NL and JML costs of DESIGN section 4.
 
 The bound (Tichavsky, Muravchik & Nehorai 1998) for additive noise, in information form,
 
@@ -15,6 +15,27 @@ recursion needs, does not exist). The pieces are public so that the linear-Gauss
 checked against a Kalman filter: :func:`predict_covariance`, :func:`add_information` (a dense
 information matrix), :func:`add_measurements` (information given as U U^T, e.g. the whitened
 rows of H) and :func:`information_recursion` (a whole recursion).
+
+The variants of :class:`PCRBCost`, and which of them is a bound:
+
+- ``"nl"`` (NL-PCRB, a bound): F, Q and E[H^T R^-1 H] averaged over the journeys (the field of
+  view and the detections inside the expectation; at p_detect < 1 the expectation over the
+  detections is taken in closed form, p_detect x the information of the landmarks in view,
+  rather than over the journeys' own detection draws), then one recursion.
+- ``"jml"`` (JML-PCRB, a bound; Hernandez, Ristic, Farina et al., the bound for a detection
+  probability below one): the detection vector delta_t (which landmarks in view are detected,
+  each with probability p_detect) is the mode. Conditioned on it,
+  J_{t+1}(delta) = (Fbar J_t(delta)^-1 Fbar^T + Qbar)^-1 + sum_j delta_{t+1,j} E[H_j^T R_j^-1 H_j],
+  with Fbar, Qbar and the per-landmark information E[1{j in view} H_j^T R_j^-1 H_j] averaged over
+  the journeys as NL averages them, and the bound is B_T = E_delta[J_T(delta)^-1], estimated over
+  M sampled miss patterns (``miss_patterns``; M recursions, about M times NL's recursion). The
+  recursion's map J -> (F J^-1 F^T + Q)^-1 is concave and monotone, so E_delta[J_T(delta)] is at
+  most NL's information and, by Jensen, E_delta[J_T(delta)^-1] >= (E_delta J_T(delta))^-1 >= NL:
+  JML lies between NL and the error. At p_detect = 1 every pattern is all ones and JML is NL.
+- ``"ekf_at_truth"`` (not a bound): one covariance recursion per journey on its own detections,
+  an EKF's covariance linearised at that journey's true states, averaged over journeys. The mean
+  of inverses is not the inverse of the mean information, so nothing makes it lie below the
+  error; it tracks the filter's own trace and is close to the AMSE of a consistent filter.
 
 :class:`PCRBCost` evaluates the bound on journeys from :func:`sims.rollout.simulate_truth`, which
 steers on the true pose with the same noise streams as the AMSE rollouts; no filter is run.
@@ -42,7 +63,8 @@ Choices that the bound leaves open, and why they were made:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from numbers import Integral
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -51,8 +73,15 @@ from sims.compiled import resolve_backend
 from sims.costs.base import Cost, CostReport
 from sims.ekf import symmetrise
 from sims.robot import motion_jacobian_state, process_noise
-from sims.rollout import Trajectories, coupled_landmarks, simulate_truth, validate_waypoints
-from sims.sensor import measurement_std, observation_jacobians
+from sims.rollout import (
+    NOISE_CHUNK,
+    Trajectories,
+    coupled_landmarks,
+    simulate_truth,
+    validate_waypoints,
+    visible,
+)
+from sims.sensor import in_view, measurement_std, observation_jacobians
 from sims.world import Belief, Scenario
 
 __all__ = [
@@ -65,7 +94,14 @@ __all__ = [
     "information_recursion",
 ]
 
-VARIANTS = ("nl", "jml")
+VARIANTS = ("nl", "jml", "ekf_at_truth")
+
+#: Range of ``miss_patterns`` (M, the sampled detection patterns of the JML bound).
+MISS_PATTERNS_RANGE = (1, 4096)
+
+# The patterns' streams: SeedSequence(seed, spawn_key=(_PATTERN_STREAM, m)). The journeys' noise
+# uses spawn_key=(i,) (sims.rollout.sample_generators): a key of another length never meets it.
+_PATTERN_STREAM = 0x4A4D4C
 
 
 class SingularMatrixError(np.linalg.LinAlgError):
@@ -302,6 +338,74 @@ def information_recursion(
     return out
 
 
+class MissPatterns:
+    """The detection patterns delta of the JML bound: M streams of uniforms, drawn once, grown.
+
+    Pattern m reads, from ``SeedSequence(seed, spawn_key=(_PATTERN_STREAM, m))``, per chunk of
+    ``NOISE_CHUNK`` steps a (chunk, L) block of uniforms u; landmark j is detected at step t
+    (when in view) if u[t, j] < p_detect. The uniforms of a step do not depend on the path, its
+    length or p_detect, so the same seed gives the same patterns to every path (common random
+    numbers: the cost stays deterministic in theta) and a bank grown for a long path holds the
+    same numbers as a fresh one.
+
+    Parameters
+    ----------
+    seed : int >= 0
+    n_patterns : int >= 1
+    n_landmarks : int >= 0
+    """
+
+    def __init__(self, seed: int, n_patterns: int, n_landmarks: int) -> None:
+        self.seed, self.n_patterns, self.n_landmarks = int(seed), int(n_patterns), int(n_landmarks)
+        self._generators = [
+            np.random.default_rng(np.random.SeedSequence(self.seed,
+                                                         spawn_key=(_PATTERN_STREAM, m)))
+            for m in range(self.n_patterns)
+        ]
+        self._uniforms = np.empty((self.n_patterns, 0, self.n_landmarks))
+
+    def uniforms(self, steps: int) -> NDArray[np.float64]:
+        """The uniforms of steps 0..steps-1, array of shape (M, steps, L) (a read-only view)."""
+        held = self._uniforms.shape[1]
+        if steps > held:
+            size = -(-int(steps) // NOISE_CHUNK) * NOISE_CHUNK
+            grown = np.empty((self.n_patterns, size, self.n_landmarks))
+            grown[:, :held] = self._uniforms
+            for m, g in enumerate(self._generators):
+                for c in range(held, size, NOISE_CHUNK):
+                    g.random(out=grown[m, c : c + NOISE_CHUNK])
+            grown.setflags(write=False)
+            self._uniforms = grown
+        return self._uniforms[:, :steps]
+
+    def detected(self, steps: int, p_detect: float) -> NDArray[np.bool_]:
+        """delta: whether a landmark in view would be detected, array of shape (M, steps, L)."""
+        return self.uniforms(steps) < p_detect
+
+
+def in_sight(scenario: Scenario, trajectories: Trajectories) -> NDArray[np.bool_]:
+    """Which landmarks each journey has in view after each step, detected or not, (N, T, L).
+
+    In the field of view of the true pose x_{t+1} (:func:`sims.sensor.in_view`), not behind a
+    wall (:func:`sims.rollout.visible`), and the sample still running at step t (t < T_i): the
+    rule by which :func:`sims.rollout.simulate_truth` decides its detections, without the
+    detection draw. At p_detect = 1 it is ``trajectories.detections``.
+    """
+    states, steps = trajectories.true_states, trajectories.steps
+    N, T = trajectories.controls.shape[:2]
+    L = scenario.n_landmarks
+    if T == 0 or L == 0:
+        return np.zeros((N, T, L), dtype=bool)
+    poses = states[:, 1:, :3].reshape(N * T, 3)
+    landmarks = np.repeat(states[:, 0, 3:].reshape(N, 1, L, 2), T, axis=1).reshape(N * T, L, 2)
+    mask = in_view(poses, landmarks, scenario.sensor)
+    if scenario.walls:
+        mask = visible(poses, landmarks, mask, scenario.walls)
+    mask = mask.reshape(N, T, L)
+    mask &= (np.arange(T)[None, :] < steps[:, None])[..., None]
+    return mask
+
+
 @dataclass(frozen=True, eq=False)
 class PCRBBound:
     """The bound along N simulated journeys.
@@ -309,17 +413,24 @@ class PCRBBound:
     Attributes
     ----------
     traces : ndarray of shape (N, T+1)
-        trace(W B_t) of each sample at each time, frozen after its last active step. For the NL
-        variant every row is the single bound of the averaged model.
+        trace(W B_t) of each sample at each time, frozen after its last active step. For NL
+        every row is the single bound of the averaged model; for JML every row is the mean over
+        the miss patterns of trace(W B_t(delta)); for ekf_at_truth row i is journey i's own.
     final : ndarray of shape (n, n)
-        The bound matrix at the end: NL's B_T, or JML's mean over samples of B_{T_i}^(i).
+        The bound matrix at the end: NL's B_T, JML's mean over patterns of B_T(delta), or
+        ekf_at_truth's mean over samples of B_{T_i}^(i).
     trajectories : Trajectories
         The journeys the bound was evaluated on.
+    pattern_traces : ndarray of shape (M, T+1) or None
+        JML at p_detect < 1: trace(W B_t(delta_m)) of each miss pattern (their mean is every row
+        of ``traces``), whose spread gives the Monte Carlo error of the pattern average. None
+        for the other variants, and for JML at p_detect = 1 (one pattern, all ones: NL).
     """
 
     traces: NDArray[np.float64]
     final: NDArray[np.float64]
     trajectories: Trajectories
+    pattern_traces: NDArray[np.float64] | None = None
 
 
 def _discounted(
@@ -348,26 +459,29 @@ class PCRBCost(Cost):
     same noise streams as :class:`sims.costs.AMSECost`); F, Q, H and R are evaluated on them as
     described in this module's docstring. Landmarks not detected at a step contribute nothing.
 
-    - ``variant="nl"``: F_t, Q_t and the information E[H^T R^-1 H] of each step are averaged over
-      the N journeys (frozen samples included, as F = I, Q = 0, no information), and ONE
-      recursion is run on the averaged model.
-    - ``variant="jml"``: one recursion per journey, conditioned on its own detections, all N at
-      once; the bound matrices are then averaged over samples.
-
-    NL <= JML (Jensen, E[J]^-1 <= E[J^-1]), and on the standard scenarios NL is far below: a
-    landmark that a journey misses keeps its prior in that journey's bound, while NL spreads the
-    information of the journeys that saw it over all of them; and the precise bearings (0.5 deg)
-    of slightly different geometries, averaged, inform directions that no single journey's
-    relative measurements observe. The two agree only when every journey is the same.
+    - ``variant="nl"`` (a bound): F_t, Q_t and the information E[H^T R^-1 H] of each step are
+      averaged over the N journeys (frozen samples included, as F = I, Q = 0, no information),
+      and ONE recursion is run on the averaged model. At p_detect < 1 the information is
+      p_detect x that of the landmarks in view (:func:`in_sight`): the exact expectation over
+      the detections, which the Jensen order NL <= JML needs.
+    - ``variant="jml"`` (a bound): the same averaged F_t, Q_t, and per landmark the information
+      it gives when in view, E[1{in view} H_j^T R_j^-1 H_j]; one recursion per sampled miss
+      pattern delta (which landmarks in view are detected, each with probability p_detect),
+      B_T = E_delta[J_T(delta)^-1] as the mean over ``miss_patterns`` patterns (module notes).
+      NL <= JML; at p_detect = 1 the patterns are all ones and JML is NL (one recursion).
+    - ``variant="ekf_at_truth"`` (not a bound): one recursion per journey, conditioned on its
+      own detections, all N at once, the covariances then averaged over samples: the covariance
+      of an EKF linearised at each true trajectory. By Jensen it lies above NL, but it is not a
+      lower bound of the error: it tracks the filter's own trace.
 
     With B_t the bound and T_i the last active step of sample i, ``value`` is
 
-    - ``discount=None``: trace(W B_T) of the mean bound at the end (JML: the mean over samples of
-      trace(W B_{T_i}^(i)));
+    - ``discount=None``: trace(W B_T) of the mean bound at the end (ekf_at_truth: the mean over
+      samples of trace(W B_{T_i}^(i)));
     - ``0 < discount <= 1``: (1/N) sum_i sum_{t=1..T_i} discount^(T_i - t) trace(W B_t) with
-      B_t = B_t^(i) for JML and the single NL bound for NL (each sample weighting the shared
-      NL bound with its own T_i, as :class:`sims.costs.AMSECost` weights its own errors); a
-      sample with T_i = 0 contributes trace(W B_0).
+      B_t = B_t^(i) for ekf_at_truth and the single shared bound for NL and JML (each sample
+      weighting the shared bound with its own T_i, as :class:`sims.costs.AMSECost` weights its
+      own errors); a sample with T_i = 0 contributes trace(W B_0).
 
     ``filter_trace`` is trace(W B) at the end (the final-time value); ``n_seen`` and
     ``path_length`` are the means over the simulated journeys.
@@ -378,7 +492,7 @@ class PCRBCost(Cost):
     Parameters
     ----------
     scenario : Scenario
-    variant : {"nl", "jml"}, default "nl"
+    variant : {"nl", "jml", "ekf_at_truth"}, default "nl"
     n_samples : int >= 1, default 100
     seed : int >= 0, default 0
         Common random numbers: the same seed and way-points give the same cost. The true worlds
@@ -396,8 +510,13 @@ class PCRBCost(Cost):
         wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
     backend : {"auto", "numpy", "numba"}, default "auto"
         ``"numpy"``: the batched recursions of this module (the reference); ``"numba"``: the
-        journeys and both recursions compiled (:mod:`sims.compiled`), one sample at a time;
-        ``"auto"``: numba when it can be imported.
+        journeys and the recursions compiled (:mod:`sims.compiled`), one sample or pattern at
+        a time; ``"auto"``: numba when it can be imported.
+    miss_patterns : int in [1, 4096], default 16
+        JML only: M, the detection patterns sampled for E_delta (a cost setting: the time of the
+        bound grows about linearly in M, its Monte Carlo error as 1/sqrt(M); see
+        :attr:`PCRBBound.pattern_traces`). Drawn from the seed (:class:`MissPatterns`), so the
+        cost is deterministic in theta under common random numbers. Unused at p_detect = 1.
     """
 
     def __init__(
@@ -416,9 +535,18 @@ class PCRBCost(Cost):
         collision_penalty: float = 0.0,
         clearance: float = 0.0,
         clearance_weight: float = 0.0,
+        miss_patterns: int = 16,
     ) -> None:
         if not isinstance(variant, str) or variant not in VARIANTS:
-            raise ValueError(f"variant must be 'nl' or 'jml', got {variant!r}")
+            raise ValueError(
+                f"variant must be one of {', '.join(map(repr, VARIANTS))}, got {variant!r}"
+            )
+        low, high = MISS_PATTERNS_RANGE
+        if (isinstance(miss_patterns, bool) or not isinstance(miss_patterns, Integral)
+                or not low <= miss_patterns <= high):
+            raise ValueError(
+                f"miss_patterns must be an integer in [{low}, {high}], got {miss_patterns!r}"
+            )
         self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
                          landmark_weight, max_steps, backend, time_weight, collision_penalty,
                          clearance, clearance_weight)
@@ -430,6 +558,18 @@ class PCRBCost(Cost):
                 f"(Scenario.unknown marks {int(np.sum(self.scenario.unknown))}); use AMSECost"
             )
         self.variant = variant
+        self.miss_patterns = int(miss_patterns)
+        self._patterns: MissPatterns | None = None
+
+    def patterns(self, steps: int) -> NDArray[np.bool_]:
+        """The JML bound's miss patterns delta for ``steps`` steps, array of shape (M, steps, L).
+
+        delta[m, t, j]: whether landmark j, if in view after step t, is detected in pattern m
+        (probability ``scenario.sensor.p_detect``). Drawn on first use from the seed and kept.
+        """
+        if self._patterns is None:
+            self._patterns = MissPatterns(self.seed, self.miss_patterns, self.scenario.n_landmarks)
+        return self._patterns.detected(steps, self.scenario.sensor.p_detect)
 
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
         """The journeys behind the cost (same seed, same samples, the cost's own noise)."""
@@ -480,29 +620,70 @@ class PCRBCost(Cost):
                 f"n = {trajectories.true_states.shape[-1]}"
             )
         P0 = np.asarray(P0, dtype=float)
+        # At p_detect = 1 every miss pattern is all ones: JML's one recursion is NL's.
+        variant, p_detect = self.variant, self.scenario.sensor.p_detect
+        if variant == "jml" and p_detect >= 1.0:
+            variant = "nl"
         if resolve_backend(self.backend) == "numba":
-            return self._compiled_bound(trajectories, P0)
+            return self._compiled_bound(trajectories, P0, variant)
+        if variant == "nl" and p_detect < 1.0:
+            # E over the detections in closed form: p_detect x the information in view.
+            sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
+            traces, final = _Terms(self.scenario, sight, P0).nl(self.weights, p_detect)
+            return PCRBBound(traces=traces, final=final, trajectories=trajectories)
+        if variant == "jml":
+            sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
+            terms = _Terms(self.scenario, sight, P0)
+            traces, final, per_pattern = terms.jml(
+                self.weights, self.patterns(trajectories.controls.shape[1])
+            )
+            return PCRBBound(traces=traces, final=final, trajectories=trajectories,
+                             pattern_traces=per_pattern)
         terms = _Terms(self.scenario, trajectories, P0)
-        if self.variant == "nl":
+        if variant == "nl":
             traces, final = terms.nl(self.weights)
         else:
-            traces, final = terms.jml(self.weights)
+            traces, final = terms.ekf_at_truth(self.weights)
         return PCRBBound(traces=traces, final=final, trajectories=trajectories)
 
-    def _compiled_bound(self, trajectories: Trajectories, P0: NDArray[np.float64]) -> PCRBBound:
+    def _compiled_bound(
+        self, trajectories: Trajectories, P0: NDArray[np.float64], variant: str
+    ) -> PCRBBound:
         """:meth:`bound_of` by the compiled recursions (the same bound, to rounding)."""
-        from sims.compiled.journeys import jml_bound, nl_bound
+        from sims.compiled.journeys import jml_bound, miss_pattern_bound, nl_bound
 
         n, scenario, w = self.scenario.n_state, self.scenario, self.weights
         if P0.shape != (n, n):
             raise ValueError(f"P0 must have shape ({n}, {n}), got shape {P0.shape}")
-        landmarks, index = _working_state(P0, trajectories.detections)
+        sight, p_detect = trajectories, scenario.sensor.p_detect
+        if p_detect < 1.0 and variant in ("nl", "jml"):
+            sight = replace(trajectories, detections=in_sight(scenario, trajectories))
+        landmarks, index = _working_state(P0, sight.detections)
         if P0.flags.writeable:
             # A Belief's covariance (read-only) was checked when the Belief was made; numpy's
             # threaded Cholesky of a large one costs more than the whole bound on a busy machine.
             _cholesky(P0[np.ix_(index, index)], "P0")
         N, T = trajectories.controls.shape[:2]
-        if self.variant == "jml":
+        outside = np.ones(n, dtype=bool)
+        outside[index] = False
+        constant = float(np.sum(w[outside] * np.diag(P0)[outside]))
+        if variant == "jml":
+            per_pattern, works, failed = miss_pattern_bound(
+                sight, P0[np.ix_(index, index)], landmarks, self.patterns(T)[:, :, landmarks],
+                scenario.robot, scenario.sensor, w[index],
+            )
+            if failed:
+                raise SingularMatrixError(
+                    f"the information of miss pattern {failed - 1} is not positive "
+                    "semi-definite"
+                )
+            per_pattern = per_pattern + constant
+            final = np.array(P0, dtype=float)
+            final[np.ix_(index, index)] = works.sum(axis=0) / works.shape[0]
+            traces = np.broadcast_to(per_pattern.mean(axis=0), (N, T + 1)).copy()
+            return PCRBBound(traces=traces, final=final, trajectories=trajectories,
+                             pattern_traces=per_pattern)
+        if variant == "ekf_at_truth":
             traces, final, failed = jml_bound(
                 trajectories, P0, coupled_landmarks(P0), scenario.robot, scenario.sensor, w
             )
@@ -513,8 +694,8 @@ class PCRBCost(Cost):
                 )
             return PCRBBound(traces=traces, final=final, trajectories=trajectories)
         trace, work = nl_bound(
-            trajectories, P0[np.ix_(index, index)], landmarks, scenario.robot, scenario.sensor,
-            w[index],
+            sight, P0[np.ix_(index, index)], landmarks, scenario.robot, scenario.sensor,
+            w[index], detection=min(p_detect, 1.0),
         )
         if not np.all(np.isfinite(trace)):
             step = int(np.argmax(~np.isfinite(trace))) - 1
@@ -522,9 +703,7 @@ class PCRBCost(Cost):
                 f"at step t = {step}: the information of the averaged model is not positive "
                 "semi-definite"
             )
-        outside = np.ones(n, dtype=bool)
-        outside[index] = False
-        trace = trace + float(np.sum(w[outside] * np.diag(P0)[outside]))
+        trace = trace + constant
         final = np.array(P0, dtype=float)
         final[np.ix_(index, index)] = work
         traces = np.broadcast_to(trace, (N, T + 1)).copy()
@@ -562,9 +741,10 @@ class PCRBCost(Cost):
         value = final if self.discount is None else float(np.mean(per_sample))
         positions = traj.true_states[:, :, :2]
         driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
-        # JML is a mean over journeys of their own bounds; NL is one recursion.
+        # ekf_at_truth is a mean over journeys of their own covariances; NL and JML are bounds
+        # of the averaged model (JML's average is over miss patterns, not journeys).
         samples = ((result.traces[:, -1] if self.discount is None else per_sample)
-                   if self.variant == "jml" else None)
+                   if self.variant == "ekf_at_truth" else None)
         value, samples, terms, measures = self._with_terms(value, samples, positions, last,
                                                            traj.collided)
         return CostReport(
@@ -619,7 +799,7 @@ class _Terms:
         coupled = coupled_landmarks(P0)
         # Working landmarks in the order they join: those the prior couples first, then by the
         # first step at which any journey detects them, so that at step t the active ones are
-        # a prefix of the working state (the JML recursion grows it as they join).
+        # a prefix of the working state (the ekf_at_truth recursion grows it as they join).
         seen = traj.detections.any(axis=0)  # (T, L)
         first = np.where(seen.any(axis=0), np.argmax(seen, axis=0), T) if T else np.zeros(L)
         first = np.where(coupled, -1, first)
@@ -691,15 +871,82 @@ class _Terms:
         info[:, 3:, 3:] = lm.reshape(T, 2 * La, 2 * La)
         return self.F.mean(axis=0), self.Q.mean(axis=0), info / N
 
-    def nl(self, w: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    def nl(self, w: NDArray[np.float64], detection: float = 1.0) -> tuple[NDArray, NDArray]:
+        """NL's traces (N, T+1) and B_T (n, n); the information is scaled by ``detection``
+        (p_detect, when this model's ``detections`` are the in-view masks)."""
         F, Q, info = self.nl_model()
+        if detection != 1.0:
+            info = info * detection
         P0 = self.P0[np.ix_(self.index, self.index)]
         bounds = information_recursion(P0, F, Q, info=info)  # (T+1, n_w, n_w)
         trace = np.einsum("tii,i->t", bounds, w[self.index]) + self._constant_trace(w)
         traces = np.broadcast_to(trace, (self.N, self.T + 1)).copy()
         return traces, self._embed(bounds[-1])
 
-    def jml(self, w: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    def landmark_information(self) -> tuple[NDArray, NDArray, NDArray]:
+        """Per working landmark k, the mean over journeys of H_k^T R_k^-1 H_k where it counts.
+
+        Returns the blocks of the robot and landmark k: robot-robot (T, La, 3, 3),
+        robot-landmark (T, La, 3, 2) and landmark-landmark (T, La, 2, 2); summed over k they
+        are :meth:`nl_model`'s information.
+        """
+        N, T, La = self.N, self.T, self.landmarks.size
+        Hr, Hl = self.H_robot, self.H_landmark
+        Hr_t = np.swapaxes(Hr, -1, -2)
+        rr = np.zeros((T, La, 3, 3))
+        np.add.at(rr, (self.t, self.j), Hr_t @ Hr)
+        rl = np.zeros((T, La, 3, 2))
+        np.add.at(rl, (self.t, self.j), Hr_t @ Hl)
+        ll = np.zeros((T, La, 2, 2))
+        np.add.at(ll, (self.t, self.j), np.swapaxes(Hl, -1, -2) @ Hl)
+        return rr / N, rl / N, ll / N
+
+    def jml(
+        self, w: NDArray[np.float64], patterns: NDArray[np.bool_]
+    ) -> tuple[NDArray, NDArray, NDArray]:
+        """The JML bound over miss patterns (M, T, L): traces (N, T+1), B (n, n), (M, T+1).
+
+        Built on journeys whose ``detections`` are the in-view masks (:func:`in_sight`); the
+        recursion J_{t+1}(delta) = (Fbar J_t^-1 Fbar^T + Qbar)^-1 + sum_k delta_{t+1,k} I_{t,k}
+        is run for all M patterns at once, as NL's with :func:`add_information`.
+        """
+        T, nw, La = self.T, self.n_work, self.landmarks.size
+        F, Q = self.F.mean(axis=0), self.Q.mean(axis=0)
+        rr, rl, ll = self.landmark_information()
+        delta = patterns[:, :T][:, :, self.landmarks].astype(float)  # (M, T, La)
+        M = delta.shape[0]
+        P0 = self.P0[np.ix_(self.index, self.index)]
+        _cholesky(P0, "P0")
+        w_work = w[self.index]
+        P = np.tile(P0, (M, 1, 1))
+        per_pattern = np.empty((M, T + 1))
+        per_pattern[:, 0] = np.einsum("mii,i->m", P, w_work)
+        informed = self.step_start[1:] > self.step_start[:-1]  # (T,): someone in view
+        diagonal = np.arange(La)
+        for t in range(T):
+            predict_covariance(P, F[t], Q[t], out=P)
+            if informed[t]:
+                d = delta[:, t]  # (M, La)
+                info = np.zeros((M, nw, nw))
+                info[:, :3, :3] = np.einsum("mk,kab->mab", d, rr[t])
+                cross = np.einsum("mk,kab->makb", d, rl[t]).reshape(M, 3, 2 * La)
+                info[:, :3, 3:] = cross
+                info[:, 3:, :3] = np.swapaxes(cross, -1, -2)
+                lm = np.zeros((M, La, 2, La, 2))
+                lm[:, diagonal, :, diagonal, :] = np.moveaxis(
+                    d[:, :, None, None] * ll[t][None], 1, 0
+                )
+                info[:, 3:, 3:] = lm.reshape(M, 2 * La, 2 * La)
+                try:
+                    P = add_information(P, info)
+                except SingularMatrixError as error:
+                    raise SingularMatrixError(f"at step t = {t}: {error}") from error
+            per_pattern[:, t + 1] = np.einsum("mii,i->m", P, w_work)
+        per_pattern += self._constant_trace(w)
+        traces = np.broadcast_to(per_pattern.mean(axis=0), (self.N, T + 1)).copy()
+        return traces, self._embed(P.mean(axis=0)), per_pattern
+
+    def ekf_at_truth(self, w: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         N, T, nw = self.N, self.T, self.n_work
         P0 = self.P0[np.ix_(self.index, self.index)]
         _cholesky(P0, "P0")
