@@ -45,7 +45,8 @@ class CostReport:
         Wall-clock time of the evaluation.
     samples : ndarray of shape (N,) or None
         The per-journey values whose mean is ``value`` (read-only), where the cost is such a
-        mean (the AMSE, the JML bound); None otherwise (the NL bound is one recursion). Two
+        mean (the AMSE, ``ekf_at_truth``); None otherwise (the NL and JML bounds are
+        recursions of the model averaged over the journeys). Two
         reports on the same journeys give paired samples, hence a standard error of their ratio.
         They include the weighted terms of each journey.
     terms : mapping of str to float

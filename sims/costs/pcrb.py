@@ -433,6 +433,30 @@ class PCRBBound:
     pattern_traces: NDArray[np.float64] | None = None
 
 
+def _pattern_bound(
+    trajectories: Trajectories,
+    P0: NDArray[np.float64],
+    index: NDArray[np.int64],
+    per_pattern: NDArray[np.float64],
+    works: NDArray[np.float64],
+    inverse: NDArray[np.int64],
+    counts: NDArray[np.int64],
+) -> PCRBBound:
+    """The JML bound from the recursions of the distinct patterns: their traces (U, T+1) and
+    working bounds (U, n_w, n_w), weighted by how many of the M patterns each stands for."""
+    N, T = trajectories.controls.shape[:2]
+    final = np.array(P0, dtype=float)
+    if counts.size == 1:  # one recursion: its bound, with no rounding of a mean of copies
+        trace, work = per_pattern[0], works[0]
+    else:
+        weights = counts / counts.sum()
+        trace, work = weights @ per_pattern, np.tensordot(weights, works, axes=1)
+    final[np.ix_(index, index)] = work
+    traces = np.broadcast_to(trace, (N, T + 1)).copy()
+    return PCRBBound(traces=traces, final=final, trajectories=trajectories,
+                     pattern_traces=per_pattern[inverse])
+
+
 def _discounted(
     per_step: NDArray[np.float64], last: NDArray[np.int64], discount: float | None
 ) -> NDArray[np.float64]:
@@ -571,6 +595,27 @@ class PCRBCost(Cost):
             self._patterns = MissPatterns(self.seed, self.miss_patterns, self.scenario.n_landmarks)
         return self._patterns.detected(steps, self.scenario.sensor.p_detect)
 
+    def _distinct_patterns(
+        self, sight: Trajectories, landmarks: NDArray[np.int64]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64]]:
+        """The distinct miss patterns where they matter, (U, T, La), and how the M map to them.
+
+        A pattern's entry matters only where some journey has that working landmark in view at
+        that step (elsewhere its information is zero either way), so patterns equal there run
+        one recursion: at most M, often fewer on short paths or with few landmarks in view.
+        Returns the distinct patterns, the index of each of the M among them, and their counts.
+        """
+        T = sight.controls.shape[1]
+        matters = sight.detections[:, :, landmarks].any(axis=0)  # (T, La)
+        delta = self.patterns(T)[:, :, landmarks] & matters
+        M = delta.shape[0]
+        if delta.size == 0:  # nothing in view, or no step: one (empty) pattern
+            return delta[:1], np.zeros(M, dtype=np.int64), np.array([M])
+        distinct, inverse, counts = np.unique(
+            delta.reshape(M, -1), axis=0, return_inverse=True, return_counts=True
+        )
+        return distinct.reshape(distinct.shape[0], T, landmarks.size), inverse.reshape(M), counts
+
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
         """The journeys behind the cost (same seed, same samples, the cost's own noise)."""
         return simulate_truth(
@@ -634,11 +679,10 @@ class PCRBCost(Cost):
         if variant == "jml":
             sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
             terms = _Terms(self.scenario, sight, P0)
-            traces, final, per_pattern = terms.jml(
-                self.weights, self.patterns(trajectories.controls.shape[1])
-            )
-            return PCRBBound(traces=traces, final=final, trajectories=trajectories,
-                             pattern_traces=per_pattern)
+            distinct, inverse, counts = self._distinct_patterns(sight, terms.landmarks)
+            per_pattern, works = terms.jml(self.weights, distinct)
+            return _pattern_bound(trajectories, P0, terms.index, per_pattern, works, inverse,
+                                  counts)
         terms = _Terms(self.scenario, trajectories, P0)
         if variant == "nl":
             traces, final = terms.nl(self.weights)
@@ -668,21 +712,18 @@ class PCRBCost(Cost):
         outside[index] = False
         constant = float(np.sum(w[outside] * np.diag(P0)[outside]))
         if variant == "jml":
+            distinct, inverse, counts = self._distinct_patterns(sight, landmarks)
             per_pattern, works, failed = miss_pattern_bound(
-                sight, P0[np.ix_(index, index)], landmarks, self.patterns(T)[:, :, landmarks],
-                scenario.robot, scenario.sensor, w[index],
+                sight, P0[np.ix_(index, index)], landmarks, distinct, scenario.robot,
+                scenario.sensor, w[index],
             )
             if failed:
+                first = int(np.argmax(inverse == failed - 1))
                 raise SingularMatrixError(
-                    f"the information of miss pattern {failed - 1} is not positive "
-                    "semi-definite"
+                    f"the information of miss pattern {first} is not positive semi-definite"
                 )
-            per_pattern = per_pattern + constant
-            final = np.array(P0, dtype=float)
-            final[np.ix_(index, index)] = works.sum(axis=0) / works.shape[0]
-            traces = np.broadcast_to(per_pattern.mean(axis=0), (N, T + 1)).copy()
-            return PCRBBound(traces=traces, final=final, trajectories=trajectories,
-                             pattern_traces=per_pattern)
+            return _pattern_bound(trajectories, P0, index, per_pattern + constant, works,
+                                  inverse, counts)
         if variant == "ekf_at_truth":
             traces, final, failed = jml_bound(
                 trajectories, P0, coupled_landmarks(P0), scenario.robot, scenario.sensor, w
@@ -903,17 +944,18 @@ class _Terms:
 
     def jml(
         self, w: NDArray[np.float64], patterns: NDArray[np.bool_]
-    ) -> tuple[NDArray, NDArray, NDArray]:
-        """The JML bound over miss patterns (M, T, L): traces (N, T+1), B (n, n), (M, T+1).
+    ) -> tuple[NDArray, NDArray]:
+        """JML's recursion per miss pattern: traces (M, T+1) and working bounds (M, n_w, n_w).
 
-        Built on journeys whose ``detections`` are the in-view masks (:func:`in_sight`); the
-        recursion J_{t+1}(delta) = (Fbar J_t^-1 Fbar^T + Qbar)^-1 + sum_k delta_{t+1,k} I_{t,k}
-        is run for all M patterns at once, as NL's with :func:`add_information`.
+        ``patterns`` (M, T, La) are over the working landmarks, in their order. Built on
+        journeys whose ``detections`` are the in-view masks (:func:`in_sight`); the recursion
+        J_{t+1}(delta) = (Fbar J_t^-1 Fbar^T + Qbar)^-1 + sum_k delta_{t+1,k} I_{t,k} is run
+        for all M patterns at once, as NL's with :func:`add_information`.
         """
         T, nw, La = self.T, self.n_work, self.landmarks.size
         F, Q = self.F.mean(axis=0), self.Q.mean(axis=0)
         rr, rl, ll = self.landmark_information()
-        delta = patterns[:, :T][:, :, self.landmarks].astype(float)  # (M, T, La)
+        delta = np.asarray(patterns, dtype=float)  # (M, T, La)
         M = delta.shape[0]
         P0 = self.P0[np.ix_(self.index, self.index)]
         _cholesky(P0, "P0")
@@ -942,9 +984,7 @@ class _Terms:
                 except SingularMatrixError as error:
                     raise SingularMatrixError(f"at step t = {t}: {error}") from error
             per_pattern[:, t + 1] = np.einsum("mii,i->m", P, w_work)
-        per_pattern += self._constant_trace(w)
-        traces = np.broadcast_to(per_pattern.mean(axis=0), (self.N, T + 1)).copy()
-        return traces, self._embed(P.mean(axis=0)), per_pattern
+        return per_pattern + self._constant_trace(w), P
 
     def ekf_at_truth(self, w: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         N, T, nw = self.N, self.T, self.n_work

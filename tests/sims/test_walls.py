@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import shapely
@@ -232,9 +234,18 @@ def test_a_journey_through_a_wall_stops_before_it_in_every_sample(backend):
 def test_the_bound_runs_on_journeys_stopped_and_hidden_by_walls(backend):
     scenario = corridor(Walls.from_polygons([BARRIER]))
     for path in (np.array([[1.5, 0.0]]), np.array([[5.0, 0.0]])):
-        for variant in ("nl", "jml"):
+        for variant in ("nl", "jml", "ekf_at_truth"):
             report = PCRBCost(scenario, variant, n_samples=8, seed=1, backend=backend)(path)
             open_report = PCRBCost(corridor(), variant, n_samples=8, seed=1, backend=backend)(path)
             assert np.isfinite(report.value) and report.value > 0.0
             # The landmark never seen keeps its prior: the walled bound is the larger one.
             assert report.value > open_report.value
+    # With missed detections the bounds read the view masks, which the walls cut alike.
+    missing = replace(scenario, sensor=replace(scenario.sensor, p_detect=0.5))
+    for variant in ("nl", "jml"):
+        hidden = PCRBCost(missing, variant, n_samples=8, seed=1, backend=backend)
+        assert hidden([[1.5, 0.0]]).value == pytest.approx(
+            np.trace(np.diag(hidden.weights) @ hidden.bound([[1.5, 0.0]]).final))
+        seen = PCRBCost(replace(corridor(), sensor=missing.sensor), variant, n_samples=8,
+                        seed=1, backend=backend)
+        assert hidden([[1.5, 0.0]]).value > seen([[1.5, 0.0]]).value

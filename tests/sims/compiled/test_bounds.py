@@ -1,4 +1,4 @@
-"""The compiled NL and JML bounds against the numpy recursions of sims.costs.pcrb."""
+"""The compiled NL, JML and ekf_at_truth recursions against the numpy ones of sims.costs.pcrb."""
 
 from dataclasses import replace
 
@@ -22,10 +22,13 @@ CASES = {
     "correlated prior": (correlated(FIXED), DETOUR, {}),
     "max_steps, discounted": (FIXED, DETOUR, {"max_steps": 12, "discount": 0.9}),
     "frozen samples, discounted": (FIXED, [[3.0, 0.5], [5.0, 0.0]], {"discount": 1.0}),
+    "missed detections, exploration map": (
+        replace(random_exploration_map(np.random.default_rng(1)),
+                sensor=replace(FIXED.sensor, p_detect=0.8)), ACROSS, {"miss_patterns": 5}),
 }
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
 @pytest.mark.parametrize("case", CASES)
 def test_compiled_bounds_equal_the_numpy_recursions(case, variant):
     scenario, waypoints, kwargs = CASES[case]
@@ -35,13 +38,16 @@ def test_compiled_bounds_equal_the_numpy_recursions(case, variant):
     np.testing.assert_array_equal(ra.trajectories.detections, rb.trajectories.detections)
     assert_close(ra.traces, rb.traces)
     assert_close(ra.final, rb.final)
+    assert (ra.pattern_traces is None) == (rb.pattern_traces is None)
+    if ra.pattern_traces is not None:
+        assert_close(ra.pattern_traces, rb.pattern_traces)
     va, vb = a(waypoints), b(waypoints)
     assert vb.value == pytest.approx(va.value, rel=1e-12)
     assert vb.filter_trace == pytest.approx(va.filter_trace, rel=1e-12)
     assert (vb.n_seen, vb.path_length) == pytest.approx((va.n_seen, va.path_length), rel=1e-12)
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
 def test_bounds_of_given_journeys_agree(variant):
     # bound_of on journeys from the real world and a belief of its own, as a controller uses it.
     belief = Belief(FIXED.prior.mean, np.array(FIXED.prior.cov) * 0.25)
@@ -53,7 +59,7 @@ def test_bounds_of_given_journeys_agree(variant):
     assert_close(a.final, b.final)
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
 def test_a_prior_that_is_not_positive_definite_is_refused_alike(variant):
     journeys = simulate_truth(FIXED, DETOUR, 2, 0)
     bad = np.array(FIXED.prior.cov)

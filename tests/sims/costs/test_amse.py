@@ -138,7 +138,7 @@ def test_a_world_without_landmarks_is_scored_by_the_robots_error_alone():
     e = run.errors[np.arange(5), run.steps, :2]
     assert values["numpy"] == pytest.approx(np.mean(np.sum(e**2, axis=1)), rel=1e-12)
     assert values["numba"] == pytest.approx(values["numpy"], rel=1e-12)
-    for variant in ("nl", "jml"):
+    for variant in ("nl", "jml", "ekf_at_truth"):
         bounds = [PCRBCost(world, variant, n_samples=5, backend=b)(path).value
                   for b in ("numpy", "numba")]
         assert 0 < bounds[0] == pytest.approx(bounds[1], rel=1e-12)

@@ -77,9 +77,11 @@ def test_a_report_keeps_the_journeys_whose_mean_is_its_value():
 
     world = fixed_horizon_world()
     path = [[8.0, 3.0], [20.0, 0.0]]
-    for cost in (AMSECost(world, n_samples=12, seed=3), PCRBCost(world, "jml", n_samples=12),
+    for cost in (AMSECost(world, n_samples=12, seed=3),
+                 PCRBCost(world, "ekf_at_truth", n_samples=12),
                  AMSECost(world, n_samples=12, seed=3, discount=0.9)):
         report = cost(path)
         assert report.samples.shape == (12,) and not report.samples.flags.writeable
         assert float(np.mean(report.samples)) == report.value
     assert PCRBCost(world, "nl", n_samples=12)(path).samples is None  # one recursion, no journeys
+    assert PCRBCost(world, "jml", n_samples=12)(path).samples is None  # a mean over patterns

@@ -1,5 +1,6 @@
-"""The PCRB costs: the recursion against a Kalman filter, both variants against a dense
-per-sample computation, their order against the AMSE, the blind sensor, inputs and seeds."""
+"""The PCRB costs: the recursion against a Kalman filter, the variants against dense
+computations (JML against an exact enumeration of detection patterns), their order against the
+AMSE, the blind sensor, inputs and seeds."""
 
 from __future__ import annotations
 
@@ -278,7 +279,7 @@ def test_variants_match_a_dense_per_sample_computation(world, case):
     else:
         scenario, waypoints = _correlated_map(), CORRELATED_PATH
     w = state_weights(scenario.n_landmarks, 1.0, 0.3, 1.0)
-    jml = PCRBCost(scenario, "jml", n_samples=5, seed=0, heading_weight=0.3)
+    jml = PCRBCost(scenario, "ekf_at_truth", n_samples=5, seed=0, heading_weight=0.3)
     nl = PCRBCost(scenario, "nl", n_samples=5, seed=0, heading_weight=0.3)
     traj = jml.trajectories(waypoints)
     assert len(set(traj.steps)) > 1  # samples stop at different steps: frozen steps are tested
@@ -302,23 +303,24 @@ def test_variants_match_a_dense_per_sample_computation(world, case):
     assert nl(waypoints).value == pytest.approx(nl_step[-1], rel=1e-10)
     for discount in (0.8, 1.0):
         kwargs = dict(n_samples=5, seed=0, heading_weight=0.3, discount=discount)
-        value = PCRBCost(scenario, "jml", **kwargs)(waypoints).value
+        value = PCRBCost(scenario, "ekf_at_truth", **kwargs)(waypoints).value
         assert value == pytest.approx(_discounted(per_step, traj.steps, discount), rel=1e-10)
         value = PCRBCost(scenario, "nl", **kwargs)(waypoints).value
         expected = _discounted(np.tile(nl_step, (5, 1)), traj.steps, discount)
         assert value == pytest.approx(expected, rel=1e-10)
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
 def test_a_given_belief_is_the_start_of_the_journeys_and_of_the_bound(world, variant):
     belief = Belief(np.array(world.prior.mean) + 0.1, 0.25 * np.array(world.prior.cov))
     cost = PCRBCost(world, variant, n_samples=3, seed=1)
     traj = cost.trajectories(DETOUR, belief)
     per_sample, nl = _dense_bounds(world, traj, belief.cov)
-    expected = nl[-1] if variant == "nl" else per_sample[np.arange(3), traj.steps].mean(axis=0)
+    expected = (per_sample[np.arange(3), traj.steps].mean(axis=0) if variant == "ekf_at_truth"
+                else nl[-1])  # JML at p_detect = 1 is NL
     np.testing.assert_allclose(cost.bound(DETOUR, belief).final, expected, rtol=0, atol=1e-9)
     tighter, default = cost(DETOUR, belief).value, cost(DETOUR).value
-    if variant == "jml":
+    if variant == "ekf_at_truth":
         assert tighter < default
     else:
         # NL is not monotone in the prior: a tighter prior spreads the true worlds less, and so
@@ -327,8 +329,10 @@ def test_a_given_belief_is_the_start_of_the_journeys_and_of_the_bound(world, var
         assert tighter > default
 
 
-def test_report_figures_come_from_the_journeys(world):
-    cost = PCRBCost(world, "jml", n_samples=6, seed=2)
+@pytest.mark.parametrize("variant", ["jml", "ekf_at_truth"])
+def test_report_figures_come_from_the_journeys(world, variant):
+    cost = PCRBCost(replace(world, sensor=replace(world.sensor, p_detect=0.7)), variant,
+                    n_samples=6, seed=2)
     report = cost(ZIGZAG)
     traj = cost.trajectories(ZIGZAG)
     seen = [np.sum(traj.detections[i].any(axis=0)) for i in range(6)]
@@ -343,39 +347,63 @@ def test_report_figures_come_from_the_journeys(world):
     assert report.seconds > 0
 
 
-# --- 2. NL <= JML <= AMSE on the fixed-horizon world -------------------------------------------
+# --- 2. NL <= JML <= AMSE, and ekf_at_truth, which is no bound -------------------------------
 
 
-@pytest.mark.parametrize("name", PATHS)
-def test_bounds_lie_below_the_amse(world, name):
-    """NL <= JML with no slack: both come from the same journeys, and Jensen's inequality
-    E[J]^-1 <= E[J^-1] holds for the samples' own empirical distribution. JML <= AMSE within
-    three standard errors of the AMSE's Monte Carlo mean (its samples are independent; the
-    bound's own sampling error is far smaller, its per-sample traces vary much less)."""
-    waypoints, N = PATHS[name], 100
-    nl = PCRBCost(world, "nl", n_samples=N).value(waypoints)
-    jml = PCRBCost(world, "jml", n_samples=N).value(waypoints)
-    amse = AMSECost(world, n_samples=N)
+def _amse_and_error(scenario, waypoints, N, seed=0):
+    """The AMSE's Monte Carlo mean of e_T^T W e_T and its standard error (independent samples)."""
+    amse = AMSECost(scenario, n_samples=N, seed=seed)
     result = amse.rollout(waypoints)
     e = result.errors[np.arange(N), result.steps]
     per_sample = np.einsum("nk,k,nk->n", e, amse.weights, e)
-    standard_error = per_sample.std(ddof=1) / math.sqrt(N)
-    assert 0 < nl <= jml * (1 + 1e-12)
-    assert jml <= per_sample.mean() + 3 * standard_error
+    return per_sample.mean(), per_sample.std(ddof=1) / math.sqrt(N)
+
+
+def _detecting(scenario, p_detect):
+    return replace(scenario, sensor=replace(scenario.sensor, p_detect=p_detect))
+
+
+@pytest.mark.parametrize("prior", ["vague", "tight"])
+@pytest.mark.parametrize("p_detect", [1.0, 0.7])
+@pytest.mark.parametrize("name", PATHS)
+def test_bounds_lie_below_the_amse(name, p_detect, prior):
+    """NL and JML <= AMSE within three standard errors of the AMSE's Monte Carlo mean, and of
+    JML's mean over its miss patterns. The vague prior (2 m) is the standard world, where both
+    bounds are far below (measured 0.07-0.1 against 13-17). The tight prior (0.3 m) is where
+    the EKF is consistent (DESIGN section 3) and so near-efficient, and the bound is within a
+    factor of two of the error (measured 0.26-0.35 against 0.31-0.62): there a bound that is
+    not one would show. The margin of three standard errors is a statement about Monte Carlo
+    error only: the samples of AMSE are independent journeys."""
+    std = 2.0 if prior == "vague" else 0.3
+    scenario = _detecting(fixed_horizon_world(landmark_prior_std=std), p_detect)
+    waypoints, N = PATHS[name], 100
+    nl = PCRBCost(scenario, "nl", n_samples=N).value(waypoints)
+    jml = PCRBCost(scenario, "jml", n_samples=N, miss_patterns=32).bound(waypoints)
+    amse, standard_error = _amse_and_error(scenario, waypoints, N)
+    jml_value = float(np.mean(jml.traces[:, -1]))
+    jml_error = 0.0
+    if jml.pattern_traces is not None:
+        jml_error = jml.pattern_traces[:, -1].std(ddof=1) / math.sqrt(32)
+    assert 0 < nl <= amse + 3 * standard_error
+    assert 0 < jml_value - 3 * jml_error <= amse + 3 * standard_error
+    if prior == "tight":
+        assert nl > 0.3 * amse  # not trivially below: the bound is tight here
 
 
 @pytest.mark.parametrize("name", PATHS)
 def test_all_seen_bounds_still_differ_because_the_journeys_differ(world, name):
-    """With every landmark detected at every step, NL and JML differ only through the spread of
-    the journeys. From worlds drawn from the prior (landmarks +-2 m) the gap is most of the
-    JML bound (measured 90-95%): averaging very precise bearings (0.5 deg) taken from slightly
-    different geometries gives information in directions that no single journey observes."""
+    """With every landmark detected at every step, NL and ekf_at_truth differ only through the
+    spread of the journeys. From worlds drawn from the prior (landmarks +-2 m) the gap is most
+    of the ekf_at_truth value (measured 90-95%): averaging very precise bearings (0.5 deg)
+    taken from slightly different geometries gives information in directions that no single
+    journey observes. JML, at p_detect = 1, is NL."""
     scenario, waypoints, N = _all_seen(world), PATHS[name], 100
     nl = PCRBCost(scenario, "nl", n_samples=N).value(waypoints)
-    jml = PCRBCost(scenario, "jml", n_samples=N).value(waypoints)
-    assert 0 < nl < 0.2 * jml
+    ekf = PCRBCost(scenario, "ekf_at_truth", n_samples=N).value(waypoints)
+    assert 0 < nl < 0.2 * ekf
+    assert PCRBCost(scenario, "jml", n_samples=N).value(waypoints) == nl
     amse = AMSECost(scenario, n_samples=N)(waypoints).value
-    assert jml < amse
+    assert ekf < amse
 
 
 def _quiet(scenario, scale):
@@ -386,7 +414,7 @@ def _quiet(scenario, scale):
     return replace(scenario, robot=robot)
 
 
-def test_nl_equals_jml_only_when_every_journey_is_the_same(world):
+def test_nl_equals_ekf_at_truth_only_when_every_journey_is_the_same(world):
     """Same true world for every sample and all landmarks always seen: with noiseless odometry
     the journeys are identical, so is the information, and the two bounds agree to rounding
     (1e-9 relative: the recursion's error at the prior's conditioning, ~3e-12 measured). With
@@ -402,13 +430,234 @@ def test_nl_equals_jml_only_when_every_journey_is_the_same(world):
         )
         bounds = {
             v: PCRBCost(scenario, v, n_samples=N).bound_of(traj, scenario.prior.cov)
-            for v in ("nl", "jml")
+            for v in ("nl", "ekf_at_truth")
         }
-        nl, jml = (float(np.mean(bounds[v].traces[:, -1])) for v in ("nl", "jml"))
+        nl, jml = (float(np.mean(bounds[v].traces[:, -1])) for v in ("nl", "ekf_at_truth"))
         gaps[scale] = (jml - nl) / jml
     assert abs(gaps[0.0]) < 1e-9
     assert 0 < gaps[0.01] < 1e-4
     assert 30 < gaps[0.1] / gaps[0.01] < 300
+
+
+# --- 2b. JML: miss patterns, against NL, an exact enumeration and a dense recursion -----------
+
+
+def _in_view_dense(scenario, traj):
+    """In-view masks (N, T, L) written out: range, bearing and the sample still running."""
+    sensor = scenario.sensor
+    N, T = traj.controls.shape[:2]
+    L = scenario.n_landmarks
+    mask = np.zeros((N, T, L), dtype=bool)
+    for i in range(N):
+        for t in range(traj.steps[i]):
+            x1 = traj.true_states[i, t + 1]
+            z = observe(x1[:3], x1[3:].reshape(-1, 2))
+            mask[i, t] = (z[:, 0] <= sensor.max_range) & (np.abs(z[:, 1]) <= sensor.half_fov)
+    return mask
+
+
+def _dense_jml_model(scenario, traj, P0):
+    """The recursion J_{t+1}(delta) = (Fbar J^-1 Fbar^T + Qbar)^-1 + sum_j delta_tj Ibar_tj with
+    explicit inverses; returns a function delta (T, L) -> B_0..B_T (T+1, n, n)."""
+    robot, sensor = scenario.robot, scenario.sensor
+    N, T = traj.controls.shape[:2]
+    n, L = scenario.n_state, scenario.n_landmarks
+    view = _in_view_dense(scenario, traj)
+    F = np.tile(np.eye(n), (T, 1, 1))
+    Q = np.zeros((T, n, n))
+    info = np.zeros((T, L, n, n))
+    for i in range(N):
+        for t in range(traj.steps[i]):
+            x, u = traj.true_states[i, t], traj.controls[i, t]
+            F[t, :3, :3] += (motion_jacobian_state(x[:3], u, robot.dt) - np.eye(3)) / N
+            Q[t, :3, :3] += process_noise(x[:3], u, robot) / N
+            x1 = traj.true_states[i, t + 1]
+            H = observation_jacobian_state(x1)
+            ranges = observe(x1[:3], x1[3:].reshape(-1, 2))[:, 0]
+            for j in np.flatnonzero(view[i, t]):
+                Hj = H[2 * j : 2 * j + 2]
+                Rj = np.diag(measurement_std(ranges[j], sensor) ** 2)
+                info[t, j] += Hj.T @ np.linalg.inv(Rj) @ Hj / N
+
+    def run(delta):
+        P = [np.array(P0, dtype=float)]
+        for t in range(T):
+            predicted = F[t] @ P[-1] @ F[t].T + Q[t]
+            J = np.linalg.inv(predicted) + np.einsum("j,jab->ab", delta[t].astype(float), info[t])
+            P.append(np.linalg.inv(J))
+        return np.array(P)
+
+    return run, view
+
+
+def _tiny_world():
+    """Two landmarks ahead of the robot, both in view for most of a four-step journey."""
+    scenario = random_exploration_map(np.random.default_rng(0), n_landmarks=2, area=(8, 4))
+    landmarks = np.array([[3.0, 1.0], [4.0, -1.2]])
+    mean = np.array(scenario.prior.mean)
+    mean[3:] = landmarks.ravel() + np.array([0.3, -0.2, -0.1, 0.4])
+    cov = np.array(scenario.prior.cov)
+    cov[3:, 3:] = 0.25 * np.eye(4)
+    return replace(scenario, landmarks=landmarks, prior=Belief(mean, cov))
+
+
+CASES = {
+    "fixed-horizon": (fixed_horizon_world(), DETOUR),
+    "exploration map": (random_exploration_map(np.random.default_rng(1)),
+                        np.array([[8.0, 5.0], [16.0, -5.0], [24.0, 3.0]])),
+    "correlated map": (_correlated_map(), CORRELATED_PATH),
+}
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("case", CASES)
+def test_jml_equals_nl_at_full_detection(case, backend):
+    """At p_detect = 1 every miss pattern is all ones and JML is NL: exactly for the cost
+    (one recursion), and to rounding for the pattern recursion itself run on all-ones patterns
+    (its information is summed landmark by landmark, NL's detection by detection)."""
+    from sims.costs.pcrb import _Terms, _working_state, in_sight
+
+    scenario, waypoints = CASES[case]
+    kwargs = dict(n_samples=8, seed=4, heading_weight=0.3, backend=backend)
+    nl = PCRBCost(scenario, "nl", **kwargs)
+    jml = PCRBCost(scenario, "jml", **kwargs)
+    a, b = nl.bound(waypoints), jml.bound(waypoints)
+    assert np.array_equal(a.final, b.final) and np.array_equal(a.traces, b.traces)
+    assert nl(waypoints).value == jml(waypoints).value
+    for discount in (0.9, 1.0):
+        assert (PCRBCost(scenario, "nl", discount=discount, **kwargs)(waypoints).value
+                == PCRBCost(scenario, "jml", discount=discount, **kwargs)(waypoints).value)
+    # The pattern recursion with every landmark in view detected.
+    traj, P0 = a.trajectories, scenario.prior.cov
+    sight = in_sight(scenario, traj)
+    assert np.array_equal(sight, traj.detections)  # p_detect = 1: the detections are the view
+    T = traj.controls.shape[1]
+    landmarks, index = _working_state(np.asarray(P0), sight)
+    ones = np.ones((3, T, landmarks.size), dtype=bool)
+    if backend == "numpy":
+        per_pattern, works = _Terms(scenario, traj, np.asarray(P0)).jml(jml.weights, ones)
+    else:
+        from sims.compiled.journeys import miss_pattern_bound
+
+        per_pattern, works, _ = miss_pattern_bound(
+            traj, np.asarray(P0)[np.ix_(index, index)], landmarks, ones, scenario.robot,
+            scenario.sensor, jml.weights[index])
+        outside = np.ones(scenario.n_state, dtype=bool)
+        outside[index] = False
+        per_pattern = per_pattern + np.sum(jml.weights[outside] * np.diag(P0)[outside])
+    final = np.array(P0)
+    final[np.ix_(index, index)] = works.mean(axis=0)
+    scale = np.max(np.abs(a.final))
+    np.testing.assert_allclose(final, a.final, rtol=1e-10, atol=1e-12 * scale)
+    np.testing.assert_allclose(per_pattern, np.tile(a.traces[0], (3, 1)), rtol=1e-10)
+
+
+@pytest.mark.parametrize("prior", [2.0, 0.3])
+def test_nl_lies_below_jml_by_jensen_when_detections_miss(prior):
+    """J -> (F J^-1 F^T + Q)^-1 is concave and monotone, so the mean over patterns of J_T(delta)
+    is at most the information of the recursion whose step information is the patterns' mean,
+    and by Jensen E[J^-1] >= E[J]^-1: against NL run on the patterns' own detection
+    frequencies the order holds with no slack. Against NL itself (frequency p_detect) it holds
+    to the patterns' Monte Carlo error, and the gap is many times that error here."""
+    from sims.costs.pcrb import _Terms, in_sight
+
+    scenario = _detecting(fixed_horizon_world(landmark_prior_std=prior), 0.5)
+    M, N = 64, 60
+    for waypoints in PATHS.values():
+        jml = PCRBCost(scenario, "jml", n_samples=N, miss_patterns=M, backend="numpy")
+        bound = jml.bound(waypoints)
+        traj = bound.trajectories
+        T = traj.controls.shape[1]
+        patterns = jml.patterns(T)
+        terms = _Terms(scenario, replace(traj, detections=in_sight(scenario, traj)),
+                       np.asarray(scenario.prior.cov))
+        F, Q = terms.F.mean(axis=0), terms.Q.mean(axis=0)
+        rr, rl, ll = terms.landmark_information()
+        freq = patterns[:, :, terms.landmarks].mean(axis=0)  # (T, La)
+        La, nw = terms.landmarks.size, terms.n_work
+        info = np.zeros((T, nw, nw))
+        info[:, :3, :3] = np.einsum("tk,tkab->tab", freq, rr)
+        for k in range(La):
+            c = slice(3 + 2 * k, 5 + 2 * k)
+            info[:, :3, c] = freq[:, k, None, None] * rl[:, k]
+            info[:, c, :3] = np.swapaxes(info[:, :3, c], -1, -2)
+            info[:, c, c] = freq[:, k, None, None] * ll[:, k]
+        P0 = np.asarray(scenario.prior.cov)[np.ix_(terms.index, terms.index)]
+        mean_model = information_recursion(P0, F, Q, info=info)[-1]
+        jml_work = bound.final[np.ix_(terms.index, terms.index)]
+        gap = jml_work - mean_model
+        assert np.min(np.linalg.eigvalsh(gap)) > -1e-12 * np.max(np.abs(jml_work))
+        # Against NL at frequency p_detect, within the patterns' Monte Carlo error.
+        nl = PCRBCost(scenario, "nl", n_samples=N, backend="numpy").value(waypoints)
+        value = float(np.mean(bound.traces[:, -1]))
+        error = bound.pattern_traces[:, -1].std(ddof=1) / math.sqrt(M)
+        assert nl < value + 3 * error
+        assert value - nl > 3 * error or prior == 2.0  # the gap is seen at the tight prior
+
+
+def test_jml_against_an_exact_enumeration_of_detection_patterns():
+    """Two landmarks, four steps: the 2^8 detection patterns are few enough to enumerate, so
+    E_delta[J_T(delta)^-1] is computed exactly (dense recursions with explicit inverses, each
+    weighted by its probability). The cost's pattern-conditional recursions equal the dense
+    ones for the same patterns (to 1e-9), and its Monte Carlo mean over 1024 patterns lies
+    within three standard errors of the exact expectation, which NL lies clearly below."""
+    import itertools
+
+    p = 0.6
+    scenario = _detecting(_tiny_world(), p)
+    waypoints, M = [[6.0, 0.0]], 1024
+    cost = PCRBCost(scenario, "jml", n_samples=6, seed=2, max_steps=4, miss_patterns=M,
+                    heading_weight=0.5, backend="numpy")
+    bound = cost.bound(waypoints)
+    traj = bound.trajectories
+    T, L = traj.controls.shape[1], scenario.n_landmarks
+    assert T == 4
+    run, view = _dense_jml_model(scenario, traj, scenario.prior.cov)
+    assert view.any(axis=0).sum() >= 6  # most (step, landmark) cells are in some journey's view
+    W = np.diag(cost.weights)
+    # Pattern-conditional recursions against the dense ones, pattern by pattern.
+    patterns = cost.patterns(T)
+    dense = np.array([run(patterns[m]) for m in range(M)])  # (M, T+1, n, n)
+    dense_traces = np.einsum("mtij,ji->mt", dense, W)
+    np.testing.assert_allclose(bound.pattern_traces, dense_traces, rtol=1e-9)
+    np.testing.assert_allclose(bound.final, dense[:, -1].mean(axis=0), rtol=0, atol=1e-9)
+    # The exact expectation over all 2^(T L) patterns.
+    exact = np.zeros((scenario.n_state,) * 2)
+    for bits in itertools.product([False, True], repeat=T * L):
+        delta = np.array(bits).reshape(T, L)
+        weight = p ** delta.sum() * (1 - p) ** (~delta).sum()
+        exact += weight * run(delta)[-1]
+    exact_value = np.trace(W @ exact)
+    finals = bound.pattern_traces[:, -1]
+    error = finals.std(ddof=1) / math.sqrt(M)
+    assert abs(finals.mean() - exact_value) < 3 * error
+    nl = run(np.full((T, L), p))[-1]  # NL: the detection frequency p in the information
+    np.testing.assert_allclose(cost.bound(waypoints).final, bound.final, rtol=0, atol=0)
+    nl_cost = PCRBCost(scenario, "nl", n_samples=6, seed=2, max_steps=4, heading_weight=0.5,
+                       backend="numpy")
+    np.testing.assert_allclose(nl_cost.bound(waypoints).final, nl, rtol=0, atol=1e-9)
+    # NL is more than 5 standard errors below: the check above would not pass NL (8.6 measured).
+    assert exact_value - np.trace(W @ nl) > 5 * error
+
+
+def test_miss_patterns_are_common_random_numbers():
+    """The patterns come from the seed alone: the same for every path (a longer path extends
+    them), the same however often they are drawn, other for another seed; delta is u < p."""
+    world = _detecting(fixed_horizon_world(), 0.7)
+    cost = PCRBCost(world, "jml", n_samples=4, seed=3, miss_patterns=5)
+    short = cost.patterns(10).copy()
+    long = cost.patterns(70)
+    assert long.shape == (5, 70, world.n_landmarks)
+    assert np.array_equal(long[:, :10], short)
+    fresh = PCRBCost(world, "jml", n_samples=9, seed=3, miss_patterns=5).patterns(70)
+    assert np.array_equal(fresh, long)  # nor on N
+    assert not np.array_equal(PCRBCost(world, "jml", seed=4, miss_patterns=5).patterns(70), long)
+    assert 0.6 < long.mean() < 0.8
+    # The same theta gives the same bits; so does a path scored after another one.
+    first = cost(ZIGZAG).value
+    cost(STRAIGHT)
+    assert cost(ZIGZAG).value == first == PCRBCost(world, "jml", n_samples=4, seed=3,
+                                                   miss_patterns=5)(ZIGZAG).value
 
 
 # --- 3. a sensor that sees nothing: the prior propagated by the motion model -------------------
@@ -420,7 +669,7 @@ def _blind(scenario):
 
 def test_blind_sensor_gives_the_prior_propagated_along_one_journey(world):
     scenario = _blind(world)
-    for variant in ("nl", "jml"):
+    for variant in ("nl", "jml", "ekf_at_truth"):
         cost = PCRBCost(scenario, variant, n_samples=1, seed=4)
         traj = cost.trajectories(DETOUR)
         assert not traj.detections.any()
@@ -451,15 +700,18 @@ def test_blind_sensor_nl_propagates_with_the_averaged_motion(world):
                 Q[:3, :3] += process_noise(x[:3], u, scenario.robot) / N
         P = F @ P @ F.T + Q
     np.testing.assert_allclose(cost.bound(ZIGZAG).final, P, rtol=0, atol=1e-12)
-    # JML: the mean of each journey's own propagated prior, larger than NL's by Jensen.
-    jml = PCRBCost(scenario, "jml", n_samples=N, seed=5)(ZIGZAG).value
-    assert jml >= cost(ZIGZAG).value
+    # ekf_at_truth: the mean of each journey's own propagated prior, larger by Jensen.
+    ekf = PCRBCost(scenario, "ekf_at_truth", n_samples=N, seed=5)(ZIGZAG).value
+    assert ekf >= cost(ZIGZAG).value
+    # JML with nothing in view: every pattern's recursion is NL's.
+    jml = PCRBCost(_detecting(scenario, 0.5), "jml", n_samples=N, seed=5).bound(ZIGZAG)
+    np.testing.assert_allclose(jml.final, P, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
 @pytest.mark.parametrize("discount", [None, 0.9])
 def test_starting_on_the_last_waypoint_gives_the_prior(world, variant, discount):
-    cost = PCRBCost(world, variant, n_samples=3, discount=discount)
+    cost = PCRBCost(_detecting(world, 0.8), variant, n_samples=3, discount=discount)
     report = cost([[0.0, 0.0]])
     assert report.value == pytest.approx(np.trace(np.diag(cost.weights) @ world.prior.cov))
     assert np.array_equal(cost.bound([[0.0, 0.0]]).final, world.prior.cov)
@@ -482,6 +734,10 @@ def test_starting_on_the_last_waypoint_gives_the_prior(world, variant, discount)
         (dict(max_steps=-1), "max_steps"),
         (dict(position_weight=-1.0), "position_weight"),
         (dict(position_weight=0.0, landmark_weight=0.0), "weights"),
+        (dict(variant="jml", miss_patterns=0), "miss_patterns"),
+        (dict(variant="jml", miss_patterns=5000), "miss_patterns"),
+        (dict(variant="jml", miss_patterns=2.0), "miss_patterns"),
+        (dict(variant="jml", miss_patterns=True), "miss_patterns"),
     ],
 )
 def test_bad_settings_raise_naming_the_argument(world, kwargs, name):
@@ -506,12 +762,14 @@ def test_bad_scenario_and_belief_raise(world):
 # --- 5. common random numbers, and what the bound does not depend on ---------------------------
 
 
-@pytest.mark.parametrize("variant", ["nl", "jml"])
-def test_same_seed_gives_bit_identical_costs(world, variant):
-    first = PCRBCost(world, variant, n_samples=20, seed=11, discount=0.9)(ZIGZAG)
-    again = PCRBCost(world, variant, n_samples=20, seed=11, discount=0.9)(ZIGZAG)
+@pytest.mark.parametrize("p_detect", [1.0, 0.6])
+@pytest.mark.parametrize("variant", ["nl", "jml", "ekf_at_truth"])
+def test_same_seed_gives_bit_identical_costs(world, variant, p_detect):
+    scenario = _detecting(world, p_detect)
+    first = PCRBCost(scenario, variant, n_samples=20, seed=11, discount=0.9)(ZIGZAG)
+    again = PCRBCost(scenario, variant, n_samples=20, seed=11, discount=0.9)(ZIGZAG)
     assert (first.value, first.filter_trace) == (again.value, again.filter_trace)
-    other = PCRBCost(world, variant, n_samples=20, seed=12, discount=0.9)(ZIGZAG)
+    other = PCRBCost(scenario, variant, n_samples=20, seed=12, discount=0.9)(ZIGZAG)
     assert other.value != first.value
 
 
@@ -520,7 +778,7 @@ def test_bound_uses_the_simulated_noise_not_the_filter_assumptions(world):
     mis_stated = replace(
         world, filter=replace(world.filter, sensor_noise_scale=3.0, odometry_noise_scale=2.0)
     )
-    for variant in ("nl", "jml"):
+    for variant in ("nl", "jml", "ekf_at_truth"):
         a = PCRBCost(world, variant, n_samples=10)(DETOUR).value
         b = PCRBCost(mis_stated, variant, n_samples=10)(DETOUR).value
         assert a == b

@@ -83,7 +83,7 @@ def test_zero_weights_leave_the_amse_unchanged_bit_for_bit(discount):
 
 def test_zero_weights_leave_the_pcrb_unchanged_bit_for_bit():
     scenario = _world()
-    plain = PCRBCost(scenario, variant="jml", n_samples=8, seed=2, backend="numpy")
+    plain = PCRBCost(scenario, variant="ekf_at_truth", n_samples=8, seed=2, backend="numpy")
     bound = plain.bound(WAYPOINTS)
     report = plain.report(bound)
     assert report.value == float(np.mean(bound.traces[:, -1]))
@@ -128,7 +128,7 @@ def test_each_amse_term_against_a_direct_computation():
 
 def test_the_pcrb_adds_the_same_terms_on_its_journeys():
     scenario = _world()
-    cost = PCRBCost(scenario, variant="jml", n_samples=6, seed=1, backend="numpy",
+    cost = PCRBCost(scenario, variant="ekf_at_truth", n_samples=6, seed=1, backend="numpy",
                     time_weight=1.5, clearance=0.5, clearance_weight=1.0)
     bound = cost.bound(WAYPOINTS)
     report = cost.report(bound)
