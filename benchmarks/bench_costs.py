@@ -1,4 +1,4 @@
-"""Time of one cost evaluation: AMSE against the NL and JML posterior Cramer-Rao bounds.
+"""Time of one cost evaluation: AMSE against the NL and JML bounds and ekf_at_truth.
 
 All costs use the same N, seed and path, in the fixed-horizon world and on a 20-landmark random
 exploration map (``random_exploration_map(np.random.default_rng(1))``), each both compiled
@@ -6,9 +6,12 @@ exploration map (``random_exploration_map(np.random.default_rng(1))``), each bot
 a few repeats of a warm cost (its noise drawn by the first evaluation); the ratios are measured
 in the same run: against the per-sample filterpy EKF loop of ``bench_rollout.py`` (which
 simulates the AMSE's journeys and filters), against the numpy path, and AMSE's time over each
-bound's. The bounds' journeys come from ``simulate_truth``, whose own time is printed too.
+of the others'. The bounds' journeys come from ``simulate_truth``, whose own time is printed too.
+``--p-detect`` sets the sensor's detection probability of every cost (below 1 the JML bound runs
+``--miss-patterns`` recursions; at 1 it is NL's one).
 
     python benchmarks/bench_costs.py [--samples 100] [--repeats 5] [--seed 0]
+        [--p-detect 1.0] [--miss-patterns 16]
 """
 
 from __future__ import annotations
@@ -31,12 +34,17 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--p-detect", type=float, default=1.0)
+    parser.add_argument("--miss-patterns", type=int, default=16)
     args = parser.parse_args()
-    N, seed, repeats = args.samples, args.seed, args.repeats
-    print(f"N = {N} samples, seed {seed}, best of {repeats}; load average "
+    N, seed, repeats, M = args.samples, args.seed, args.repeats, args.miss_patterns
+    print(f"N = {N} samples, seed {seed}, best of {repeats}, p_detect {args.p_detect}, "
+          f"JML over {M} miss patterns; load average "
           + ", ".join(f"{x:.1f}" for x in os.getloadavg()))
-    goals = {"NL": 100, "JML": 40, "AMSE": 30, "AMSE iterated": 30}
+    goals = {"NL": 100, "EKF at truth": 40, "AMSE": 30, "AMSE iterated": 30}
+    labels = ["AMSE", "AMSE iterated", "NL", "JML", "EKF at truth"]
     for name, scenario, waypoints in common.cases():
+        scenario = replace(scenario, sensor=replace(scenario.sensor, p_detect=args.p_detect))
         start = time.perf_counter()
         filterpy_amse(scenario, waypoints, N, seed)
         looped = time.perf_counter() - start
@@ -48,7 +56,10 @@ def main() -> None:
                 "AMSE": AMSECost(scenario, n_samples=N, seed=seed, backend=backend),
                 "AMSE iterated": AMSECost(iterated, n_samples=N, seed=seed, backend=backend),
                 "NL": PCRBCost(scenario, "nl", n_samples=N, seed=seed, backend=backend),
-                "JML": PCRBCost(scenario, "jml", n_samples=N, seed=seed, backend=backend),
+                "JML": PCRBCost(scenario, "jml", n_samples=N, seed=seed, backend=backend,
+                                miss_patterns=M),
+                "EKF at truth": PCRBCost(scenario, "ekf_at_truth", n_samples=N, seed=seed,
+                                         backend=backend),
             }
             times[backend], values[backend] = {}, {}
             for label, cost in costs.items():
@@ -68,17 +79,18 @@ def main() -> None:
         nb, np_ = times["numba"], times["numpy"]
         print("  numba vs filterpy loop " + ", ".join(
             f"{k} x{looped / nb[k]:.0f} (goal x{g})" for k, g in goals.items()))
-        print("  numba vs numpy " + ", ".join(f"{k} x{np_[k] / nb[k]:.1f}" for k in goals))
+        print("  numba vs numpy " + ", ".join(f"{k} x{np_[k] / nb[k]:.1f}" for k in labels))
         for backend in ("numba", "numpy"):
             t = times[backend]
             truth = t["simulate_truth"]
             print(
-                f"  {backend}: AMSE / NL x{t['AMSE'] / t['NL']:.1f}, AMSE / JML "
-                f"x{t['AMSE'] / t['JML']:.1f}; simulate_truth is {truth / t['NL']:.0%} of NL, "
-                f"{truth / t['JML']:.0%} of JML"
+                f"  {backend}: AMSE / NL x{t['AMSE'] / t['NL']:.2f}, AMSE / JML "
+                f"x{t['AMSE'] / t['JML']:.2f}, AMSE / EKF at truth "
+                f"x{t['AMSE'] / t['EKF at truth']:.2f}, JML / NL x{t['JML'] / t['NL']:.2f}; "
+                f"simulate_truth is {truth / t['NL']:.0%} of NL, {truth / t['JML']:.0%} of JML"
             )
         print("  value " + ", ".join(
-            f"{k} {values['numba'][k]:.6g} (numpy {values['numpy'][k]:.6g})" for k in goals))
+            f"{k} {values['numba'][k]:.6g} (numpy {values['numpy'][k]:.6g})" for k in labels))
 
 
 if __name__ == "__main__":

@@ -53,7 +53,10 @@ t = time.perf_counter()
 from sims.costs import AMSECost, PCRBCost
 from sims.world import fixed_horizon_world
 world, path = fixed_horizon_world(), np.array([[20.0, 0.0]])
-for cost in (AMSECost(world, 2), PCRBCost(world, "nl", 2), PCRBCost(world, "jml", 2)):
+from dataclasses import replace
+missing = replace(world, sensor=replace(world.sensor, p_detect=0.9))
+for cost in (AMSECost(world, 2), PCRBCost(world, "nl", 2), PCRBCost(missing, "nl", 2),
+             PCRBCost(missing, "jml", 2), PCRBCost(world, "ekf_at_truth", 2)):
     cost(path)
 print(time.perf_counter() - t)
 """

@@ -36,6 +36,8 @@ from activepolicy.planning.planner import (
 )
 from activepolicy.planning.policies import DEFAULT_BOX
 from sims.costs import state_weights
+from sims.costs.pcrb import MISS_PATTERNS_RANGE
+from sims.costs.pcrb import VARIANTS as PCRB_VARIANTS
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 if sys.version_info >= (3, 11):
@@ -249,10 +251,18 @@ _COST_COMMON: dict[str, Key] = {
                             "wall, by the depth, per m s", check=_at_least(0.0)),
 }
 
+def _miss_patterns(value: Any) -> str | None:
+    low, high = MISS_PATTERNS_RANGE
+    return None if low <= value <= high else f"must lie in [{low}, {high}]"
+
+
 COST_KINDS: dict[str, dict[str, Key]] = {
     "amse": dict(_COST_COMMON),
     "pcrb": {**_COST_COMMON,
-             "variant": Key("nl", "str", "'nl' or 'jml'", choices=("nl", "jml"))},
+             "variant": Key("nl", "str", "'nl' or 'jml' (bounds), or 'ekf_at_truth' (no bound)",
+                            choices=PCRB_VARIANTS),
+             "miss_patterns": Key(16, "int", "jml: detection patterns sampled for the bound (M)",
+                                  check=_miss_patterns)},
 }
 
 SECTIONS: dict[str, dict[str, Key]] = {
@@ -410,8 +420,10 @@ class CostConfig:
         Step cap of one journey; None is automatic (``max_steps = 0`` in the file).
     validation_samples : int
         Fresh journeys for re-scoring the first plan and its yardsticks (0: off).
-    variant : {"nl", "jml"} or None
+    variant : {"nl", "jml", "ekf_at_truth"} or None
         ``pcrb`` only.
+    miss_patterns : int
+        ``pcrb`` with ``variant = "jml"``: the detection patterns M of the bound.
     time_weight, collision_penalty, clearance, clearance_weight : float
         The terms added to the estimation measure (:class:`sims.costs.CostReport`).
     """
@@ -426,6 +438,7 @@ class CostConfig:
     max_steps: int | None
     validation_samples: int
     variant: str | None = None
+    miss_patterns: int = 16
     time_weight: float = 0.0
     collision_penalty: float = 0.0
     clearance: float = 0.0

@@ -207,7 +207,7 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
     )
     if c.kind == "amse":
         return AMSECost(scenario, **common)
-    return PCRBCost(scenario, variant=c.variant, **common)
+    return PCRBCost(scenario, variant=c.variant, miss_patterns=c.miss_patterns, **common)
 
 
 # ----------------------------------------------------------------------------------------------

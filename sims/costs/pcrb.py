@@ -636,9 +636,25 @@ class PCRBCost(Cost):
         PCRBBound
         """
         wp = validate_waypoints(waypoints)
-        journeys = self.trajectories(wp, belief)  # checks the belief
+        p_detect = self.scenario.sensor.p_detect
+        if p_detect >= 1.0 or self.variant == "ekf_at_truth":
+            journeys, sight = self.trajectories(wp, belief), None  # checks the belief
+        else:
+            # The bounds need the landmarks in view, detected or not: the same journeys with a
+            # sensor that detects all it sees (the path and the noise do not depend on it),
+            # whose detections with this sensor are those in view with a uniform < p_detect,
+            # the rule of the simulation itself.
+            seeing = replace(self.scenario, sensor=replace(self.scenario.sensor, p_detect=1.0))
+            sight = simulate_truth(
+                seeing, wp, self.n_samples, self.seed, belief=belief, max_steps=self.max_steps,
+                backend=self.backend, noise=self.noise,
+            )
+            T = sight.controls.shape[1]
+            self.noise.ensure(T)
+            detected = sight.detections & (self.noise.uniforms[:, :T] < p_detect)
+            journeys = replace(sight, detections=detected)
         start = self.scenario.prior if belief is None else belief
-        return self.bound_of(journeys, start.cov)
+        return self._bound(journeys, start.cov, sight)
 
     def bound_of(self, trajectories: Trajectories, P0: ArrayLike) -> PCRBBound:
         """The bound along given journeys, from the prior covariance ``P0`` (n, n).
@@ -654,6 +670,12 @@ class PCRBCost(Cost):
         Returns
         -------
         PCRBBound
+
+        Notes
+        -----
+        At p_detect < 1 NL and JML need the landmarks in view whether detected or not; they are
+        found from the true states (:func:`in_sight`). :meth:`bound` knows them from its own
+        simulation and does not recompute them.
         """
         if not isinstance(trajectories, Trajectories):
             raise ValueError(
@@ -664,20 +686,27 @@ class PCRBCost(Cost):
                 f"trajectories must have n = {self.scenario.n_state} states, got "
                 f"n = {trajectories.true_states.shape[-1]}"
             )
+        return self._bound(trajectories, P0, None)
+
+    def _bound(
+        self, trajectories: Trajectories, P0: ArrayLike, sight: Trajectories | None
+    ) -> PCRBBound:
+        """:meth:`bound_of`, with the journeys' in-view masks as ``sight.detections`` if known
+        (else :func:`in_sight` finds them where they are needed)."""
         P0 = np.asarray(P0, dtype=float)
         # At p_detect = 1 every miss pattern is all ones: JML's one recursion is NL's.
         variant, p_detect = self.variant, self.scenario.sensor.p_detect
+        if sight is None and p_detect < 1.0 and variant in ("nl", "jml"):
+            sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
         if variant == "jml" and p_detect >= 1.0:
             variant = "nl"
         if resolve_backend(self.backend) == "numba":
-            return self._compiled_bound(trajectories, P0, variant)
+            return self._compiled_bound(trajectories, P0, variant, sight)
         if variant == "nl" and p_detect < 1.0:
             # E over the detections in closed form: p_detect x the information in view.
-            sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
             traces, final = _Terms(self.scenario, sight, P0).nl(self.weights, p_detect)
             return PCRBBound(traces=traces, final=final, trajectories=trajectories)
         if variant == "jml":
-            sight = replace(trajectories, detections=in_sight(self.scenario, trajectories))
             terms = _Terms(self.scenario, sight, P0)
             distinct, inverse, counts = self._distinct_patterns(sight, terms.landmarks)
             per_pattern, works = terms.jml(self.weights, distinct)
@@ -691,7 +720,8 @@ class PCRBCost(Cost):
         return PCRBBound(traces=traces, final=final, trajectories=trajectories)
 
     def _compiled_bound(
-        self, trajectories: Trajectories, P0: NDArray[np.float64], variant: str
+        self, trajectories: Trajectories, P0: NDArray[np.float64], variant: str,
+        sight: Trajectories | None,
     ) -> PCRBBound:
         """:meth:`bound_of` by the compiled recursions (the same bound, to rounding)."""
         from sims.compiled.journeys import jml_bound, miss_pattern_bound, nl_bound
@@ -699,9 +729,9 @@ class PCRBCost(Cost):
         n, scenario, w = self.scenario.n_state, self.scenario, self.weights
         if P0.shape != (n, n):
             raise ValueError(f"P0 must have shape ({n}, {n}), got shape {P0.shape}")
-        sight, p_detect = trajectories, scenario.sensor.p_detect
-        if p_detect < 1.0 and variant in ("nl", "jml"):
-            sight = replace(trajectories, detections=in_sight(scenario, trajectories))
+        p_detect = scenario.sensor.p_detect
+        if sight is None:
+            sight = trajectories
         landmarks, index = _working_state(P0, sight.detections)
         if P0.flags.writeable:
             # A Belief's covariance (read-only) was checked when the Belief was made; numpy's

@@ -75,6 +75,18 @@ def test_pcrb_has_a_variant_and_amse_does_not():
     assert resolve({"cost": {"kind": "pcrb"}})["cost"]["variant"] == "nl"
     assert resolve({"cost": {"kind": "pcrb", "variant": "jml"}})["cost"]["variant"] == "jml"
     assert "variant" not in resolve({})["cost"]
+    assert resolve({"cost": {"kind": "pcrb"}})["cost"]["miss_patterns"] == 16
+    assert "miss_patterns" not in resolve({})["cost"]
+
+
+def test_the_jml_cost_of_a_config_has_its_miss_patterns():
+    from activepolicy.runs.experiment import build_cost
+    from sims.world import fixed_horizon_world
+
+    for variant in ("jml", "ekf_at_truth"):
+        cfg = config.resolve({"cost": {"kind": "pcrb", "variant": variant, "miss_patterns": 7}})
+        cost = build_cost(cfg, fixed_horizon_world(), seed=3)
+        assert (cost.variant, cost.miss_patterns) == (variant, 7)
 
 
 def test_values_are_canonical_types():
@@ -322,7 +334,11 @@ RANDOM_MAP_BAD = [
      "policy.box: unknown key"),
     ({"scenario": {"kind": "random_map"}, "policy": {"kind": "fixed_endpoints"}},
      "policy.kind: 'fixed_endpoints' needs a goal"),
-    ({"cost": {"kind": "pcrb", "variant": "xx"}}, "cost.variant: expected one of 'nl', 'jml'"),
+    ({"cost": {"kind": "pcrb", "variant": "xx"}},
+     "cost.variant: expected one of 'nl', 'jml', 'ekf_at_truth'"),
+    ({"cost": {"kind": "pcrb", "variant": "jml", "miss_patterns": 0}},
+     "cost.miss_patterns: must lie in [1, 4096]"),
+    ({"cost": {"kind": "amse", "miss_patterns": 8}}, "cost.miss_patterns: unknown key"),
     ({"cost": {"kind": "pcrb", "variant": 1}}, "cost.variant: expected a string"),
     ({"a\nb": 1}, '"a\\nb": unknown key'),
     ({"optimizer": {"n calls": 1}}, 'optimizer."n calls": unknown key'),

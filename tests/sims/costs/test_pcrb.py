@@ -640,6 +640,26 @@ def test_jml_against_an_exact_enumeration_of_detection_patterns():
     assert exact_value - np.trace(W @ nl) > 5 * error
 
 
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("variant", ["nl", "jml"])
+def test_the_journeys_of_a_bound_are_those_of_the_cost_with_misses(world, variant, backend):
+    """bound() simulates with a sensor that detects all it sees, for the view masks, and
+    draws the misses with the journeys' own uniforms: the journeys are exactly the cost's, and
+    the bound is that of bound_of() on them, which finds the view from the true states."""
+    scenario = _detecting(world, 0.6)
+    cost = PCRBCost(scenario, variant, n_samples=7, seed=9, backend=backend)
+    bound = cost.bound(DETOUR)
+    journeys = cost.trajectories(DETOUR)
+    for name in ("true_states", "controls", "detections", "steps"):
+        assert np.array_equal(getattr(bound.trajectories, name), getattr(journeys, name))
+    assert not np.array_equal(journeys.detections,
+                              PCRBCost(world, variant, n_samples=7, seed=9).trajectories(
+                                  DETOUR).detections)  # misses there are
+    again = cost.bound_of(journeys, scenario.prior.cov)
+    np.testing.assert_allclose(again.final, bound.final, rtol=0, atol=0)
+    np.testing.assert_allclose(again.traces, bound.traces, rtol=0, atol=0)
+
+
 def test_miss_patterns_are_common_random_numbers():
     """The patterns come from the seed alone: the same for every path (a longer path extends
     them), the same however often they are drawn, other for another seed; delta is u < p."""
