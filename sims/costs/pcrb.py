@@ -87,6 +87,8 @@ from sims.world import Belief, Scenario
 __all__ = [
     "PCRBCost",
     "PCRBBound",
+    "MissPatterns",
+    "in_sight",
     "SingularMatrixError",
     "predict_covariance",
     "add_information",

@@ -660,6 +660,33 @@ def test_the_journeys_of_a_bound_are_those_of_the_cost_with_misses(world, varian
     np.testing.assert_allclose(again.traces, bound.traces, rtol=0, atol=0)
 
 
+def test_view_masks_and_both_paths_agree_behind_a_wall():
+    """A wall hides one landmark and not the other: the view masks found from the true states
+    are the detections of a sensor that detects all it sees, and numpy equals numba."""
+    from sims.costs.pcrb import in_sight
+    from sims.walls import Walls
+    from sims.world import Scenario
+
+    barrier = [[2.5, -1.5], [2.7, -1.5], [2.7, 1.5], [2.5, 1.5]]
+    landmarks = np.array([[5.0, 0.0], [3.0, 2.0]])
+    prior = Belief.diagonal(np.r_[0.0, 0.0, 0.0, landmarks.ravel()],
+                            [0.02, 0.02, 0.01, 0.05, 0.05, 0.05, 0.05])
+    walled = Scenario(true_pose=np.zeros(3), landmarks=landmarks, prior=prior,
+                      walls=Walls.from_polygons([barrier]))
+    path = [[1.5, 0.0]]
+    for backend in ("numpy", "numba"):
+        journeys = simulate_truth(walled, path, 6, 2, backend=backend)
+        assert journeys.detections[..., 1].any() and not journeys.detections[..., 0].any()
+        assert np.array_equal(in_sight(walled, journeys), journeys.detections)
+    missing = _detecting(walled, 0.6)
+    for variant in ("nl", "jml"):
+        a, b = (PCRBCost(missing, variant, n_samples=6, seed=2, backend=backend).bound(path)
+                for backend in ("numpy", "numba"))
+        np.testing.assert_allclose(b.final, a.final, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(b.traces, a.traces, rtol=1e-12)
+        assert a.final[3, 3] == prior.cov[3, 3]  # the hidden landmark keeps its prior
+
+
 def test_miss_patterns_are_common_random_numbers():
     """The patterns come from the seed alone: the same for every path (a longer path extends
     them), the same however often they are drawn, other for another seed; delta is u < p."""
