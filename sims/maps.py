@@ -15,6 +15,11 @@ Two formats, told apart by the file's suffix:
 
 Coordinates are plain metres in the world frame (no geographic projection). Every error is a
 :class:`MapFileError` (a ``ValueError``) that names the file and the line or feature.
+
+A map file must be a regular file (not a FIFO, a device or a directory) of at most
+:data:`MAX_MAP_BYTES`; a CSV column named twice, a JSON object with a key given twice, a second
+start or goal are refused rather than resolved by "the last one wins", and JSON nested
+thousands of levels deep is refused.
 """
 
 from __future__ import annotations
@@ -23,6 +28,8 @@ import csv
 import json
 import math
 import os
+import reprlib
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,11 +41,24 @@ from numpy.typing import NDArray
 from sims.walls import Walls
 from sims.world import Scenario, from_map
 
-__all__ = ["MapFileError", "MapData", "read_map", "load_map"]
+__all__ = ["MapFileError", "MapData", "read_map", "load_map", "MAX_MAP_BYTES"]
 
 #: The suffixes each reader takes.
 CSV_SUFFIXES = (".csv",)
 JSON_SUFFIXES = (".json", ".geojson")
+#: The largest map file read, bytes (64 MiB: about three million CSV landmarks, far beyond
+#: what the dense filter can hold; see :mod:`sims.limits`).
+MAX_MAP_BYTES = 64 * 2**20
+
+_short = reprlib.Repr()
+_short.maxstring = _short.maxother = 60
+_short.maxlist = _short.maxtuple = _short.maxdict = 6
+_short.maxlevel = 3
+
+
+def _shown(value: Any) -> str:
+    """A value for a one-line message: its repr, cut short (a file may hold anything)."""
+    return _short.repr(value)
 
 
 class MapFileError(ValueError):
@@ -60,6 +80,11 @@ class MapData:
         ``[x, y, heading]`` of a point with ``role = "start"`` (JSON only).
     goal : ndarray of shape (2,) or None
         A point with ``role = "goal"`` (JSON only).
+    landmark_origins, wall_origins : tuple of str
+        Where in the file each landmark and each wall is (``"line 5"``, ``"feature 3"``), for
+        messages about them; empty when the data was not read from a file.
+    start_origin, goal_origin : str
+        Where the start and the goal are ("" for none).
     """
 
     landmarks: NDArray[np.float64]
@@ -67,17 +92,21 @@ class MapData:
     walls: tuple[NDArray[np.float64], ...] = ()
     start: NDArray[np.float64] | None = None
     goal: NDArray[np.float64] | None = None
+    landmark_origins: tuple[str, ...] = ()
+    wall_origins: tuple[str, ...] = ()
+    start_origin: str = ""
+    goal_origin: str = ""
 
 
 def _number(where: str, name: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise MapFileError(f"{where}: {name} must be a number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise MapFileError(f"{where}: {name} must be a number, got {_shown(value)}")
     try:
         number = float(value)
-    except (TypeError, ValueError):
-        raise MapFileError(f"{where}: {name} must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise MapFileError(f"{where}: {name} must be a number, got {_shown(value)}") from None
     if not math.isfinite(number):
-        raise MapFileError(f"{where}: {name} must be a finite number, got {value!r}")
+        raise MapFileError(f"{where}: {name} must be a finite number, got {_shown(value)}")
     return number
 
 
@@ -86,19 +115,24 @@ def _read_csv(path: Path, text: str) -> MapData:
     header: list[str] | None = None
     landmarks: list[tuple[float, float]] = []
     stds: list[float] = []
+    origins: list[str] = []
     for line, row in enumerate(rows, start=1):
         if not any(cell.strip() for cell in row):
             continue
         if header is None:
             header = [cell.strip().lower() for cell in row]
+            twice = next((c for i, c in enumerate(header) if c in header[:i]), None)
+            if twice is not None:
+                raise MapFileError(f"{path}: line {line}: column {twice!r} is named twice in "
+                                   f"the header")
             missing = [c for c in ("x", "y") if c not in header]
             if missing:
                 raise MapFileError(f"{path}: line {line}: the header must name the columns x "
                                    f"and y (and optionally prior_std); missing column "
-                                   f"{missing[0]!r} in {row!r}")
+                                   f"{missing[0]!r} in {_shown(row)}")
             unknown = [c for c in header if c not in ("x", "y", "prior_std")]
             if unknown:
-                raise MapFileError(f"{path}: line {line}: unknown column {unknown[0]!r} "
+                raise MapFileError(f"{path}: line {line}: unknown column {_shown(unknown[0])} "
                                    "(known: x, y, prior_std)")
             continue
         if len(row) != len(header):
@@ -107,6 +141,7 @@ def _read_csv(path: Path, text: str) -> MapData:
         cells = dict(zip(header, (cell.strip() for cell in row), strict=True))
         where = f"{path}: line {line}"
         landmarks.append((_number(where, "x", cells["x"]), _number(where, "y", cells["y"])))
+        origins.append(f"line {line}")
         if "prior_std" in cells:
             std = _number(where, "prior_std", cells["prior_std"])
             if std <= 0:
@@ -118,6 +153,7 @@ def _read_csv(path: Path, text: str) -> MapData:
     return MapData(
         landmarks=np.array(landmarks, dtype=float).reshape(-1, 2),
         prior_stds=np.array(stds) if header is not None and "prior_std" in header else None,
+        landmark_origins=tuple(origins),
     )
 
 
@@ -134,19 +170,43 @@ def _features(path: Path, document: Any) -> list[Any]:
 
 def _xy(where: str, value: Any) -> tuple[float, float]:
     if not isinstance(value, list | tuple) or len(value) < 2:
-        raise MapFileError(f"{where}: expected a position [x, y], got {value!r}")
+        raise MapFileError(f"{where}: expected a position [x, y], got {_shown(value)}")
     return _number(where, "x", value[0]), _number(where, "y", value[1])
+
+
+class _DuplicateKey(ValueError):
+    """A JSON object gives one key twice (raised inside the parser, re-raised with the file)."""
+
+
+def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """``object_pairs_hook`` of the JSON reader: an object may not give a key twice."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
 
 
 def _read_json(path: Path, text: str) -> MapData:
     try:
-        document = json.loads(text)
+        document = json.loads(text, object_pairs_hook=_unique_pairs)
     except json.JSONDecodeError as err:
         raise MapFileError(f"{path}: line {err.lineno}: not valid JSON ({err.msg})") from None
+    except _DuplicateKey as err:
+        raise MapFileError(f"{path}: an object gives the key {_shown(str(err))} twice") from None
+    except RecursionError:
+        # The parser recurses once per level of nesting: a document nested thousands deep is
+        # no map, and would otherwise end in a traceback.
+        raise MapFileError(f"{path}: JSON nested too deeply (arrays or objects within one "
+                           "another thousands of levels deep); a map needs a few") from None
     landmarks: list[tuple[float, float]] = []
     stds: list[float | None] = []
     walls: list[NDArray[np.float64]] = []
     start = goal = None
+    start_at = goal_at = -1
+    landmark_at: list[str] = []
+    wall_at: list[str] = []
     for i, feature in enumerate(_features(path, document)):
         where = f"{path}: feature {i}"
         if not isinstance(feature, Mapping) or not isinstance(feature.get("geometry"), Mapping):
@@ -161,12 +221,19 @@ def _read_json(path: Path, text: str) -> MapData:
             x, y = _xy(where, coordinates)
             role = props.get("role", "landmark")
             if role == "start":
+                if start is not None:
+                    raise MapFileError(f"{where}: a second Point with role 'start' (feature "
+                                       f"{start_at} is one); a map has one start")
                 heading = _number(where, "heading", props.get("heading", 0.0))
-                start = np.array([x, y, heading])
+                start, start_at = np.array([x, y, heading]), i
             elif role == "goal":
-                goal = np.array([x, y])
+                if goal is not None:
+                    raise MapFileError(f"{where}: a second Point with role 'goal' (feature "
+                                       f"{goal_at} is one); a map has one goal")
+                goal, goal_at = np.array([x, y]), i
             elif role == "landmark":
                 landmarks.append((x, y))
+                landmark_at.append(f"feature {i}")
                 std = props.get("prior_std")
                 if std is not None:
                     std = _number(where, "prior_std", std)
@@ -175,18 +242,21 @@ def _read_json(path: Path, text: str) -> MapData:
                 stds.append(std)
             else:
                 raise MapFileError(f"{where}: role must be 'landmark', 'start' or 'goal', got "
-                                   f"{role!r}")
+                                   f"{_shown(role)}")
         elif kind == "Polygon":
-            if not isinstance(coordinates, list) or not coordinates:
-                raise MapFileError(f"{where}: a Polygon's coordinates must be a list of rings")
+            if (not isinstance(coordinates, list) or not coordinates
+                    or not all(isinstance(r, list) for r in coordinates)):
+                raise MapFileError(f"{where}: a Polygon's coordinates must be a list of rings, "
+                                   f"each a list of [x, y], got {_shown(coordinates)}")
             ring = [_xy(where, corner) for corner in coordinates[0]]
             try:
                 walls.append(Walls.from_polygons([ring]).polygons[0])
+                wall_at.append(f"feature {i}")
             except ValueError as err:
                 raise MapFileError(f"{where}: {str(err).replace('wall 0', 'this wall')}") from None
         else:
             raise MapFileError(f"{where}: geometry type must be 'Point' or 'Polygon', got "
-                               f"{kind!r}")
+                               f"{_shown(kind)}")
     given = [s is not None for s in stds]
     if any(given) and not all(given):
         missing = given.index(False)
@@ -198,7 +268,45 @@ def _read_json(path: Path, text: str) -> MapData:
         walls=tuple(walls),
         start=start,
         goal=goal,
+        landmark_origins=tuple(landmark_at),
+        wall_origins=tuple(wall_at),
+        start_origin=f"feature {start_at}" if start is not None else "",
+        goal_origin=f"feature {goal_at}" if goal is not None else "",
     )
+
+
+def _read_text(path: Path) -> str:
+    """A map file's text: a regular file of at most MAX_MAP_BYTES, UTF-8 (a BOM allowed)."""
+    try:
+        # O_NONBLOCK: opening a FIFO with no writer would wait for one for ever; what was opened
+        # is then checked by fstat, so a path swapped for a FIFO after a stat cannot hang either.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise MapFileError(f"{path}: no such map file") from None
+    except IsADirectoryError:
+        raise MapFileError(f"{path}: is a directory, not a map file") from None
+    except OSError as err:
+        raise MapFileError(f"{path}: cannot read the map file ({err.strerror})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise MapFileError(f"{path}: is a directory, not a map file")
+        if not stat.S_ISREG(mode):
+            raise MapFileError(f"{path}: not a regular file (a FIFO, a socket or a device); "
+                               "a map must be a file")
+        with os.fdopen(fd, "rb", closefd=False) as file:
+            data = file.read(MAX_MAP_BYTES + 1)
+    except OSError as err:
+        raise MapFileError(f"{path}: cannot read the map file ({err.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > MAX_MAP_BYTES:
+        raise MapFileError(f"{path}: larger than {MAX_MAP_BYTES // 2**20} MiB, the most a map "
+                           "file may hold (sims.maps.MAX_MAP_BYTES)")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise MapFileError(f"{path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
 
 
 def read_map(path: str | os.PathLike) -> MapData:
@@ -224,14 +332,7 @@ def read_map(path: str | os.PathLike) -> MapData:
     if suffix not in CSV_SUFFIXES + JSON_SUFFIXES:
         raise MapFileError(f"{path}: unknown map format {path.suffix!r}; expected .csv, .json "
                            "or .geojson")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MapFileError(f"{path}: no such map file") from None
-    except IsADirectoryError:
-        raise MapFileError(f"{path}: is a directory, not a map file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise MapFileError(f"{path}: cannot read the map file ({err})") from None
+    text = _read_text(path)
     return _read_csv(path, text) if suffix in CSV_SUFFIXES else _read_json(path, text)
 
 

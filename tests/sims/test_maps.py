@@ -157,3 +157,118 @@ def test_the_shipped_office_map_has_its_start_and_goal_in_different_rooms():
 
     assert not world.walls.contains(world.landmarks).any()
     assert np.all(wall_distances(world.landmarks, world.walls.segments) <= 0.5)
+
+
+# ----------------------------------------------------------------------------------------------
+# Careless files: each a one-line MapFileError that names the file and the line or feature
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text, message", [
+    ("x,y,x\n1,2,3\n", r"bad.csv: line 1: column 'x' is named twice"),
+    ("X, y, x\n1,2,3\n", r"line 1: column 'x' is named twice"),
+    ("x,y\n1,1e999\n", r"line 2: y must be a finite number"),
+    ("x,y\n1,inf\n", r"line 2: y must be a finite number"),
+    ("x,y\n1,\n", r"line 2: y must be a number, got ''"),
+    ("x,y\ntrue,1\n", r"line 2: x must be a number, got 'true'"),
+    ("x,y,prior_std\n1,2,0\n", r"line 2: prior_std must be > 0"),
+    ("x,y,prior_std\n1,2,nan\n", r"line 2: prior_std must be a finite number"),
+    ("\n\n  ,  \n", "empty file"),
+    ("x,y\n" + "1," * 5000 + "\n", r"line 2: expected 2 cells \(x, y\), got 5001"),
+])
+def test_careless_csv_files(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(MapFileError, match=message) as info:
+        read_map(path)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 400
+
+
+def _doc(features):
+    return {"type": "FeatureCollection", "features": features}
+
+
+@pytest.mark.parametrize("document, message", [
+    ('{"type": "FeatureCollection", "type": "FeatureCollection", "features": []}',
+     r"the key 'type' twice"),
+    ('{"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": '
+     '{"type": "Point", "coordinates": [1, 2], "coordinates": [3, 4]}}]}',
+     r"the key 'coordinates' twice"),
+    (_doc([_feature("Polygon", [5])]), r"feature 0: a Polygon's coordinates must be a list of "
+     r"rings, each a list of \[x, y\], got \[5\]"),
+    (_doc([_feature("Polygon", 5)]), r"feature 0: a Polygon's coordinates must be a list"),
+    (_doc([_feature("Polygon", [[5, 6, 7]])]), r"feature 0: expected a position \[x, y\], got 5"),
+    (_doc([_feature("Polygon", [[]])]), r"feature 0: this wall must be a list of \[x, y\]"),
+    (_doc([_feature("Point", [0, 0], role="start"), _feature("Point", [1, 0], role="start")]),
+     r"feature 1: a second Point with role 'start' \(feature 0 is one\)"),
+    (_doc([_feature("Point", [0, 0], role="goal"), _feature("Point", [1, 1]),
+           _feature("Point", [1, 0], role="goal")]),
+     r"feature 2: a second Point with role 'goal' \(feature 0 is one\)"),
+    (_doc([_feature("Point", [10**400, 0])]), r"feature 0: x must be a number"),
+    (_doc([_feature("Point", [None, 0])]), r"feature 0: x must be a number, got None"),
+    (_doc([_feature("Point", [{"a": 1}, 0])]), r"feature 0: x must be a number"),
+    (_doc([_feature("Point", [True, 0])]), r"feature 0: x must be a number, got True"),
+    (_doc([_feature("Point", [1, 1], role=["start"])]), r"feature 0: role must be"),
+    (_doc([_feature("Point", [1, 1], heading="north", role="start")]),
+     r"feature 0: heading must be a number"),
+    (_doc([{"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]},
+            "properties": [1]}]), r"feature 0: 'properties' must be an object"),
+    (_doc([_feature("Point", list(range(10**4)))]), None),  # extra coordinates: x, y are read
+    ('{"type": "FeatureCollection", "features": {}}', r"'features' must be a list"),
+    ("[" * 100_000 + "]" * 100_000, r"JSON nested too deeply"),
+    ('{"a": ' * 100_000 + "1" + "}" * 100_000, r"JSON nested too deeply"),
+    ("", r"line 1: not valid JSON"),
+    ("NaN", r"expected a GeoJSON FeatureCollection"),
+])
+def test_careless_json_files(tmp_path, document, message):
+    path = tmp_path / "bad.json"
+    path.write_text(document if isinstance(document, str) else json.dumps(document))
+    if message is None:
+        assert read_map(path).landmarks.shape[1] == 2
+        return
+    with pytest.raises(MapFileError, match=message) as info:
+        read_map(path)
+    assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
+    assert len(str(info.value)) < 400
+
+
+def test_a_map_path_that_is_no_regular_file_is_refused_without_reading_it(tmp_path,
+                                                                          monkeypatch):
+    import os
+
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)  # opened without a writer, a blocking read would wait for ever
+    with pytest.raises(MapFileError, match=r"pipe.csv: not a regular file"):
+        read_map(fifo)
+    (tmp_path / "folder.json").mkdir()
+    with pytest.raises(MapFileError, match=r"folder.json: is a directory"):
+        read_map(tmp_path / "folder.json")
+    # /dev/zero has no end; a link named like a map leads to it.
+    (tmp_path / "zero.csv").symlink_to("/dev/zero")
+    with pytest.raises(MapFileError, match=r"zero.csv: not a regular file"):
+        read_map(tmp_path / "zero.csv")
+    # A regular file beyond the size limit is refused after reading just past the limit.
+    import sims.maps
+
+    monkeypatch.setattr(sims.maps, "MAX_MAP_BYTES", 1000)
+    big = tmp_path / "big.csv"
+    big.write_text("x,y\n" + "1,2\n" * 1000)
+    with pytest.raises(MapFileError, match=r"big.csv: larger than .* the most a map file may "
+                       r"hold"):
+        read_map(big)
+    (tmp_path / "latin1.csv").write_bytes("x,y\n1,2 \xe9\n".encode("latin-1"))
+    with pytest.raises(MapFileError, match=r"latin1.csv: not UTF-8 text \(byte 8"):
+        read_map(tmp_path / "latin1.csv")
+
+
+def test_a_map_records_where_each_part_is(tmp_path):
+    path = _write_json(tmp_path, [
+        _feature("Point", [0.0, 1.0], role="start"), _feature("Point", [1.0, 4.0]),
+        _feature("Polygon", [SQUARE]), _feature("Point", [4.0, 1.0]),
+        _feature("Point", [5.0, 5.0], role="goal"),
+    ])
+    data = read_map(path)
+    assert data.landmark_origins == ("feature 1", "feature 3")
+    assert data.wall_origins == ("feature 2",)
+    assert (data.start_origin, data.goal_origin) == ("feature 0", "feature 4")
+    csv_path = tmp_path / "m.csv"
+    csv_path.write_text("x,y\n\n1,2\n3,4\n")
+    assert read_map(csv_path).landmark_origins == ("line 3", "line 4")
