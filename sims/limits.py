@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["MAX_JOURNEY_STEPS", "journey_steps", "evaluation_bytes", "trial_bytes"]
+__all__ = ["MAX_JOURNEY_STEPS", "journey_steps", "evaluation_bytes", "trial_bytes", "prior_bytes"]
 
 #: The most steps one simulated journey takes when its limit is automatic (at the default
 #: dt = 0.5 s and v_max = 1 m/s, 5 km of driving).
@@ -55,3 +55,10 @@ def trial_bytes(n_landmarks: int, steps: float) -> float:
     """The memory of one trial's record: the state, estimate and covariance at every step."""
     n = 3 + 2 * n_landmarks
     return float(_FLOAT * (steps + 1) * (2 * n + n * n))
+
+
+def prior_bytes(n_landmarks: int) -> float:
+    """The memory of one dense prior over ``n_landmarks`` landmarks: its mean and covariance."""
+    n = 3 + 2 * n_landmarks
+    return float(_FLOAT * (n + n * n))
+

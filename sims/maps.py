@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from sims.walls import Walls
 from sims.world import Scenario, from_map
 
-__all__ = ["MapFileError", "MapData", "read_map", "load_map", "MAX_MAP_BYTES"]
+__all__ = ["MapFileError", "MapData", "read_map", "load_map", "read_limited", "MAX_MAP_BYTES"]
 
 #: The suffixes each reader takes.
 CSV_SUFFIXES = (".csv",)
@@ -275,34 +275,52 @@ def _read_json(path: Path, text: str) -> MapData:
     )
 
 
-def _read_text(path: Path) -> str:
-    """A map file's text: a regular file of at most MAX_MAP_BYTES, UTF-8 (a BOM allowed)."""
+def read_limited(path: str | os.PathLike, what: str = "map file",
+                 max_bytes: int | None = None) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (default :data:`MAX_MAP_BYTES`).
+
+    Refuses, without waiting or reading on, anything that is not a regular file: a FIFO (whose
+    reading waits for a writer), a device such as ``/dev/zero`` (which never ends), a socket, a
+    directory.
+
+    Raises
+    ------
+    MapFileError
+        ``PATH: ...`` saying what is wrong, calling the file ``what``.
+    """
+    limit = MAX_MAP_BYTES if max_bytes is None else int(max_bytes)
     try:
         # O_NONBLOCK: opening a FIFO with no writer would wait for one for ever; what was opened
         # is then checked by fstat, so a path swapped for a FIFO after a stat cannot hang either.
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
-        raise MapFileError(f"{path}: no such map file") from None
+        raise MapFileError(f"{path}: no such {what}") from None
     except IsADirectoryError:
-        raise MapFileError(f"{path}: is a directory, not a map file") from None
+        raise MapFileError(f"{path}: is a directory, not a {what}") from None
     except OSError as err:
-        raise MapFileError(f"{path}: cannot read the map file ({err.strerror})") from None
+        raise MapFileError(f"{path}: cannot read the {what} ({err.strerror})") from None
     try:
         mode = os.fstat(fd).st_mode
         if stat.S_ISDIR(mode):
-            raise MapFileError(f"{path}: is a directory, not a map file")
+            raise MapFileError(f"{path}: is a directory, not a {what}")
         if not stat.S_ISREG(mode):
             raise MapFileError(f"{path}: not a regular file (a FIFO, a socket or a device); "
-                               "a map must be a file")
+                               f"the {what} must be a file")
         with os.fdopen(fd, "rb", closefd=False) as file:
-            data = file.read(MAX_MAP_BYTES + 1)
+            data = file.read(limit + 1)
     except OSError as err:
-        raise MapFileError(f"{path}: cannot read the map file ({err.strerror})") from None
+        raise MapFileError(f"{path}: cannot read the {what} ({err.strerror})") from None
     finally:
         os.close(fd)
-    if len(data) > MAX_MAP_BYTES:
-        raise MapFileError(f"{path}: larger than {MAX_MAP_BYTES // 2**20} MiB, the most a map "
-                           "file may hold (sims.maps.MAX_MAP_BYTES)")
+    if len(data) > limit:
+        raise MapFileError(f"{path}: larger than {limit / 2**20:.3g} MiB, the most a {what} may "
+                           "hold")
+    return data
+
+
+def _read_text(path: Path) -> str:
+    """A map file's text: a regular file of at most MAX_MAP_BYTES, UTF-8 (a BOM allowed)."""
+    data = read_limited(path)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:

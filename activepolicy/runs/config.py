@@ -94,6 +94,45 @@ STD_RANGE = (1e-9, 1e6)
 INT_RANGE = (-(2**63), 2**63 - 1)
 
 
+#: The largest config file read, bytes (inline landmarks included).
+MAX_CONFIG_BYTES = 64 * 2**20
+#: The smallest sensor noise the filter works with (``range_noise_fraction``, and
+#: ``bearing_std`` in rad), also as the filter assumes it (times
+#: ``filter.sensor_noise_scale``). Measured on the quick start: at 1e-9 the real robot's
+#: covariance loses positive definiteness within a few sightings (the measured directions are
+#: known to 1e-18 against a prior of metres, beyond double precision) and the run fails after
+#: it has planned; at 1e-7 it completes. No real sensor comes near: 1e-6 rad is 0.2 arc
+#: seconds, a range fraction of 1e-6 is 7 micrometres at 7 m.
+MIN_SENSOR_STD = {"range_noise_fraction": 1e-6, "bearing_std": 1e-6}
+SENSOR_FLOOR_WHY = "below it the filter's covariance loses positive definiteness"
+#: The most trials a run may have: each trial is a file of the run directory and a line of its
+#: manifest, and each plans with a Monte Carlo search of minutes.
+MAX_TRIALS = 10_000
+#: The most cost evaluations one plan may make (``optimizer.n_calls``, ``n_calls_per_dim`` times
+#: the plan's dimension, ``n_init``, ``q``, ``final_candidates``): the GP is refitted after each,
+#: in O(n^3) time and O(n^2 d) memory; at 1000 evaluations one refit already takes seconds,
+#: and a plan's refits together take hours.
+MAX_CALLS = 1000
+#: The most way-points a plan may have (its search dimension is about twice that).
+MAX_WAYPOINTS = 100
+#: The most iterations of the iterated EKF (its updates converge in a handful).
+MAX_ITERATIONS = 100
+
+
+def _at_most(high: int) -> Callable[[Any], str | None]:
+    def check(value: Any) -> str | None:
+        return None if value <= high else f"must be <= {high}"
+
+    return check
+
+
+def _between(low: int, high: int) -> Callable[[Any], str | None]:
+    def check(value: Any) -> str | None:
+        return _at_least(low)(value) or _at_most(high)(value)
+
+    return check
+
+
 def _std(value: Any) -> str | None:
     low, high = STD_RANGE
     if value <= 0:
@@ -211,12 +250,13 @@ MAP_BOX_MARGIN = 1.0
 
 POLICY_KINDS: dict[str, dict[str, Key]] = {
     "fixed_endpoints": {
-        "n_waypoints": Key(3, "int", "free way-points between start and goal", check=_at_least(1)),
+        "n_waypoints": Key(3, "int", "free way-points between start and goal",
+                           check=_between(1, MAX_WAYPOINTS)),
         "box": Key([list(row) for row in DEFAULT_BOX], "box",
                    "[[x_min, x_max], [y_min, y_max]] of the free way-points, m"),
     },
     "relative": {
-        "n_waypoints": Key(3, "int", "way-points per plan (K)", check=_at_least(1)),
+        "n_waypoints": Key(3, "int", "way-points per plan (K)", check=_between(1, MAX_WAYPOINTS)),
         "max_distance": Key(10.0, "float", "largest distance between way-points, m",
                             check=_length),
         "min_distance": Key(1.0, "float", "smallest distance between way-points, m",
@@ -265,7 +305,7 @@ SECTIONS: dict[str, dict[str, Key]] = {
 }
 for _name in ("n_calls", "n_init", "q"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
-                                                       check=_at_least(1))
+                                                       check=_between(1, MAX_CALLS))
 SECTIONS["optimizer"]["acquisition"] = dataclasses.replace(
     SECTIONS["optimizer"]["acquisition"], choices=ACQUISITIONS)
 SECTIONS["optimizer"]["choose"] = dataclasses.replace(
@@ -276,9 +316,11 @@ for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFO
                         ("incumbent", INCUMBENTS), ("start", STARTS)):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        choices=_choices)
-for _name in ("final_candidates", "final_samples", "n_calls_per_dim"):
+for _name in ("final_candidates", "n_calls_per_dim"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
-                                                       check=_at_least(0))
+                                                       check=_between(0, MAX_CALLS))
+SECTIONS["optimizer"]["final_samples"] = dataclasses.replace(
+    SECTIONS["optimizer"]["final_samples"], check=_at_least(0))
 SECTIONS["controller"]["kind"] = dataclasses.replace(
     SECTIONS["controller"]["kind"], choices=("olc", "olfc"))
 SECTIONS["controller"]["horizon"] = dataclasses.replace(
@@ -289,6 +331,23 @@ SETTINGS_SECTIONS: dict[str, type] = {
     "sensor": SensorSettings,
     "filter": FilterSettings,
 }
+#: Checks of the settings sections beyond the ranges their dataclasses enforce: bounds of what
+#: can run at all.
+SETTINGS_CHECKS: dict[str, dict[str, Callable[[Any], str | None]]] = {
+    "filter": {"iterations": _between(1, MAX_ITERATIONS)},
+    # (A value <= 0 is left to the dataclass, which says it must be > 0.)
+    "sensor": {name: (lambda v, name=name: None if v <= 0 or v >= MIN_SENSOR_STD[name] else
+                      f"must be >= {MIN_SENSOR_STD[name]:g} ({SENSOR_FLOOR_WHY})")
+               for name in ("range_noise_fraction", "bearing_std")},
+}
+
+
+def _settings_keys(sub: str) -> dict[str, Key]:
+    """The keys of ``[scenario.SUB]``: the dataclass's fields, with the checks above."""
+    keys = _from_dataclass(SETTINGS_SECTIONS[sub])
+    for name, check in SETTINGS_CHECKS.get(sub, {}).items():
+        keys[name] = dataclasses.replace(keys[name], check=check)
+    return keys
 
 TOP_LEVEL: dict[str, Key] = {
     "name": Key("run", "str", "a name for the run (the directory runs/NAME)",
@@ -296,7 +355,7 @@ TOP_LEVEL: dict[str, Key] = {
     "seed": Key(0, "int", "the run seed: every random stream is derived from it",
                 check=_at_least(0)),
     "trials": Key(1, "int", "independent trials (random maps are drawn per trial)",
-                  check=_at_least(1)),
+                  check=_between(1, MAX_TRIALS)),
 }
 
 SCHEMA_DOC = "see README.md, section 'Configs'"
@@ -668,11 +727,44 @@ _GEOMETRY: dict[str, Callable[[str, Any], Any]] = {
 }
 
 
-def _resolve_map(scenario: dict[str, Any]) -> None:
-    """Read ``landmarks_file`` into the scenario's keys and check the world (``map`` kind)."""
-    from sims.maps import read_map
-    from sims.world import from_map
+@dataclass
+class _MapOrigins:
+    """Where each part of a map came from, so that a message names the key (or file line) the
+    user wrote: ``scenario.landmarks[3]``, or ``scenario.landmarks_file: FILE: line 5``."""
 
+    file: str = ""
+    landmarks: list[str] = dataclasses.field(default_factory=list)
+    walls: list[str] = dataclasses.field(default_factory=list)
+    start: str = "scenario.start"
+    goal: str = "scenario.goal"
+    stds: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def all_landmarks(self) -> str:
+        return f"scenario.landmarks_file: {self.file}" if self.file else "scenario.landmarks"
+
+
+def _check_file_values(where: str, values: Any, what: str, check: Callable[[float], bool],
+                       expected: str) -> None:
+    for name, v in zip(("x", "y", "heading"), values, strict=False):
+        if not check(float(v)):
+            raise ConfigError(f"{where}: {what}{name} must {expected}, got {v!r}")
+
+
+def _resolve_map(scenario: dict[str, Any]) -> _MapOrigins:
+    """Read ``landmarks_file`` into the scenario's keys (``map`` kind); say where each part is.
+
+    The world itself is checked by :func:`_check_map`, once the other sections are resolved:
+    its size first, since the dense prior of thousands of landmarks takes gigabytes.
+    """
+    from sims.maps import read_map
+
+    inline = _MapOrigins(
+        landmarks=[f"scenario.landmarks[{i}]" for i in range(len(scenario["landmarks"]))],
+        walls=[f"scenario.walls[{i}]" for i in range(len(scenario["walls"]))],
+        stds=[f"scenario.landmark_prior_stds[{i}]"
+              for i in range(len(scenario["landmark_prior_stds"]))],
+    )
     source = scenario["landmarks_file"]
     if source:
         if scenario["landmarks"]:
@@ -681,13 +773,33 @@ def _resolve_map(scenario: dict[str, Any]) -> None:
             data = read_map(source)
         except ValueError as err:
             raise ConfigError(f"scenario.landmarks_file: {err}") from None
+        at = f"scenario.landmarks_file: {source}"
+        inline.file = source
+        inline.landmarks = [f"{at}: {o}" for o in data.landmark_origins]
+        within = (lambda v: abs(v) <= MAX_LENGTH)  # noqa: E731
+        span = f"lie within +-{MAX_LENGTH:g}"
+        for where, point in zip(inline.landmarks, data.landmarks.tolist(), strict=True):
+            _check_file_values(where, point, "", within, span)
         scenario["landmarks"] = data.landmarks.tolist()
         if data.prior_stds is not None and not scenario["landmark_prior_stds"]:
+            inline.stds = list(inline.landmarks)
+            for where, std in zip(inline.stds, data.prior_stds.tolist(), strict=True):
+                if _std(std):
+                    raise ConfigError(f"{where}: prior_std {_std(std)}, got {std!r}")
             scenario["landmark_prior_stds"] = data.prior_stds.tolist()
+        file_walls = [f"{at}: {o}" for o in data.wall_origins]
+        for where, polygon in zip(file_walls, data.walls, strict=True):
+            for corner in polygon.tolist():
+                _check_file_values(where, corner, "a corner's ", within, span)
+        inline.walls += file_walls
         scenario["walls"] = scenario["walls"] + [p.tolist() for p in data.walls]
         if not scenario["start"] and data.start is not None:
+            inline.start = f"{at}: {data.start_origin}"
+            _check_file_values(inline.start, data.start.tolist(), "the start's ", within, span)
             scenario["start"] = data.start.tolist()
         if not scenario["goal"] and data.goal is not None:
+            inline.goal = f"{at}: {data.goal_origin}"
+            _check_file_values(inline.goal, data.goal.tolist(), "the goal's ", within, span)
             scenario["goal"] = data.goal.tolist()
         scenario["landmarks_file"] = ""
     if not scenario["landmarks"]:
@@ -699,17 +811,51 @@ def _resolve_map(scenario: dict[str, Any]) -> None:
     if stds and len(stds) != len(scenario["landmarks"]):
         raise ConfigError(f"scenario.landmark_prior_stds: expected one per landmark "
                           f"({len(scenario['landmarks'])}), got {len(stds)}")
+    return inline
+
+
+def _farthest(scenario: Mapping[str, Any], origins: _MapOrigins) -> str:
+    """The map's point farthest from the start, as the key (or file line) that gives it."""
+    x0, y0 = scenario["start"][:2]
+    candidates = [(p, w) for p, w in zip(scenario["landmarks"], origins.landmarks, strict=True)]
+    candidates += [(c, w) for poly, w in zip(scenario["walls"], origins.walls, strict=True)
+                   for c in poly]
+    if scenario["goal"]:
+        candidates.append((scenario["goal"], origins.goal))
+    point, where = max(candidates, key=lambda c: math.hypot(c[0][0] - x0, c[0][1] - y0))
+    far = math.hypot(point[0] - x0, point[1] - y0)
+    return f"{where} ({far:.3g} m from the start, it widens the policy's box)"
+
+
+def _check_map(resolved: dict[str, Any], origins: _MapOrigins, box_given: bool) -> None:
+    """Check a map's world: its size against the limits first, then by sims.world.from_map."""
+    from activepolicy.runs import limits
+    from sims.world import from_map
+
+    scenario = resolved["scenario"]
+    names = {"landmarks": f"{origins.all_landmarks} ({len(scenario['landmarks'])} landmarks)"}
+    if not box_given and resolved["policy"]["kind"] == "fixed_endpoints":
+        names["box"] = _farthest(scenario, origins)
+    limits.check(_typed(resolved), names=names)
+    stds = scenario["landmark_prior_stds"]
     try:
         from_map(scenario["landmarks"], scenario["start"], scenario["goal"] or None,
-                 walls=scenario["walls"], landmark_prior_stds=stds or None)
+                 walls=scenario["walls"], landmark_prior_stds=stds or None,
+                 landmark_prior_std=scenario["landmark_prior_std"],
+                 robot_position_std=scenario["robot_position_std"],
+                 robot_heading_std=scenario["robot_heading_std"])
     except ValueError as err:
         message = str(err)
-        key = next((k for k in ("start", "goal", "landmark_prior_stds") if message.startswith(k)),
-                   "walls")
         match = re.match(r"wall (\d+) (.*)", message)
-        if match:
-            raise ConfigError(f"scenario.walls[{match[1]}]: {match[2]}") from None
-        raise ConfigError(f"scenario.{key}: {message}") from None
+        if match and int(match[1]) < len(origins.walls):
+            raise ConfigError(f"{origins.walls[int(match[1])]}: {match[2]}") from None
+        match = re.match(r"landmark_prior_stds\[(\d+)\] (.*)", message)
+        if match and int(match[1]) < len(origins.stds):
+            raise ConfigError(f"{origins.stds[int(match[1])]}: prior std {match[2]}") from None
+        for part in ("start", "goal"):
+            if message.startswith(f"{part} "):
+                raise ConfigError(f"{getattr(origins, part)}: {message}") from None
+        raise ConfigError(f"{origins.all_landmarks}: {message}") from None
 
 
 def _map_box(scenario: Mapping[str, Any]) -> list[list[float]]:
@@ -765,6 +911,9 @@ def _check_settings(path: str, cls: type, values: Mapping[str, Any]) -> None:
         for name in values:
             if message.startswith(f"{name} "):  # "n_calls must be ..." -> "...n_calls: must be"
                 raise ConfigError(f"{path}.{name}: {message[len(name) + 1:]}") from None
+            if message.startswith(f"{cls.__name__}.{name} "):  # "SensorSettings.p_detect must"
+                raise ConfigError(f"{path}.{name}: {message[len(cls.__name__) + len(name) + 2:]}"
+                                  ) from None
             if f".{name} " in message:
                 raise ConfigError(f"{path}.{name}: {message}") from None
         raise ConfigError(f"{path}: {message}") from None
@@ -808,12 +957,19 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
                        subtables=tuple(SETTINGS_SECTIONS))
     for sub, cls in SETTINGS_SECTIONS.items():
         values = _resolve_table(f"scenario.{sub}", scenario_raw.get(sub, {}),
-                                _from_dataclass(cls))
+                                _settings_keys(sub))
         _check_settings(f"scenario.{sub}", cls, values)
         scenario[sub] = values
+    scale = scenario["filter"]["sensor_noise_scale"]
+    for name, floor in MIN_SENSOR_STD.items():
+        assumed = scale * scenario["sensor"][name]
+        if assumed < floor:
+            raise ConfigError(
+                f"scenario.filter.sensor_noise_scale: the filter's {name} (sensor_noise_scale * "
+                f"sensor.{name} = {assumed:.3g}) must be >= {floor:g} ({SENSOR_FLOOR_WHY}), "
+                f"got sensor_noise_scale = {scale:g}")
     resolved["scenario"] = scenario
-    if scenario["kind"] == "map":
-        _resolve_map(scenario)
+    origins = _resolve_map(scenario) if scenario["kind"] == "map" else None
     has_goal = scenario["kind"] == "fixed_horizon" or bool(scenario.get("goal"))
 
     policy_raw = raw.get("policy", {})
@@ -840,6 +996,8 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
         resolved[name] = _resolve_table(name, raw.get(name, {}), keys)
     for name, cls in (("optimizer", OptimizerSettings), ("controller", ControllerSettings)):
         _check_settings(name, cls, resolved[name])
+    if origins is not None:
+        _check_map(resolved, origins, box_given="box" in policy_raw)
     return resolved
 
 
@@ -920,16 +1078,17 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     ConfigError
-        If the file is missing, a directory, unreadable, not UTF-8, or not valid TOML.
+        If the file is missing, a directory, not a regular file (a FIFO, a device), larger
+        than :data:`MAX_CONFIG_BYTES`, unreadable, not UTF-8, or not valid TOML.
     """
+    from sims.maps import MapFileError, read_limited
+
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a config file") from None
-    except (OSError, UnicodeDecodeError) as err:
+        text = read_limited(path, "config file", MAX_CONFIG_BYTES).decode("utf-8")
+    except MapFileError as err:
+        raise ConfigError(str(err)) from None
+    except UnicodeDecodeError as err:
         raise ConfigError(f"{path}: cannot read the config file ({err})") from None
     if text.startswith("\ufeff"):
         raise ConfigError(f"{path}: starts with a UTF-8 byte-order mark (BOM), which TOML does "

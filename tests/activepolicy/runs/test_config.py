@@ -461,3 +461,132 @@ def test_a_byte_order_mark_is_named(tmp_path):
     path.write_bytes(b"\xef\xbb\xbfname = 'x'\n")
     with pytest.raises(ConfigError, match=r"byte-order mark \(BOM\)"):
         read_toml(path)
+
+
+# --------------------------------------------------------------------------------------------
+# Careless inputs: every one a one-line error naming the key, before anything runs
+# --------------------------------------------------------------------------------------------
+def _checked(raw, lim=None):
+    from activepolicy.runs import limits
+
+    return limits.check(config.resolve(raw), lim or limits.Limits())
+
+
+CARELESS = [
+    # Sizes that passed validation and then hung, or died far into the run.
+    (_set("trials", 10**8), "trials: must be <= 10000", "got 100000000"),
+    (_set("trials", 2**63 - 1), "trials: must be <= 10000", ""),
+    (_set("optimizer.n_calls", 30000), "optimizer.n_calls: must be <= 1000", "30000"),
+    (_set("optimizer.n_calls_per_dim", 10**9), "optimizer.n_calls_per_dim: must be <= 1000",
+     ""),
+    (_set("optimizer.n_calls_per_dim", 200), "optimizer.n_calls_per_dim: ",
+     "6-parameter plan is 1200, more than the 1000"),
+    (_set("optimizer.n_init", 10**6), "optimizer.n_init: must be <= 1000", ""),
+    (_set("optimizer.q", 10**6), "optimizer.q: must be <= 1000", ""),
+    (_set("optimizer.final_candidates", 10**6), "optimizer.final_candidates: must be <= 1000", ""),
+    (_set("scenario.filter.iterations", 10**6), "scenario.filter.iterations: must be <= 100",
+     "1000000"),
+    (_set("policy.n_waypoints", 10**6), "policy.n_waypoints: must be <= 100", ""),
+    (_set("policy.n_waypoints", 100), "policy.n_waypoints: a journey may take", ""),
+    # Sensor noise so small that the real drive's covariance lost positive definiteness.
+    (_set("scenario.sensor.range_noise_fraction", 1e-9),
+     "scenario.sensor.range_noise_fraction: must be >= 1e-06", "got 1e-09"),
+    (_set("scenario.sensor.bearing_std", 1e-300), "scenario.sensor.bearing_std: must be >= 1e-06",
+     "positive definiteness"),
+    (_set("scenario.filter.sensor_noise_scale", 1e-9), "scenario.filter.sensor_noise_scale: "
+     "the filter's range_noise_fraction (sensor_noise_scale * sensor.range_noise_fraction = "
+     "2e-10) must be >= 1e-06", ""),
+    # The key with the most journeys is named, not cost.n_samples.
+    (_set("cost.validation_samples", 10**9), "cost.validation_samples: one evaluation",
+     "1000000000 journeys"),
+    (_set("optimizer.final_samples", 10**9), "optimizer.final_samples: one evaluation", ""),
+    (_set("cost.n_samples", 10**9), "cost.n_samples: one evaluation", ""),
+    # Wrong types, empty values, unicode, bools where ints are meant.
+    (_set("trials", True), "trials: expected an integer", "True (a boolean)"),
+    (_set("seed", 1.0), "seed: expected an integer", "1.0"),
+    (_set("seed", 2**64), "seed: expected a 64-bit integer", ""),
+    (_set("name", ""), "name: must be one path component", ""),
+    (_set("name", "Ω/x"), "name: must be one path component", "'Ω/x'"),
+    (_set("name", "."), "name: must be one path component", ""),
+    (_set("cost.measure", ""), "cost.measure: expected one of", "''"),
+    (_set("cost.kind", ""), "cost.kind: expected one of", "''"),
+    (_set("cost.kind", "ＡＭＳＥ"), "cost.kind: expected one of", ""),
+    (_set("cost.n_samples", []), "cost.n_samples: expected an integer", "[] (a list)"),
+    (_set("cost.discount", math.nan), "cost.discount: expected a finite number", "nan"),
+    (_set("cost.time_weight", -math.inf), "cost.time_weight: expected a finite number", "-inf"),
+    (_set("cost.clearance", -1.0), "cost.clearance: must be >= 0", "-1.0"),
+    (_set("controller.total_steps", False), "controller.total_steps: expected an integer", ""),
+    (_set("controller.total_steps", 10**15), "controller.total_steps: one trial's record", ""),
+    (_set("scenario.sensor.max_range", "7"), "scenario.sensor.max_range: expected a number", ""),
+    (_set("scenario.sensor.p_detect", 0.0), "scenario.sensor.p_detect: must be > 0", ""),
+    (_set("scenario.robot.omega_max", 1e-300), "policy.box: a journey may take", ""),
+    (_set("scenario.robot.v_max", 1e-300), "policy.box: a journey may take", ""),
+    (_set("scenario.robot.dt", 1e-300), "policy.box: a journey may take", ""),
+    (_set("scenario.landmark_prior_std", 1e-300), "scenario.landmark_prior_std: must lie in",
+     "1e-300"),
+    (_set("scenario.robot_heading_std", 1e300), "scenario.robot_heading_std: must lie in", ""),
+    (_set("scenario.filter", []), "scenario.filter: expected a table", "[] (a list)"),
+    (_set("cost", ""), "cost: expected a table", "''"),
+    (_set("policy.box", []), "policy.box: expected [[x_min, x_max], [y_min, y_max]]", ""),
+    (_set("policy.box", [[0, 1e300], [0, 1]]), "policy.box: each row", ""),
+]
+
+
+@pytest.mark.parametrize("mutate, start, detail", CARELESS,
+                         ids=[f"{c[1].split(':')[0]}-{i}" for i, c in enumerate(CARELESS)])
+def test_careless_values_are_refused_naming_the_key(mutate, start, detail):
+    raw = quickstart()
+    mutate(raw)
+    with pytest.raises(ConfigError) as info:
+        _checked(raw)
+    message = str(info.value)
+    assert message.startswith(start), message
+    assert detail in message, message
+    assert "\n" not in message and len(message) < 400, message
+
+
+def test_the_bounds_of_sizes_are_reachable():
+    # The largest values allowed resolve: the bounds refuse only what cannot run.
+    raw = quickstart()
+    raw["trials"] = config.MAX_TRIALS
+    raw["optimizer"] = {"n_calls": config.MAX_CALLS, "n_init": 10}
+    raw["scenario"]["filter"] = {"iterations": config.MAX_ITERATIONS}
+    cfg = config.resolve(raw)
+    assert (cfg.trials, cfg.optimizer.n_calls) == (config.MAX_TRIALS, config.MAX_CALLS)
+    assert cfg.scenario.filter.iterations == config.MAX_ITERATIONS
+
+
+def test_the_gaussian_process_memory_is_checked():
+    from activepolicy.runs import limits
+
+    raw = {"optimizer": {"n_calls": 1000, "n_init": 10}, "cost": {"n_samples": 1}}
+    tight = limits.Limits(max_memory_gb=0.05)
+    with pytest.raises(ConfigError, match=r"^optimizer\.n_calls: the Gaussian process of 1000 "
+                       r"evaluations in 6 dimensions would need about 0\.1\d+ GiB"):
+        _checked(raw, tight)
+    # Random search fits no GP.
+    _checked({**raw, "optimizer": {**raw["optimizer"], "method": "random"}}, tight)
+
+
+@pytest.mark.parametrize("content, problem", [
+    ("fifo", "not a regular file (a FIFO, a socket or a device); the config file must be a "
+     "file"),
+    ("zero", "not a regular file (a FIFO, a socket or a device); the config file must be a "
+     "file"),
+    ("big", "larger than 0.000954 MiB, the most a config file may hold"),
+])
+def test_config_paths_that_would_hang_or_exhaust_memory(tmp_path, monkeypatch, content,
+                                                        problem):
+    import os
+
+    path = tmp_path / "c.toml"
+    if content == "fifo":
+        os.mkfifo(path)
+    elif content == "zero":
+        path.symlink_to("/dev/zero")
+    else:
+        monkeypatch.setattr(config, "MAX_CONFIG_BYTES", 1000)
+        path.write_text("# " + "x" * 2000 + "\n")
+    with pytest.raises(ConfigError) as info:
+        read_toml(path)
+    assert str(info.value) == f"{path}: {problem}"

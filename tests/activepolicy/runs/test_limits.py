@@ -11,7 +11,9 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 import tomli_w
 from hypothesis import HealthCheck, given, settings
@@ -53,7 +55,8 @@ def test_the_limits_are_configurable():
     quickstart = {"cost": {"n_samples": 30, "validation_samples": 100}}
     assert _checked(quickstart).evaluation_gb < limits.MAX_MEMORY_GB
     tight = limits.Limits.from_env({"ACTIVEPOLICY_MAX_MEMORY_GB": "0.001"})
-    with pytest.raises(ConfigError, match="cost.n_samples: .* 0.001 GiB"):
+    # The most journeys are validation_samples': that is the key named.
+    with pytest.raises(ConfigError, match="cost.validation_samples: .* 0.001 GiB"):
         _checked(quickstart, tight)
     loose = limits.Limits.from_env({"ACTIVEPOLICY_MAX_STEPS": "1000000000"})
     assert _checked({"cost": {"max_steps": 10**5, "n_samples": 1}}, loose).steps == 10**5
@@ -71,6 +74,28 @@ def test_a_billion_samples_is_refused_by_the_command_at_once(tmp_path):
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("activepolicy: error: cost.n_samples: ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.toml"]
+
+
+def test_the_real_drive_completes_at_the_floor_of_the_sensor_noise():
+    # Below the floor (1e-9) the quick start planned, then its real drive failed: the robot's
+    # covariance lost positive definiteness. At the floor the whole run completes.
+    from activepolicy.runs import experiment
+
+    floor = config.MIN_SENSOR_STD
+    raw = tomllib.loads((Path(__file__).parents[3] / "configs" / "quickstart.toml")
+                        .read_text(encoding="utf-8"))
+    raw["scenario"]["sensor"] = dict(floor)
+    raw["optimizer"].update(n_calls=6, n_init=4, final_candidates=0)
+    raw["cost"].update(n_samples=4, validation_samples=0)
+    raw["output"] = {"figures": False, "replay": False}
+    result = experiment.run(config.resolve(raw))
+    (trial,) = result.trials
+    assert trial.true_states.shape[0] > 100  # the approaching drive, well past the failure
+    assert np.all(np.isfinite(trial.covariances[-1]))
+    np.linalg.cholesky(trial.covariances[-1])
+    below = {k: v / 1000 for k, v in floor.items()}
+    with pytest.raises(ConfigError, match=r"^scenario\.sensor\.range_noise_fraction: must be >= "):
+        config.resolve({**raw, "scenario": {**raw["scenario"], "sensor": below}})
 
 
 # ----------------------------------------------------------------------------------------------
