@@ -149,3 +149,114 @@ def test_the_office_config_resolves_with_the_map_inline():
     assert cfg.scenario.kind == "map" and len(cfg.scenario.landmarks) == 12
     assert len(cfg.scenario.walls) == 8 and cfg.policy.kind == "fixed_endpoints"
     assert "office.json" not in dumps(cfg)
+
+
+# ----------------------------------------------------------------------------------------------
+# A message names what the user wrote: the file and its line, or the inline key
+# ----------------------------------------------------------------------------------------------
+def _file_map(tmp_path, name, text, **scenario):
+    path = tmp_path / name
+    path.write_text(text)
+    return _map(landmarks=[], landmarks_file=str(path), walls=[], **scenario), path
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("m.csv", "x,y,prior_std\n1,2,0.5\n3,4,1e-300\n",
+     r"m.csv: line 3: prior_std must lie in \[1e-09, 1e\+06\], got 1e-300$"),
+    ("m.csv", "x,y,prior_std\n1,2,1e300\n", r"m.csv: line 2: prior_std must lie in"),
+    ("m.csv", "x,y\n1,2\n1e300,4\n", r"m.csv: line 3: x must lie within \+-1e\+06, got 1e\+300"),
+    ("m.json", json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]}},
+        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [
+            [[1e7, 0], [1e7 + 1, 0], [1e7, 1]]]}}]}),
+     r"m.json: feature 1: a corner's x must lie within \+-1e\+06"),
+    ("m.json", json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]}},
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [0, 0]},
+         "properties": {"role": "start", "heading": 1e300}}]}),
+     r"m.json: feature 1: the start's heading must lie within"),
+    ("m.json", json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]}},
+        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [SQUARE]}},
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [2.5, 2.5]},
+         "properties": {"role": "goal"}}]}),
+     r"m.json: feature 2: goal \[2.5, 2.5\] lies inside a wall"),
+])
+def test_a_map_file_problem_names_the_file_and_line(tmp_path, name, text, message):
+    # The file's own start and goal are used when the config gives none.
+    raw, path = _file_map(tmp_path, name, text, goal=[],
+                          start=[] if '"start"' in text else [0.0, 0.0, 0.0])
+    with pytest.raises(ConfigError) as info:
+        config.resolve(raw)
+    text = str(info.value)
+    assert text.startswith(f"scenario.landmarks_file: {path}: "), text
+    assert re_search(message, text) and "\n" not in text, text
+
+
+def re_search(pattern, text):
+    import re
+
+    return re.search(pattern, text) is not None
+
+
+def test_a_start_inside_a_file_wall_names_the_inline_start(tmp_path):
+    raw, _ = _file_map(tmp_path, "m.json", json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "Point", "coordinates": [1, 1]}},
+        {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [SQUARE]}}]}),
+        start=[2.5, 2.5, 0.0])
+    with pytest.raises(ConfigError, match=r"^scenario.start: start \[2.5, 2.5\] lies inside"):
+        config.resolve(raw)
+
+
+def test_a_far_landmark_is_named_not_the_box_it_widened(tmp_path):
+    far = _map(landmarks=[[1.0, 4.0], [9e5, 3.0]])
+    with pytest.raises(ConfigError) as info:
+        config.resolve(far)
+    message = str(info.value)
+    assert message.startswith("scenario.landmarks[1] (9e+05 m from the start, it widens the "
+                              "policy's box): a journey may take about"), message
+    raw, path = _file_map(tmp_path, "far.csv", "x,y\n1,4\n\n-8e5,0\n")
+    with pytest.raises(ConfigError, match=rf"^scenario.landmarks_file: {path}: line 4 \(8e\+05 m"
+                       r" from the start, it widens the policy's box\): a journey may take"):
+        config.resolve(raw)
+    # A box the user gives is the key to name.
+    with pytest.raises(ConfigError, match=r"^policy.box: a journey may take"):
+        config.resolve({**far, "policy": {"box": [[-1e6, 1e6], [-10, 10]]}})
+    # ... and the box the user gives keeps the far landmark out of the way-points' reach.
+    assert config.resolve({**far, "policy": {"box": [[-2, 8], [-2, 5]]}}).policy.box[0] == \
+        (-2.0, 8.0)
+
+
+def test_a_map_of_too_many_landmarks_is_refused_before_its_prior_is_built(tmp_path,
+                                                                         monkeypatch):
+    import sims.world
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the dense prior was built")
+
+    monkeypatch.setattr(sims.world, "from_map", refuse)
+    rows = "\n".join(f"{i % 200},{i // 200}" for i in range(20_000))
+    raw, path = _file_map(tmp_path, "big.csv", "x,y\n" + rows + "\n")
+    with pytest.raises(ConfigError) as info:
+        config.resolve(raw)
+    message = str(info.value)
+    assert message.startswith(f"scenario.landmarks_file: {path} (20000 landmarks): one "), message
+    assert "ACTIVEPOLICY_MAX_MEMORY_GB" in message and "\n" not in message
+    # Inline, the key is the landmarks'.
+    inline = _map(landmarks=[[i % 200, i // 200] for i in range(20_000)])
+    with pytest.raises(ConfigError, match=r"^scenario.landmarks \(20000 landmarks\): one "):
+        config.resolve(inline)
+
+
+def test_a_moderate_map_that_fits_names_the_key_of_the_journeys(monkeypatch):
+    from activepolicy.runs import limits
+
+    # 500 landmarks fit one journey, not 10^4 of them: the samples are named, not the map.
+    monkeypatch.setenv("ACTIVEPOLICY_MAX_MEMORY_GB", "4")
+    raw = _map(landmarks=[[i % 25, i // 25] for i in range(500)])
+    raw["cost"] = {"n_samples": 4, "validation_samples": 10_000}
+    with pytest.raises(ConfigError, match=r"^cost.validation_samples: one evaluation \(10000 "
+                       r"journeys of up to \d+ steps, 500 landmarks\)"):
+        config.resolve(raw)
+    raw["cost"] = {"n_samples": 4}
+    limits.check(config.resolve(raw))
