@@ -206,7 +206,8 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     from activepolicy.views import reference
 
     runs_reference.run_reference(args.out, trials=args.trials, jobs=args.jobs,
-                                 config_dir=args.configs, progress="auto", force=args.force)
+                                 config_dir=args.configs, progress="auto", force=args.force,
+                                 dim=args.dim)
     try:
         drawn = reference.draw_reference(args.out, dim=args.dim)
     except records.RecordsError:

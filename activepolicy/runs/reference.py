@@ -74,7 +74,7 @@ def run_reference(out: str | Path,
                   configs: Mapping[str, RunConfig | Mapping[str, Any] | str | Path] | None = None,
                   trials: int | None = None, jobs: int = 1,
                   config_dir: str | Path = "configs", progress: bool | str = False,
-                  force: bool = False) -> dict[str, Path]:
+                  force: bool = False, dim: int | None = None) -> dict[str, Path]:
     """Run (or resume) the four runs of the reference's figures into ``out/NAME``.
 
     Parameters
@@ -96,6 +96,9 @@ def run_reference(out: str | Path,
         Passed to :func:`activepolicy.runs.experiment.run`.
     force : bool
         Replace results of other configs in the run directories (say, another trial count).
+    dim : int, optional
+        The parameter Fig. 6's GP slice will be drawn along: checked against the fixed-horizon
+        run's policy before anything runs.
 
     Returns
     -------
@@ -126,6 +129,12 @@ def run_reference(out: str | Path,
         else:
             count = None if name in configs else DEFAULT_TRIALS[name]
         resolved[name] = _resolved(source, count, name)
+    if dim is not None:
+        d = theta_bounds(resolved[FIXED_HORIZON]).shape[0]
+        if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or not 0 <= dim < d:
+            raise config_module.ConfigError(
+                f"dim must be in [0, {d}) for this policy (the {FIXED_HORIZON!r} run's), got "
+                f"{dim!r}")
     seeds = {resolved[name].seed for name in EXPLORATION}
     if len(seeds) != 1:
         raise ValueError(f"the exploration runs must share one seed to meet the same maps, got "

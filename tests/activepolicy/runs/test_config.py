@@ -590,3 +590,21 @@ def test_config_paths_that_would_hang_or_exhaust_memory(tmp_path, monkeypatch, c
     with pytest.raises(ConfigError) as info:
         read_toml(path)
     assert str(info.value) == f"{path}: {problem}"
+
+
+def test_figures_reference_refuses_a_dim_before_it_runs(tmp_path, monkeypatch, capsys):
+    from activepolicy import cli
+    from activepolicy.runs import experiment
+
+    def ran(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(experiment, "run", ran)
+    out = tmp_path / "out"
+    status = cli.main(["figures", "reference", str(out), "--configs",
+                       str(QUICKSTART.parent), "--dim", "99"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1, err
+    assert err[0] == ("activepolicy: error: dim must be in [0, 6) for this policy (the "
+                      "'fixed_horizon' run's), got 99")
+    assert not out.exists() or not any(out.iterdir())

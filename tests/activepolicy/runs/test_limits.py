@@ -76,6 +76,18 @@ def test_a_billion_samples_is_refused_by_the_command_at_once(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.toml"]
 
 
+def test_a_suite_of_too_many_trials_is_refused_at_once():
+    from activepolicy.runs import benchmark
+
+    raw = {"suite": {"name": "s", "trials": 10**11},
+           "scenarios": [{"name": "a", "cost": {"n_samples": 2}}],
+           "planners": [{"name": "p"}, {"name": "q", "baseline": True}]}
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match=r"trials: must be <= 10000, got 100000000000$"):
+        benchmark.resolve_suite(raw, base=".")
+    assert time.perf_counter() - start < 5.0
+
+
 def test_the_real_drive_completes_at_the_floor_of_the_sensor_noise():
     # Below the floor (1e-9) the quick start planned, then its real drive failed: the robot's
     # covariance lost positive definiteness. At the floor the whole run completes.
