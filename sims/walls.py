@@ -4,7 +4,7 @@ A world's walls are a tuple of simple polygons (a thin wall is a thin polygon). 
 works on their edges, an array of segments (W, 4) = [x1, y1, x2, y2]: a landmark is hidden when
 the segment from the sensor to it crosses an edge, and a journey stops where its step would
 cross one. The polygons are checked with shapely (at least three corners, finite, not
-self-intersecting, of non-zero area).
+self-intersecting, of non-zero area, no corner a boolean or beyond :data:`MAX_COORDINATE`).
 
 The two tests on the edges, :func:`segment_hits` (which edges a segment meets) and
 :func:`crossings` (whether it meets any), are vectorised numpy over any batch of segments against
@@ -17,6 +17,7 @@ the same rule, written with the same operations, one segment at a time.
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -26,23 +27,54 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["Walls", "NO_WALLS", "segment_hits", "crossings"]
 
 
+#: The largest absolute corner coordinate of a wall, m: the orientation predicates multiply
+#: coordinate differences, which must stay finite in double precision ((2e150)^2 < 1.8e308).
+MAX_COORDINATE = 1e150
+
+
+def _shown(value: object) -> str:
+    """A value for a one-line message, cut short (an array's repr spans lines)."""
+    if isinstance(value, np.ndarray):
+        text = np.array2string(value, separator=", ", threshold=12)
+    else:
+        text = reprlib.repr(value)
+    return " ".join(text.split())
+
+
+def _has_bool(corners: object) -> bool:
+    """Whether a corner holds a boolean (numpy would read True as 1.0)."""
+    if isinstance(corners, np.ndarray):
+        return corners.dtype.kind == "b"
+    if isinstance(corners, Iterable) and not isinstance(corners, str | bytes):
+        return any(isinstance(v, bool | np.bool_) or (
+            isinstance(v, Iterable) and not isinstance(v, str | bytes) and _has_bool(v))
+            for v in corners)
+    return False
+
+
 def _polygon(index: int, corners: ArrayLike) -> NDArray[np.float64]:
     """One polygon as a read-only (k, 2) array of its corners, or a ValueError naming it."""
     import shapely
 
+    message = f"wall {index} must be a list of [x, y] corners, got {_shown(corners)}"
     try:
         points = np.array(corners, dtype=float)
-    except (TypeError, ValueError):
-        message = f"wall {index} must be a list of [x, y] corners, got {corners!r}"
+    except (TypeError, ValueError, OverflowError):
         raise ValueError(message) from None
     if points.ndim != 2 or points.shape[1] != 2:
-        raise ValueError(f"wall {index} must be a list of [x, y] corners, got {corners!r}")
+        raise ValueError(message)
+    if _has_bool(corners):
+        raise ValueError(f"wall {index} has a corner that is a boolean, not a number: "
+                         f"{_shown(corners)}")
     if points.shape[0] >= 2 and np.array_equal(points[0], points[-1]):
         points = points[:-1]  # a closed ring repeats its first corner
     if points.shape[0] < 3:
         raise ValueError(f"wall {index} must have at least 3 corners, got {points.shape[0]}")
     if not np.all(np.isfinite(points)):
         raise ValueError(f"wall {index} has a corner that is not a finite number")
+    if np.max(np.abs(points)) > MAX_COORDINATE:
+        raise ValueError(f"wall {index} has a corner beyond +-{MAX_COORDINATE:g} m, where the "
+                         "segment tests would overflow")
     shape = shapely.Polygon(points)
     if not shape.is_valid:
         reason = shapely.is_valid_reason(shape)

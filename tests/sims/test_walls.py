@@ -238,3 +238,20 @@ def test_the_bound_runs_on_journeys_stopped_and_hidden_by_walls(backend):
             assert np.isfinite(report.value) and report.value > 0.0
             # The landmark never seen keeps its prior: the walled bound is the larger one.
             assert report.value > open_report.value
+
+
+@pytest.mark.parametrize("polygons, message", [
+    ([[[0, 0], [1, 0], [0, 10**400]]], r"^wall 0 must be a list of \[x, y\] corners"),
+    ([[[True, 0], [1, 0], [0, 1]]], r"^wall 0 has a corner that is a boolean, not a number"),
+    ([np.array([[0, 0], [1, 1], [0, 1]], dtype=bool)], r"^wall 0 has a corner that is a boolean"),
+    ([[[0, 0], [1e308, 0], [0, 1e308]]], r"^wall 0 has a corner beyond \+-1e\+150 m"),
+    ([np.zeros((3, 2, 2))], r"^wall 0 must be a list of \[x, y\] corners, got \[\[\[0\., 0\.\],"),
+    ([[[0, 0], [1, 0], [0, "a"]]], r"^wall 0 must be a list of \[x, y\] corners"),
+    ([[[0, 0], [1, 0], [0, 1]], "x"], r"^wall 1 must be a list of \[x, y\] corners, got 'x'"),
+    ([[[0, 0], [1, 0], [0, None]]], r"^wall 0 has a corner that is not a finite number"),
+    ([[[0, 0]] * 5000], r"^wall 0 is not a simple polygon \(Too few points"),
+])
+def test_careless_walls_are_one_line_errors(polygons, message):
+    with pytest.raises(ValueError, match=message) as info:
+        Walls.from_polygons(polygons)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 300, str(info.value)
