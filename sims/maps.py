@@ -113,9 +113,7 @@ def _number(where: str, name: str, value: Any) -> float:
 def _read_csv(path: Path, text: str) -> MapData:
     rows = csv.reader(text.splitlines())
     header: list[str] | None = None
-    landmarks: list[tuple[float, float]] = []
-    stds: list[float] = []
-    origins: list[str] = []
+    body: list[tuple[int, list[str]]] = []
     for line, row in enumerate(rows, start=1):
         if not any(cell.strip() for cell in row):
             continue
@@ -138,22 +136,34 @@ def _read_csv(path: Path, text: str) -> MapData:
         if len(row) != len(header):
             raise MapFileError(f"{path}: line {line}: expected {len(header)} cells "
                                f"({', '.join(header)}), got {len(row)}")
-        cells = dict(zip(header, (cell.strip() for cell in row), strict=True))
-        where = f"{path}: line {line}"
-        landmarks.append((_number(where, "x", cells["x"]), _number(where, "y", cells["y"])))
-        origins.append(f"line {line}")
-        if "prior_std" in cells:
-            std = _number(where, "prior_std", cells["prior_std"])
-            if std <= 0:
-                raise MapFileError(f"{where}: prior_std must be > 0, got {cells['prior_std']!r}")
-            stds.append(std)
+        body.append((line, row))
     if header is None:
         raise MapFileError(f"{path}: empty file; expected a header line 'x,y' or "
                            "'x,y,prior_std' and one landmark per line")
+    names = [c for c in ("x", "y", "prior_std") if c in header]
+    columns = [header.index(c) for c in names]
+    # The plain float() of every cell first (a million rows in seconds); only if one fails is
+    # each cell checked by _number, which names the first bad one with its line.
+    try:
+        values = np.array([[float(row[c]) for c in columns] for _, row in body],
+                          dtype=float).reshape(-1, len(columns))
+        ok = bool(np.all(np.isfinite(values)))
+    except (ValueError, OverflowError):
+        ok = False
+    if not ok:
+        for line, row in body:
+            for name, c in zip(names, columns, strict=True):
+                _number(f"{path}: line {line}", name, row[c].strip())
+    stds = values[:, 2] if "prior_std" in names else None
+    if stds is not None and np.any(stds <= 0):
+        i = int(np.flatnonzero(stds <= 0)[0])
+        line, row = body[i]
+        raise MapFileError(f"{path}: line {line}: prior_std must be > 0, got "
+                           f"{row[columns[2]].strip()!r}")
     return MapData(
-        landmarks=np.array(landmarks, dtype=float).reshape(-1, 2),
-        prior_stds=np.array(stds) if header is not None and "prior_std" in header else None,
-        landmark_origins=tuple(origins),
+        landmarks=np.array(values[:, :2]).reshape(-1, 2),
+        prior_stds=None if stds is None else np.array(stds),
+        landmark_origins=tuple(f"line {line}" for line, _ in body),
     )
 
 

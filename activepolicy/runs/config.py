@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 
 from activepolicy.planning import ControllerSettings, OptimizerSettings
@@ -105,6 +106,10 @@ MAX_CONFIG_BYTES = 64 * 2**20
 #: seconds, a range fraction of 1e-6 is 7 micrometres at 7 m.
 MIN_SENSOR_STD = {"range_noise_fraction": 1e-6, "bearing_std": 1e-6}
 SENSOR_FLOOR_WHY = "below it the filter's covariance loses positive definiteness"
+#: The largest odometry noise coefficient (``a_v``, ``b_v``, ``a_omega``, ``b_omega``) and
+#: filter noise scale: runs complete at 1e6 (measured on a short fixed-horizon run); at 1e300
+#: every evaluation failed, the variances overflowing.
+MAX_NOISE = 1e6
 #: The most trials a run may have: each trial is a file of the run directory and a line of its
 #: manifest, and each plans with a Monte Carlo search of minutes.
 MAX_TRIALS = 10_000
@@ -334,7 +339,10 @@ SETTINGS_SECTIONS: dict[str, type] = {
 #: Checks of the settings sections beyond the ranges their dataclasses enforce: bounds of what
 #: can run at all.
 SETTINGS_CHECKS: dict[str, dict[str, Callable[[Any], str | None]]] = {
-    "filter": {"iterations": _between(1, MAX_ITERATIONS)},
+    "filter": {"iterations": _between(1, MAX_ITERATIONS),
+               **{name: _at_most(MAX_NOISE) for name in ("sensor_noise_scale",
+                                                        "odometry_noise_scale")}},
+    "robot": {name: _at_most(MAX_NOISE) for name in ("a_v", "b_v", "a_omega", "b_omega")},
     # (A value <= 0 is left to the dataclass, which says it must be > 0.)
     "sensor": {name: (lambda v, name=name: None if v <= 0 or v >= MIN_SENSOR_STD[name] else
                       f"must be >= {MIN_SENSOR_STD[name]:g} ({SENSOR_FLOOR_WHY})")
@@ -775,17 +783,23 @@ def _resolve_map(scenario: dict[str, Any]) -> _MapOrigins:
             raise ConfigError(f"scenario.landmarks_file: {err}") from None
         at = f"scenario.landmarks_file: {source}"
         inline.file = source
+        _check_landmark_count(len(data.landmarks), f"{inline.all_landmarks} "
+                              f"({len(data.landmarks)} landmarks)")
         inline.landmarks = [f"{at}: {o}" for o in data.landmark_origins]
         within = (lambda v: abs(v) <= MAX_LENGTH)  # noqa: E731
         span = f"lie within +-{MAX_LENGTH:g}"
-        for where, point in zip(inline.landmarks, data.landmarks.tolist(), strict=True):
-            _check_file_values(where, point, "", within, span)
+        far = np.flatnonzero(np.any(np.abs(data.landmarks) > MAX_LENGTH, axis=1))
+        if far.size:
+            i = int(far[0])
+            _check_file_values(inline.landmarks[i], data.landmarks[i].tolist(), "", within, span)
         scenario["landmarks"] = data.landmarks.tolist()
         if data.prior_stds is not None and not scenario["landmark_prior_stds"]:
             inline.stds = list(inline.landmarks)
-            for where, std in zip(inline.stds, data.prior_stds.tolist(), strict=True):
-                if _std(std):
-                    raise ConfigError(f"{where}: prior_std {_std(std)}, got {std!r}")
+            low, high = STD_RANGE
+            bad = np.flatnonzero((data.prior_stds < low) | (data.prior_stds > high))
+            if bad.size:
+                std = float(data.prior_stds[bad[0]])
+                raise ConfigError(f"{inline.stds[bad[0]]}: prior_std {_std(std)}, got {std!r}")
             scenario["landmark_prior_stds"] = data.prior_stds.tolist()
         file_walls = [f"{at}: {o}" for o in data.wall_origins]
         for where, polygon in zip(file_walls, data.walls, strict=True):
@@ -802,6 +816,9 @@ def _resolve_map(scenario: dict[str, Any]) -> _MapOrigins:
             _check_file_values(inline.goal, data.goal.tolist(), "the goal's ", within, span)
             scenario["goal"] = data.goal.tolist()
         scenario["landmarks_file"] = ""
+    else:
+        _check_landmark_count(len(scenario["landmarks"]), f"{inline.all_landmarks} "
+                              f"({len(scenario['landmarks'])} landmarks)")
     if not scenario["landmarks"]:
         raise ConfigError("scenario.landmarks: a map needs at least one landmark (landmarks "
                           "or landmarks_file)")
@@ -812,6 +829,13 @@ def _resolve_map(scenario: dict[str, Any]) -> _MapOrigins:
         raise ConfigError(f"scenario.landmark_prior_stds: expected one per landmark "
                           f"({len(scenario['landmarks'])}), got {len(stds)}")
     return inline
+
+
+def _check_landmark_count(n_landmarks: int, key: str) -> None:
+    """Refuse a map too large for memory before anything is built from it."""
+    from activepolicy.runs import limits  # here: limits imports this module
+
+    limits.check_landmarks(n_landmarks, key)
 
 
 def _farthest(scenario: Mapping[str, Any], origins: _MapOrigins) -> str:
@@ -990,6 +1014,10 @@ def _resolve(raw: Mapping[str, Any]) -> dict[str, Any]:
         raise ConfigError("policy.kind: 'fixed_endpoints' needs a goal; use it with "
                           "scenario.kind = 'fixed_horizon', or a 'map' with a goal")
     resolved["cost"] = _kinded("cost", raw.get("cost", {}), COST_KINDS, "amse")
+    weights = [resolved["cost"][f"{w}_weight"] for w in ("position", "heading", "landmark")]
+    if not any(weights):
+        raise ConfigError("cost.position_weight: position_weight, heading_weight and "
+                          "landmark_weight must not all be 0 (the error would not count)")
     _check_scenario(scenario, policy, resolved["cost"])
 
     for name, keys in SECTIONS.items():

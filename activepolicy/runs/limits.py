@@ -12,7 +12,8 @@ plan's dimension), or whose Gaussian process would not fit in memory.
 The message names the key that makes the run too large: the landmarks when even one journey
 of one step would not fit, else the key of the most journeys (``cost.n_samples``,
 ``cost.validation_samples`` or ``optimizer.final_samples``) or the real run's steps
-(``controller.total_steps``). A map's config names its own keys (its file, its farthest
+(``controller.total_steps``, which may not exceed the steps of a journey either). A map's
+config names its own keys (its file, its farthest
 point) through the ``names`` of :func:`check`.
 """
 
@@ -33,7 +34,8 @@ from sims.limits import (
 )
 from sims.world import FIXED_HORIZON_LANDMARKS
 
-__all__ = ["MAX_MEMORY_GB", "MAX_STEPS", "Limits", "Estimate", "estimate", "check"]
+__all__ = ["MAX_MEMORY_GB", "MAX_STEPS", "Limits", "Estimate", "estimate", "check",
+           "check_landmarks"]
 
 #: Memory one evaluation (and one trial record) may need, GiB.
 MAX_MEMORY_GB = 4.0
@@ -178,18 +180,21 @@ def check(cfg: RunConfig, limits: Limits | None = None,
     """
     limits = Limits.from_env() if limits is None else limits
     names = dict(names or {})
+    n_landmarks = _n_landmarks(cfg)
+    check_landmarks(n_landmarks, names.get("landmarks", "scenario.landmarks"
+                                           if cfg.scenario.kind == "map"
+                                           else "scenario.n_landmarks"), limits)
     est = estimate(cfg)
     if est.steps > limits.max_steps:
         raise ConfigError(
             f"{_steps_key(cfg, names, limits)}: a journey may take about {est.steps:.3g} "
             f"steps, more than the limit of {limits.max_steps} (ACTIVEPOLICY_MAX_STEPS)"
         )
-    n_landmarks = _n_landmarks(cfg)
-    landmarks = names.get("landmarks", "scenario.landmarks" if cfg.scenario.kind == "map"
-                          else "scenario.n_landmarks")
-    limit = limits.max_memory_gb * _GIB
-    # The landmarks are to blame when one journey of one step would already not fit.
-    alone = max(evaluation_bytes(1, n_landmarks, 1.0), trial_bytes(n_landmarks, 1.0))
+    if cfg.controller.total_steps > limits.max_steps:
+        raise ConfigError(
+            f"controller.total_steps: the real robot's drive of {cfg.controller.total_steps} "
+            f"steps is longer than the limit of {limits.max_steps} steps of a journey "
+            "(ACTIVEPOLICY_MAX_STEPS)")
     steps = min(est.steps, MAX_STEPS)
     samples = max(cfg.cost.n_samples, cfg.cost.validation_samples,
                   cfg.optimizer.final_samples or 0)
@@ -198,14 +203,33 @@ def check(cfg: RunConfig, limits: Limits | None = None,
                           (est.trial_gb, f"one trial's record ({cfg.controller.total_steps} "
                            f"steps, {n_landmarks} landmarks)", "controller.total_steps")):
         if gb > limits.max_memory_gb:
-            if alone > limit:
-                key = landmarks
             raise ConfigError(
                 f"{key}: {what} would need about {gb:.3g} GiB of memory, more than the limit "
                 f"of {limits.max_memory_gb:g} GiB (ACTIVEPOLICY_MAX_MEMORY_GB)"
             )
     _check_budget(cfg, limits)
     return est
+
+
+def check_landmarks(n_landmarks: int, key: str, limits: Limits | None = None) -> None:
+    """Refuse more landmarks than one journey of one step can hold in memory.
+
+    Checked first, and by :mod:`activepolicy.runs.config` before a map's prior is built: the
+    filter is dense, so L landmarks need (3 + 2L)^2 numbers at every step of every journey.
+
+    Raises
+    ------
+    ConfigError
+        ``KEY: ...`` with the memory needed and the limit.
+    """
+    limits = Limits.from_env() if limits is None else limits
+    gb = max(evaluation_bytes(1, n_landmarks, 1.0), trial_bytes(n_landmarks, 1.0)) / _GIB
+    if gb > limits.max_memory_gb:
+        n = 3 + 2 * n_landmarks
+        raise ConfigError(
+            f"{key}: one journey of one step would need about {gb:.3g} GiB of memory for "
+            f"{n_landmarks} landmarks (the filter's dense {n} x {n} covariance), more than the "
+            f"limit of {limits.max_memory_gb:g} GiB (ACTIVEPOLICY_MAX_MEMORY_GB)")
 
 
 def _gp_bytes(n_points: int, dimension: int) -> float:

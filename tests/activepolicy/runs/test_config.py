@@ -496,6 +496,17 @@ CARELESS = [
     (_set("scenario.filter.sensor_noise_scale", 1e-9), "scenario.filter.sensor_noise_scale: "
      "the filter's range_noise_fraction (sensor_noise_scale * sensor.range_noise_fraction = "
      "2e-10) must be >= 1e-06", ""),
+    # Noise whose variances overflow: every evaluation failed.
+    (_set("scenario.robot.a_v", 1e300), "scenario.robot.a_v: must be <= 1000000", ""),
+    (_set("scenario.robot.b_omega", 1e300), "scenario.robot.b_omega: must be <= 1000000", ""),
+    (_set("scenario.filter.odometry_noise_scale", 1e300),
+     "scenario.filter.odometry_noise_scale: must be <= 1000000", ""),
+    (_set("scenario.filter.sensor_noise_scale", 1e300),
+     "scenario.filter.sensor_noise_scale: must be <= 1000000", ""),
+    # A cost that measures nothing was refused only when the run built it.
+    (lambda raw: raw["cost"].update(position_weight=0, landmark_weight=0),
+     "cost.position_weight: position_weight, heading_weight and landmark_weight must not all "
+     "be 0", ""),
     # The key with the most journeys is named, not cost.n_samples.
     (_set("cost.validation_samples", 10**9), "cost.validation_samples: one evaluation",
      "1000000000 journeys"),
@@ -516,7 +527,10 @@ CARELESS = [
     (_set("cost.time_weight", -math.inf), "cost.time_weight: expected a finite number", "-inf"),
     (_set("cost.clearance", -1.0), "cost.clearance: must be >= 0", "-1.0"),
     (_set("controller.total_steps", False), "controller.total_steps: expected an integer", ""),
-    (_set("controller.total_steps", 10**15), "controller.total_steps: one trial's record", ""),
+    (_set("controller.total_steps", 10**15), "controller.total_steps: the real robot's drive",
+     "ACTIVEPOLICY_MAX_STEPS"),
+    (_set("controller.total_steps", 10**6), "controller.total_steps: the real robot's drive of "
+     "1000000 steps is longer than the limit of 10000", ""),
     (_set("scenario.sensor.max_range", "7"), "scenario.sensor.max_range: expected a number", ""),
     (_set("scenario.sensor.p_detect", 0.0), "scenario.sensor.p_detect: must be > 0", ""),
     (_set("scenario.robot.omega_max", 1e-300), "policy.box: a journey may take", ""),
