@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from sims.maps import MapFileError, load_map, read_map
 from sims.world import from_map
@@ -272,3 +274,69 @@ def test_a_map_records_where_each_part_is(tmp_path):
     csv_path = tmp_path / "m.csv"
     csv_path.write_text("x,y\n\n1,2\n3,4\n")
     assert read_map(csv_path).landmark_origins == ("line 3", "line 4")
+
+
+# ----------------------------------------------------------------------------------------------
+# Fuzz: whatever a map file holds, it is read or refused with one line naming the file
+# ----------------------------------------------------------------------------------------------
+_numbers = st.one_of(st.integers(min_value=-10**30, max_value=10**30),
+                     st.floats(allow_nan=False, allow_infinity=False), st.sampled_from([
+                         0, -1, 1e-300, 1e300, 10**400]))
+_json_values = st.recursive(
+    st.one_of(st.none(), st.booleans(), _numbers, st.text(max_size=6),
+              st.sampled_from(["Point", "Polygon", "start", "goal", "landmark", "Feature",
+                               "FeatureCollection"])),
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.sampled_from(
+        ["type", "geometry", "coordinates", "properties", "role", "heading", "prior_std",
+         "features"]), inner, max_size=4)), max_leaves=12)
+
+
+@st.composite
+def _geojson(draw):
+    def feature():
+        kind = draw(st.sampled_from(["Point", "Polygon", "LineString", None]))
+        coordinates = draw(st.one_of(_json_values, st.lists(_numbers, min_size=2, max_size=3),
+                                     st.lists(st.lists(st.lists(_numbers, min_size=2,
+                                                                max_size=2), max_size=5),
+                                              max_size=2)))
+        props = draw(st.one_of(st.none(), st.dictionaries(st.sampled_from(
+            ["role", "heading", "prior_std"]), _json_values, max_size=3)))
+        return {"type": "Feature", "geometry": {"type": kind, "coordinates": coordinates},
+                "properties": props}
+
+    features = [feature() for _ in range(draw(st.integers(0, 4)))]
+    return draw(st.sampled_from([{"type": "FeatureCollection", "features": features},
+                                 features, draw(_json_values)]))
+
+
+def _one_line_or_read(path):
+    try:
+        data = read_map(path)
+    except MapFileError as err:
+        message = str(err)
+        assert message.startswith(str(path)) and "\n" not in message, message
+        assert len(message) < 600, message
+        return
+    assert data.landmarks.ndim == 2 and data.landmarks.shape[1] == 2
+    assert np.all(np.isfinite(data.landmarks))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(document=_geojson())
+def test_any_json_document_is_read_or_refused_on_one_line(tmp_path, document):
+    path = tmp_path / "fuzz.json"
+    path.write_text(json.dumps(document))
+    _one_line_or_read(path)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(text=st.lists(st.lists(st.one_of(
+    st.sampled_from(["x", "y", "prior_std", "X", " x ", "", "nan", "inf", "-1", "0", "1e999",
+                     "1_0", "true", '"1"', "Ω", "0x10"]),
+    _numbers.map(str), st.text(max_size=4)), max_size=4), max_size=6))
+def test_any_csv_text_is_read_or_refused_on_one_line(tmp_path, text):
+    path = tmp_path / "fuzz.csv"
+    path.write_text("\n".join(",".join(row) for row in text), encoding="utf-8")
+    _one_line_or_read(path)
