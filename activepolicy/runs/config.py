@@ -110,6 +110,7 @@ SENSOR_FLOOR_WHY = "below it the filter's covariance loses positive definiteness
 #: filter noise scale: runs complete at 1e6 (measured on a short fixed-horizon run); at 1e300
 #: every evaluation failed, the variances overflowing.
 MAX_NOISE = 1e6
+_NOISE_WHY = "beyond it the variances overflow"
 #: The most trials a run may have: each trial is a file of the run directory and a line of its
 #: manifest, and each plans with a Monte Carlo search of minutes.
 MAX_TRIALS = 10_000
@@ -124,18 +125,22 @@ MAX_WAYPOINTS = 100
 MAX_ITERATIONS = 100
 
 
-def _at_most(high: int) -> Callable[[Any], str | None]:
+def _at_most(high: float, why: str = "") -> Callable[[Any], str | None]:
     def check(value: Any) -> str | None:
-        return None if value <= high else f"must be <= {high}"
+        return None if value <= high else f"must be <= {high:g}" + (f" ({why})" if why else "")
 
     return check
 
 
-def _between(low: int, high: int) -> Callable[[Any], str | None]:
+def _between(low: int, high: int, why: str = "") -> Callable[[Any], str | None]:
     def check(value: Any) -> str | None:
-        return _at_least(low)(value) or _at_most(high)(value)
+        return _at_least(low)(value) or _at_most(high, why)(value)
 
     return check
+
+
+_CALLS_WHY = "the GP is refitted after every evaluation, in O(n^3) time"
+_WAYPOINTS_WHY = "a plan searches two parameters per way-point"
 
 
 def _std(value: Any) -> str | None:
@@ -256,12 +261,13 @@ MAP_BOX_MARGIN = 1.0
 POLICY_KINDS: dict[str, dict[str, Key]] = {
     "fixed_endpoints": {
         "n_waypoints": Key(3, "int", "free way-points between start and goal",
-                           check=_between(1, MAX_WAYPOINTS)),
+                           check=_between(1, MAX_WAYPOINTS, _WAYPOINTS_WHY)),
         "box": Key([list(row) for row in DEFAULT_BOX], "box",
                    "[[x_min, x_max], [y_min, y_max]] of the free way-points, m"),
     },
     "relative": {
-        "n_waypoints": Key(3, "int", "way-points per plan (K)", check=_between(1, MAX_WAYPOINTS)),
+        "n_waypoints": Key(3, "int", "way-points per plan (K)",
+                           check=_between(1, MAX_WAYPOINTS, _WAYPOINTS_WHY)),
         "max_distance": Key(10.0, "float", "largest distance between way-points, m",
                             check=_length),
         "min_distance": Key(1.0, "float", "smallest distance between way-points, m",
@@ -310,7 +316,7 @@ SECTIONS: dict[str, dict[str, Key]] = {
 }
 for _name in ("n_calls", "n_init", "q"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
-                                                       check=_between(1, MAX_CALLS))
+                                                       check=_between(1, MAX_CALLS, _CALLS_WHY))
 SECTIONS["optimizer"]["acquisition"] = dataclasses.replace(
     SECTIONS["optimizer"]["acquisition"], choices=ACQUISITIONS)
 SECTIONS["optimizer"]["choose"] = dataclasses.replace(
@@ -323,7 +329,7 @@ for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFO
                                                        choices=_choices)
 for _name in ("final_candidates", "n_calls_per_dim"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
-                                                       check=_between(0, MAX_CALLS))
+                                                       check=_between(0, MAX_CALLS, _CALLS_WHY))
 SECTIONS["optimizer"]["final_samples"] = dataclasses.replace(
     SECTIONS["optimizer"]["final_samples"], check=_at_least(0))
 SECTIONS["controller"]["kind"] = dataclasses.replace(
@@ -339,10 +345,12 @@ SETTINGS_SECTIONS: dict[str, type] = {
 #: Checks of the settings sections beyond the ranges their dataclasses enforce: bounds of what
 #: can run at all.
 SETTINGS_CHECKS: dict[str, dict[str, Callable[[Any], str | None]]] = {
-    "filter": {"iterations": _between(1, MAX_ITERATIONS),
-               **{name: _at_most(MAX_NOISE) for name in ("sensor_noise_scale",
-                                                        "odometry_noise_scale")}},
-    "robot": {name: _at_most(MAX_NOISE) for name in ("a_v", "b_v", "a_omega", "b_omega")},
+    "filter": {"iterations": _between(1, MAX_ITERATIONS, "the iterated EKF converges in a "
+                                      "handful"),
+               **{name: _at_most(MAX_NOISE, _NOISE_WHY) for name in ("sensor_noise_scale",
+                                                                    "odometry_noise_scale")}},
+    "robot": {name: _at_most(MAX_NOISE, _NOISE_WHY) for name in ("a_v", "b_v", "a_omega",
+                                                                 "b_omega")},
     # (A value <= 0 is left to the dataclass, which says it must be > 0.)
     "sensor": {name: (lambda v, name=name: None if v <= 0 or v >= MIN_SENSOR_STD[name] else
                       f"must be >= {MIN_SENSOR_STD[name]:g} ({SENSOR_FLOOR_WHY})")
@@ -363,7 +371,8 @@ TOP_LEVEL: dict[str, Key] = {
     "seed": Key(0, "int", "the run seed: every random stream is derived from it",
                 check=_at_least(0)),
     "trials": Key(1, "int", "independent trials (random maps are drawn per trial)",
-                  check=_between(1, MAX_TRIALS)),
+                  check=_between(1, MAX_TRIALS, "each is a file of the run and minutes of "
+                                 "planning")),
 }
 
 SCHEMA_DOC = "see README.md, section 'Configs'"

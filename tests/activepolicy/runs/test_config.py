@@ -476,7 +476,8 @@ CARELESS = [
     # Sizes that passed validation and then hung, or died far into the run.
     (_set("trials", 10**8), "trials: must be <= 10000", "got 100000000"),
     (_set("trials", 2**63 - 1), "trials: must be <= 10000", ""),
-    (_set("optimizer.n_calls", 30000), "optimizer.n_calls: must be <= 1000", "30000"),
+    (_set("optimizer.n_calls", 30000), "optimizer.n_calls: must be <= 1000 (the GP is "
+     "refitted after every evaluation, in O(n^3) time), got 30000", ""),
     (_set("optimizer.n_calls_per_dim", 10**9), "optimizer.n_calls_per_dim: must be <= 1000",
      ""),
     (_set("optimizer.n_calls_per_dim", 200), "optimizer.n_calls_per_dim: ",
@@ -497,12 +498,15 @@ CARELESS = [
      "the filter's range_noise_fraction (sensor_noise_scale * sensor.range_noise_fraction = "
      "2e-10) must be >= 1e-06", ""),
     # Noise whose variances overflow: every evaluation failed.
-    (_set("scenario.robot.a_v", 1e300), "scenario.robot.a_v: must be <= 1000000", ""),
-    (_set("scenario.robot.b_omega", 1e300), "scenario.robot.b_omega: must be <= 1000000", ""),
+    (_set("scenario.robot.a_v", 1e300), "scenario.robot.a_v: must be <= 1e+06",
+     "(beyond it the variances overflow)"),
+    (_set("scenario.robot.b_omega", 1e300), "scenario.robot.b_omega: must be <= 1e+06",
+     "(beyond it the variances overflow)"),
     (_set("scenario.filter.odometry_noise_scale", 1e300),
-     "scenario.filter.odometry_noise_scale: must be <= 1000000", ""),
+     "scenario.filter.odometry_noise_scale: must be <= 1e+06",
+     "(beyond it the variances overflow)"),
     (_set("scenario.filter.sensor_noise_scale", 1e300),
-     "scenario.filter.sensor_noise_scale: must be <= 1000000", ""),
+     "scenario.filter.sensor_noise_scale: must be <= 1e+06", "(beyond it the variances overflow)"),
     # A cost that measures nothing was refused only when the run built it.
     (lambda raw: raw["cost"].update(position_weight=0, landmark_weight=0),
      "cost.position_weight: position_weight, heading_weight and landmark_weight must not all "
