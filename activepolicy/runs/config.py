@@ -116,9 +116,10 @@ _NOISE_WHY = "beyond it the variances overflow"
 MAX_TRIALS = 10_000
 #: The most cost evaluations one plan may make (``optimizer.n_calls``, ``n_calls_per_dim`` times
 #: the plan's dimension, ``n_init``, ``q``, ``final_candidates``): the GP is refitted after each,
-#: in O(n^3) time and O(n^2 d) memory; at 1000 evaluations one refit already takes seconds,
-#: and a plan's refits together take hours.
-MAX_CALLS = 1000
+#: in O(n^3) time and O(n^2 d) memory. Measured on a loaded 2-core machine, one full fit in six
+#: dimensions took 16 s at 100 points and 160 s at 300: at 500 a plan's refits take hours,
+#: where the defaults make 40 evaluations.
+MAX_CALLS = 500
 #: The most way-points a plan may have (its search dimension is about twice that).
 MAX_WAYPOINTS = 100
 #: The most iterations of the iterated EKF (its updates converge in a handful).

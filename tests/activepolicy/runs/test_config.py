@@ -476,15 +476,15 @@ CARELESS = [
     # Sizes that passed validation and then hung, or died far into the run.
     (_set("trials", 10**8), "trials: must be <= 10000", "got 100000000"),
     (_set("trials", 2**63 - 1), "trials: must be <= 10000", ""),
-    (_set("optimizer.n_calls", 30000), "optimizer.n_calls: must be <= 1000 (the GP is "
+    (_set("optimizer.n_calls", 30000), "optimizer.n_calls: must be <= 500 (the GP is "
      "refitted after every evaluation, in O(n^3) time), got 30000", ""),
-    (_set("optimizer.n_calls_per_dim", 10**9), "optimizer.n_calls_per_dim: must be <= 1000",
+    (_set("optimizer.n_calls_per_dim", 10**9), "optimizer.n_calls_per_dim: must be <= 500",
      ""),
     (_set("optimizer.n_calls_per_dim", 200), "optimizer.n_calls_per_dim: ",
-     "6-parameter plan is 1200, more than the 1000"),
-    (_set("optimizer.n_init", 10**6), "optimizer.n_init: must be <= 1000", ""),
-    (_set("optimizer.q", 10**6), "optimizer.q: must be <= 1000", ""),
-    (_set("optimizer.final_candidates", 10**6), "optimizer.final_candidates: must be <= 1000", ""),
+     "6-parameter plan is 1200, more than the 500"),
+    (_set("optimizer.n_init", 10**6), "optimizer.n_init: must be <= 500", ""),
+    (_set("optimizer.q", 10**6), "optimizer.q: must be <= 500", ""),
+    (_set("optimizer.final_candidates", 10**6), "optimizer.final_candidates: must be <= 500", ""),
     (_set("scenario.filter.iterations", 10**6), "scenario.filter.iterations: must be <= 100",
      "1000000"),
     (_set("policy.n_waypoints", 10**6), "policy.n_waypoints: must be <= 100", ""),
@@ -577,10 +577,10 @@ def test_the_bounds_of_sizes_are_reachable():
 def test_the_gaussian_process_memory_is_checked():
     from activepolicy.runs import limits
 
-    raw = {"optimizer": {"n_calls": 1000, "n_init": 10}, "cost": {"n_samples": 1}}
-    tight = limits.Limits(max_memory_gb=0.05)
-    with pytest.raises(ConfigError, match=r"^optimizer\.n_calls: the Gaussian process of 1000 "
-                       r"evaluations in 6 dimensions would need about 0\.1\d+ GiB"):
+    raw = {"optimizer": {"n_calls": 500, "n_init": 10}, "cost": {"n_samples": 1}}
+    tight = limits.Limits(max_memory_gb=0.01)
+    with pytest.raises(ConfigError, match=r"^optimizer\.n_calls: the Gaussian process of 500 "
+                       r"evaluations in 6 dimensions would need about 0\.026\d GiB"):
         _checked(raw, tight)
     # Random search fits no GP.
     _checked({**raw, "optimizer": {**raw["optimizer"], "method": "random"}}, tight)
