@@ -83,7 +83,7 @@ def test_a_suite_of_too_many_trials_is_refused_at_once():
            "scenarios": [{"name": "a", "cost": {"n_samples": 2}}],
            "planners": [{"name": "p"}, {"name": "q", "baseline": True}]}
     start = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"trials: must be <= 10000, got 100000000000$"):
+    with pytest.raises(ConfigError, match=r"trials: must be <= 10000 \(.*\), got 100000000000$"):
         benchmark.resolve_suite(raw, base=".")
     assert time.perf_counter() - start < 5.0
 
