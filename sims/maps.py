@@ -110,7 +110,13 @@ def _number(where: str, name: str, value: Any) -> float:
     return number
 
 
-def _read_csv(path: Path, text: str) -> MapData:
+def _too_many(where: str, most: int | None, count: int) -> None:
+    if most is not None and count > most:
+        raise MapFileError(f"{where}: more than {most} landmarks, the most allowed "
+                           "(max_landmarks)")
+
+
+def _read_csv(path: Path, text: str, most: int | None = None) -> MapData:
     rows = csv.reader(text.splitlines())
     header: list[str] | None = None
     body: list[tuple[int, list[str]]] = []
@@ -137,6 +143,7 @@ def _read_csv(path: Path, text: str) -> MapData:
             raise MapFileError(f"{path}: line {line}: expected {len(header)} cells "
                                f"({', '.join(header)}), got {len(row)}")
         body.append((line, row))
+        _too_many(f"{path}: line {line}", most, len(body))
     if header is None:
         raise MapFileError(f"{path}: empty file; expected a header line 'x,y' or "
                            "'x,y,prior_std' and one landmark per line")
@@ -198,7 +205,7 @@ def _unique_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _read_json(path: Path, text: str) -> MapData:
+def _read_json(path: Path, text: str, most: int | None = None) -> MapData:
     try:
         document = json.loads(text, object_pairs_hook=_unique_pairs)
     except json.JSONDecodeError as err:
@@ -243,6 +250,7 @@ def _read_json(path: Path, text: str) -> MapData:
                 goal, goal_at = np.array([x, y]), i
             elif role == "landmark":
                 landmarks.append((x, y))
+                _too_many(where, most, len(landmarks))
                 landmark_at.append(f"feature {i}")
                 std = props.get("prior_std")
                 if std is not None:
@@ -337,12 +345,15 @@ def _read_text(path: Path) -> str:
         raise MapFileError(f"{path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
 
 
-def read_map(path: str | os.PathLike) -> MapData:
+def read_map(path: str | os.PathLike, max_landmarks: int | None = None) -> MapData:
     """Read a map file (CSV or JSON, by its suffix).
 
     Parameters
     ----------
     path : str or path-like
+    max_landmarks : int, optional
+        Refuse the file at its first landmark beyond this many (a caller that knows how many
+        fit in memory need not read a million rows to refuse them).
 
     Returns
     -------
@@ -361,7 +372,8 @@ def read_map(path: str | os.PathLike) -> MapData:
         raise MapFileError(f"{path}: unknown map format {path.suffix!r}; expected .csv, .json "
                            "or .geojson")
     text = _read_text(path)
-    return _read_csv(path, text) if suffix in CSV_SUFFIXES else _read_json(path, text)
+    reader = _read_csv if suffix in CSV_SUFFIXES else _read_json
+    return reader(path, text, max_landmarks)
 
 
 def load_map(path: str | os.PathLike, start: Any = None, goal: Any = None,

@@ -787,10 +787,15 @@ def _resolve_map(scenario: dict[str, Any]) -> _MapOrigins:
     if source:
         if scenario["landmarks"]:
             raise ConfigError("scenario.landmarks: give landmarks or landmarks_file, not both")
+        from activepolicy.runs import limits  # here: limits imports this module
+
+        most = limits.max_landmarks()
         try:
-            data = read_map(source)
+            data = read_map(source, max_landmarks=most)
         except ValueError as err:
-            raise ConfigError(f"scenario.landmarks_file: {err}") from None
+            message = str(err).replace("the most allowed (max_landmarks)", "the most one "
+                                       "journey can hold in memory (ACTIVEPOLICY_MAX_MEMORY_GB)")
+            raise ConfigError(f"scenario.landmarks_file: {message}") from None
         at = f"scenario.landmarks_file: {source}"
         inline.file = source
         _check_landmark_count(len(data.landmarks), f"{inline.all_landmarks} "

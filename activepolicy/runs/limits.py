@@ -35,7 +35,7 @@ from sims.limits import (
 from sims.world import FIXED_HORIZON_LANDMARKS
 
 __all__ = ["MAX_MEMORY_GB", "MAX_STEPS", "Limits", "Estimate", "estimate", "check",
-           "check_landmarks"]
+           "check_landmarks", "max_landmarks"]
 
 #: Memory one evaluation (and one trial record) may need, GiB.
 MAX_MEMORY_GB = 4.0
@@ -230,6 +230,23 @@ def check_landmarks(n_landmarks: int, key: str, limits: Limits | None = None) ->
             f"{key}: one journey of one step would need about {gb:.3g} GiB of memory for "
             f"{n_landmarks} landmarks (the filter's dense {n} x {n} covariance), more than the "
             f"limit of {limits.max_memory_gb:g} GiB (ACTIVEPOLICY_MAX_MEMORY_GB)")
+
+
+def max_landmarks(limits: Limits | None = None) -> int:
+    """The most landmarks :func:`check_landmarks` lets through under ``limits``."""
+    limits = Limits.from_env() if limits is None else limits
+    limit = limits.max_memory_gb * _GIB
+
+    def fits(n: int) -> bool:
+        return max(evaluation_bytes(1, n, 1.0), trial_bytes(n, 1.0)) <= limit
+
+    low, high = 0, 1
+    while fits(high):
+        low, high = high, 2 * high
+    while high - low > 1:  # fits(low) and not fits(high)
+        mid = (low + high) // 2
+        low, high = (mid, high) if fits(mid) else (low, mid)
+    return low
 
 
 def _gp_bytes(n_points: int, dimension: int) -> float:

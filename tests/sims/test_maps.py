@@ -340,3 +340,15 @@ def test_any_csv_text_is_read_or_refused_on_one_line(tmp_path, text):
     path = tmp_path / "fuzz.csv"
     path.write_text("\n".join(",".join(row) for row in text), encoding="utf-8")
     _one_line_or_read(path)
+
+
+def test_a_reader_told_how_many_landmarks_fit_stops_at_the_first_beyond(tmp_path):
+    path = tmp_path / "many.csv"
+    path.write_text("x,y\n" + "1,2\n" * 10 + "oops\n")
+    with pytest.raises(MapFileError, match=r"many.csv: line 7: more than 5 landmarks, the most "
+                       r"allowed \(max_landmarks\)$"):
+        read_map(path, max_landmarks=5)
+    json_path = _write_json(tmp_path, [_feature("Point", [i, 0]) for i in range(4)])
+    with pytest.raises(MapFileError, match=r"feature 3: more than 3 landmarks"):
+        read_map(json_path, max_landmarks=3)
+    assert read_map(json_path, max_landmarks=4).landmarks.shape == (4, 2)

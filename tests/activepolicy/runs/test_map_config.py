@@ -230,6 +230,7 @@ def test_a_far_landmark_is_named_not_the_box_it_widened(tmp_path):
 def test_a_map_of_too_many_landmarks_is_refused_before_its_prior_is_built(tmp_path,
                                                                          monkeypatch):
     import sims.world
+    from activepolicy.runs import limits
 
     def refuse(*args, **kwargs):
         raise AssertionError("the dense prior was built")
@@ -237,11 +238,18 @@ def test_a_map_of_too_many_landmarks_is_refused_before_its_prior_is_built(tmp_pa
     monkeypatch.setattr(sims.world, "from_map", refuse)
     rows = "\n".join(f"{i % 200},{i // 200}" for i in range(20_000))
     raw, path = _file_map(tmp_path, "big.csv", "x,y\n" + rows + "\n")
+    most = limits.max_landmarks()
     with pytest.raises(ConfigError) as info:
         config.resolve(raw)
     message = str(info.value)
-    assert message.startswith(f"scenario.landmarks_file: {path} (20000 landmarks): one "), message
-    assert "ACTIVEPOLICY_MAX_MEMORY_GB" in message and "\n" not in message
+    # Refused at the first row beyond what fits: the rest of the file is not even read.
+    assert message == (f"scenario.landmarks_file: {path}: line {most + 2}: more than {most} "
+                       "landmarks, the most one journey can hold in memory "
+                       "(ACTIVEPOLICY_MAX_MEMORY_GB)"), message
+    # One landmark more than fits is refused by the memory check itself, and one fewer is not.
+    with pytest.raises(ConfigError, match=r"one journey of one step would need"):
+        limits.check_landmarks(most + 1, "k")
+    limits.check_landmarks(most, "k")
     # Inline, the key is the landmarks'.
     inline = _map(landmarks=[[i % 200, i // 200] for i in range(20_000)])
     with pytest.raises(ConfigError, match=r"^scenario.landmarks \(20000 landmarks\): one "):
