@@ -31,6 +31,7 @@ from activepolicy.planning.policies import Policy
 from activepolicy.seeds import (
     STREAM_COST,
     STREAM_FINAL,
+    STREAM_HELD_OUT,
     STREAM_OPTIMIZER,
     STREAM_WORLD,
     derive_seed,
@@ -82,6 +83,9 @@ class TrialResult:
     plans: tuple[PlanRecord, ...] = field(default_factory=tuple)
     #: Evaluations made outside the plans' searches (yardsticks such as the straight path).
     baselines: tuple[Evaluation, ...] = field(default_factory=tuple)
+    #: The real run's first step that met a wall: the step k (1 <= k <= T) whose move was not
+    #: made, so that ``true_states[k]`` equals ``true_states[k - 1]``; None if it met none.
+    collision_step: int | None = None
 
 
 @dataclass
@@ -95,6 +99,7 @@ class _RealRun:
     estimates: list[np.ndarray]
     covariances: list[np.ndarray]
     observed: list[np.ndarray]
+    collision_step: int | None = None
 
     @property
     def steps(self) -> int:
@@ -113,6 +118,9 @@ class _RealRun:
             initial_truth=self.truth[None, :],
         )
         t = int(run.steps[0])
+        if self.collision_step is None and run.collided[0]:
+            # rollout's collision step is 0-based within this drive: its move t ends at t + 1
+            self.collision_step = self.steps + int(run.collision_steps[0]) + 1
         self.true_states.extend(run.true_states[0, 1 : t + 1])
         self.estimates.extend(run.estimates[0, 1 : t + 1])
         self.covariances.extend(run.covariances[0, 1 : t + 1])
@@ -161,7 +169,8 @@ def run_trial(
         The real world's true initial state; default ``scenario.true_state``.
     make_final_cost : callable, optional
         ``make_final_cost(seed) -> Cost`` for each plan's final stage (fresh journeys with a
-        seed of their own; default ``make_cost``).
+        seed of their own; default ``make_cost``), and, with a third seed, for the held-out
+        score of the plan it chooses (:func:`plan`'s ``held_out_cost``).
 
     Returns
     -------
@@ -198,10 +207,12 @@ def run_trial(
         else:
             current = policy
         cost = make_cost(derive_seed(seed, trial, STREAM_COST, len(plans)))
-        final = None
+        final = held_out = None
         if optimizer.final_candidates > 0 and current.bounds.shape[0] > 0:
             final = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_FINAL,
                                                                len(plans)))
+            held_out = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_HELD_OUT,
+                                                                  len(plans)))
         record = plan(
             current,
             cost,
@@ -215,6 +226,7 @@ def run_trial(
             on_evaluation=on_evaluation,
             batch_evaluator=batch_evaluator,
             final_cost=final,
+            held_out_cost=held_out,
         )
         plans.append(record)
         if on_plan is not None:
@@ -246,4 +258,5 @@ def run_trial(
         covariances=np.asarray(real.covariances),
         observed=np.asarray(real.observed, dtype=bool).reshape(-1, scenario.n_landmarks),
         plans=tuple(plans),
+        collision_step=real.collision_step,
     )

@@ -29,6 +29,7 @@ __all__ = [
     "OptimizerSettings",
     "Evaluation",
     "PlanRecord",
+    "COST_KINDS",
     "PlanningError",
     "EvaluationFailedWarning",
     "Scorer",
@@ -104,7 +105,8 @@ class OptimizerSettings:
         The final stage: this many best candidates (by posterior mean; by cost for random
         search) are re-scored on fresh journeys and the best of those is the plan. 0 is off.
     final_samples : int >= 0
-        Journeys of each final-stage evaluation (0: as many as the planning cost).
+        Journeys of each final-stage evaluation, and of the held-out score of the chosen plan
+        (0: as many as the planning cost).
     n_calls_per_dim : int >= 0
         When > 0, a plan's budget is ``n_calls_per_dim * d`` evaluations instead of
         ``n_calls``, d the plan's search dimension (which shrinks on an approaching horizon),
@@ -192,7 +194,7 @@ class Evaluation:
     trial: int
     plan: int
     index: int
-    role: str  # "search" (asked by the optimiser), "baseline" or "validation"
+    role: str  # "search" (asked by the optimiser), "final", "held_out", "baseline", "validation"
     theta: np.ndarray
     waypoints: np.ndarray
     cost: float  # NaN when the evaluation failed
@@ -267,9 +269,25 @@ class Evaluation:
         return (self.trial, self.plan, self.role, self.index)
 
 
+#: What a plan's recorded cost is (:attr:`PlanRecord.cost_kind`), in words. Only the first and
+#: the last took no part in choosing the plan, so only they are unbiased estimates of its cost.
+COST_KINDS: dict[str, str] = {
+    "held-out": "a held-out score: journeys that took no part in choosing the plan (unbiased)",
+    "final-stage minimum": "the lowest of the final stage's fresh scores (biased low)",
+    "search minimum": "the lowest cost of the search (biased low: the winner's curse)",
+    "search score": "the chosen point's own search cost (chosen by posterior mean; biased low)",
+    "single score": "the one score of a path with nothing to choose (unbiased)",
+}
+
+
 @dataclass(frozen=True)
 class PlanRecord:
-    """One plan: where it started, what it tried, what it chose."""
+    """One plan: where it started, what it tried, what it chose.
+
+    ``cost`` is the chosen plan's recorded cost, and ``cost_kind`` (a key of
+    :data:`COST_KINDS`) says what that number is: a held-out score after a final stage or for a
+    baseline, else the selected minimum it is.
+    """
 
     plan: int
     step: int
@@ -278,6 +296,7 @@ class PlanRecord:
     theta: np.ndarray
     waypoints: np.ndarray
     cost: float
+    cost_kind: str = ""
 
 
 #: Exceptions that a cost raises because it is wrong, not because a simulation went badly: they
@@ -424,6 +443,7 @@ def plan(
     on_evaluation: Callable[[Evaluation], None] | None = None,
     batch_evaluator: BatchEvaluator | None = None,
     final_cost: Cost | None = None,
+    held_out_cost: Cost | None = None,
 ) -> PlanRecord:
     """Choose theta for ``policy`` from ``belief`` by Bayesian optimisation of ``cost``.
 
@@ -462,14 +482,22 @@ def plan(
     final_cost : Cost, optional
         The same cost on fresh journeys (another seed, ``settings.final_samples`` journeys):
         the ``settings.final_candidates`` best candidates are re-scored with it and the best of
-        those is the plan, its cost the fresh one. Without it, or with ``final_candidates = 0``,
-        the plan is chosen from the search alone (``settings.choose``).
+        those is the plan. Without it, or with ``final_candidates = 0``, the plan is chosen from
+        the search alone (``settings.choose``) and its cost is the selected search cost
+        (``cost_kind`` "search minimum" or "search score").
+    held_out_cost : Cost, optional
+        The same cost on journeys of their own (a third seed): after the final stage the chosen
+        plan alone is scored with it (role ``"held_out"``), and that score, which took no part
+        in the choice, is the plan's cost (``cost_kind`` "held-out"). Without it the plan's
+        cost is the lowest final-stage score ("final-stage minimum"), which the choice makes
+        optimistic (the winner's curse once more).
 
     Returns
     -------
     PlanRecord
-        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``); a
-        baseline's, the one score of its theta (role ``"final"``).
+        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``), then
+        the held-out score of the chosen plan (role ``"held_out"``); a baseline's, the one score
+        of its theta (role ``"final"``).
 
     Raises
     ------
@@ -484,7 +512,8 @@ def plan(
         scorer.record(evaluation)
         _check_evaluation(evaluation, settings, trial, plan_index)
         return PlanRecord(
-            plan_index, step, belief, (evaluation,), np.zeros(0), waypoints, evaluation.cost
+            plan_index, step, belief, (evaluation,), np.zeros(0), waypoints, evaluation.cost,
+            "single score",
         )
     if settings.method in BASELINES:
         theta = baseline_theta(settings.method, policy, cost, belief, seed)
@@ -494,7 +523,7 @@ def plan(
         score.record(evaluation)
         _check_evaluation(evaluation, settings, trial, plan_index)
         return PlanRecord(plan_index, step, belief, (evaluation,), theta, evaluation.waypoints,
-                          evaluation.cost)
+                          evaluation.cost, "held-out")
     n_calls, n_init = settings.budget(bounds.shape[0])
     optimizer = make_search(bounds, settings, seed)
     evaluate_batch = batch_evaluator or _serial
@@ -532,7 +561,8 @@ def plan(
     if final_cost is None or settings.final_candidates == 0:
         chosen = ranked[0] if settings.choose == "mean" else min(ok, key=lambda e: e.cost)
         return PlanRecord(plan_index, step, belief, tuple(evaluations), chosen.theta,
-                          chosen.waypoints, chosen.cost)
+                          chosen.waypoints, chosen.cost,
+                          "search score" if settings.choose == "mean" else "search minimum")
 
     # The final stage (DESIGN section 9): the lowest of many noisy costs on one set of journeys
     # is optimistic (the winner's curse), so the best few candidates are scored again on fresh
@@ -545,9 +575,26 @@ def plan(
         _check_evaluation(evaluation, settings, trial, plan_index)
         finals.append(evaluation)
     scored = [e for e in finals if e.status == "ok"]
-    chosen = min(scored, key=lambda e: e.cost) if scored else ranked[0]
-    return PlanRecord(plan_index, step, belief, (*evaluations, *finals), chosen.theta,
-                      chosen.waypoints, chosen.cost)
+    if not scored:  # every re-score failed: the search's choice, with its own search cost
+        chosen = ranked[0]
+        return PlanRecord(plan_index, step, belief, (*evaluations, *finals), chosen.theta,
+                          chosen.waypoints, chosen.cost, "search score")
+    chosen = min(scored, key=lambda e: e.cost)
+    if held_out_cost is None:
+        return PlanRecord(plan_index, step, belief, (*evaluations, *finals), chosen.theta,
+                          chosen.waypoints, chosen.cost, "final-stage minimum")
+    # The lowest of the fresh scores is itself a minimum, optimistic by the spread of the
+    # candidates' scores; the cost reported is a score of the chosen plan alone on journeys of
+    # its own, which took no part in the choice, so its expectation is the plan's cost.
+    held = Scorer(policy, held_out_cost, belief, trial, plan_index, cache, on_evaluation)
+    report = held.compute(chosen.theta, "held_out", 0, "held-out score of the chosen plan")
+    held.record(report)
+    _check_evaluation(report, settings, trial, plan_index)
+    if report.status != "ok":  # skipped: the minimum, labelled as such
+        return PlanRecord(plan_index, step, belief, (*evaluations, *finals, report),
+                          chosen.theta, chosen.waypoints, chosen.cost, "final-stage minimum")
+    return PlanRecord(plan_index, step, belief, (*evaluations, *finals, report), chosen.theta,
+                      chosen.waypoints, report.cost, "held-out")
 
 
 def make_search(bounds: np.ndarray, settings: OptimizerSettings, seed: int) -> Any:

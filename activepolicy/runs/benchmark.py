@@ -77,6 +77,7 @@ __all__ = [
     "resolve_suite",
     "interval",
     "paired_difference",
+    "charge_crashes",
     "leaderboard",
     "run_benchmark",
     "print_cell",
@@ -433,9 +434,13 @@ def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]
     error: dict[int, float] = {}
     seen: dict[int, float] = {}
     per_plan: dict[int, float] = {}
+    collided: dict[int, bool] = {}
+    reached: dict[int, bool | None] = {}
     for trial in records.list_trials(run_dir):
         error[trial.trial] = _final_squared_error(trial, weights)
         seen[trial.trial] = float(trial.landmarks_seen)
+        collided[trial.trial] = trial.collided
+        reached[trial.trial] = trial.reached_goal
         timing = run_dir / records.TRIALS_DIR / f"timing_{trial.trial:03d}.json"
         if timing.exists():
             t = records.read_json(timing)
@@ -450,7 +455,49 @@ def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]
                 straight["chosen"][int(t["trial"])] = float(first["validation_chosen_cost"])
                 straight["straight"][int(t["trial"])] = float(first["validation_straight_cost"])
     return {"final_squared_error": error, "landmarks_seen": seen, "seconds_per_plan": per_plan,
-            "validation": straight}
+            "validation": straight, "collided": collided, "reached_goal": reached}
+
+
+def charge_crashes(errors: Mapping[str, Mapping[int, float]],
+                   collided: Mapping[str, Mapping[int, bool]]) -> dict[str, dict[int, float]]:
+    """Each planner's per-trial errors, a trial that hit a wall charged so that crashing never pays.
+
+    A trial that met a wall ends short of its goal, and carries the little drift of a short
+    journey; its own error would reward the crash. It is charged the larger of its own error
+    and the worst error any planner of the scenario reached on the same trial (the same map
+    and the same real-run noise) without meeting a wall; where every planner met one, the
+    worst error of them all. So a crashed trial never counts better than any trial that got
+    through on that map, and a planner can never rank above the same planner with the crash
+    removed, whatever error it would then have had.
+
+    Parameters
+    ----------
+    errors : mapping planner -> (trial -> error)
+    collided : mapping planner -> (trial -> bool)
+
+    Returns
+    -------
+    dict planner -> (trial -> charged error)
+    """
+    trials = {k for values in errors.values() for k in values}
+    worst: dict[int, float] = {}
+    for k in trials:
+        on_map = [(values[k], bool(collided[p].get(k, False)))
+                  for p, values in errors.items() if k in values]
+        clean = [e for e, hit in on_map if not hit]
+        worst[k] = max(clean) if clean else max(e for e, _ in on_map)
+    return {p: {k: max(e, worst[k]) if collided[p].get(k, False) else e
+                for k, e in values.items()}
+            for p, values in errors.items()}
+
+
+def _crashes(collided: Mapping[int, bool], reached: Mapping[int, bool | None]) -> dict[str, Any]:
+    """A planner's crash count and rate over its trials, and how many reached their goal."""
+    goals = [r for r in reached.values() if r is not None]
+    n = len(collided)
+    hits = sum(1 for hit in collided.values() if hit)
+    return {"collisions": hits, "trials": n, "rate": hits / n if n else None,
+            "reached_goal": sum(goals) if goals else None, "with_goal": len(goals)}
 
 
 def _measure(values: Mapping[int, float]) -> dict[str, Any] | None:
@@ -466,7 +513,8 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
     """The leaderboard of a benchmark directory, from its cells' records alone.
 
     Returns a JSON-ready mapping: per scenario, its baselines and the best of them, and per
-    planner (ranked by mean final squared error) each measure with its per-trial values, the
+    planner (ranked by mean final squared error, crashes charged: :func:`charge_crashes`) each
+    measure with its per-trial values, the
     paired differences against the best baseline, the first plan against the straight path
     where the cells re-scored them (``cost.validation_samples``), and, under ``wall``, the
     wall time per plan.
@@ -477,13 +525,20 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         weights = suite.weights[scenario]
         numbers = {p: _cell_numbers(out / suite.cell(scenario, p).path, weights)
                    for p in suite.planners}
-        means = {p: float(np.mean(list(n["final_squared_error"].values())))
+        # Ranked by the mean error with crashes charged (charge_crashes); a tie goes to the
+        # planner that hit fewer walls.
+        charged = charge_crashes({p: n["final_squared_error"] for p, n in numbers.items()},
+                                 {p: n["collided"] for p, n in numbers.items()})
+        means = {p: float(np.mean(list(charged[p].values())))
                  for p, n in numbers.items() if n["final_squared_error"]}
-        ranked = sorted(means, key=lambda p: (means[p], suite.planners.index(p)))
+
+        def order(p: str) -> tuple[float, int, int]:
+            return (means[p], sum(numbers[p]["collided"].values()), suite.planners.index(p))
+
+        ranked = sorted(means, key=order)
         unranked = [p for p in suite.planners if p not in means]
         candidates = [p for p in suite.baselines if p in means]
-        best = min(candidates, key=lambda p: (means[p], suite.planners.index(p))) \
-            if candidates else None
+        best = min(candidates, key=order) if candidates else None
         rows = []
         for rank, planner in enumerate([*ranked, *unranked], start=1):
             n = numbers[planner]
@@ -492,6 +547,8 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
                 "rank": rank if planner in means else None,
                 "baseline": planner in suite.baselines,
                 "final_squared_error": _measure(n["final_squared_error"]),
+                "ranked_error": _measure(charged[planner]),
+                "crashes": _crashes(n["collided"], n["reached_goal"]),
                 "landmarks_seen": _measure(n["landmarks_seen"]),
                 "difference": None,
                 "wall": {"seconds_per_plan": _measure(n["seconds_per_plan"])},
@@ -499,8 +556,7 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
             if best is not None and planner != best:
                 row["difference"] = {
                     "against": best,
-                    "final_squared_error": paired_difference(
-                        n["final_squared_error"], numbers[best]["final_squared_error"]),
+                    "final_squared_error": paired_difference(charged[planner], charged[best]),
                     "landmarks_seen": paired_difference(
                         n["landmarks_seen"], numbers[best]["landmarks_seen"]),
                 }
@@ -518,8 +574,7 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         # goals "beats each baseline" are read here, not only against the best.
         first = suite.planners[0]
         each = [{"against": p,
-                 "final_squared_error": paired_difference(
-                     numbers[first]["final_squared_error"], numbers[p]["final_squared_error"]),
+                 "final_squared_error": paired_difference(charged[first], charged[p]),
                  "landmarks_seen": paired_difference(
                      numbers[first]["landmarks_seen"], numbers[p]["landmarks_seen"])}
                 for p in suite.planners if p != first]
@@ -535,9 +590,17 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         "measures": {
             "final_squared_error": "e_T^T W e_T of the real run at its last step, W the "
                                    "scenario's cost weights",
+            "ranked_error": "the final squared error with each trial that hit a wall charged "
+                            "the larger of its own and the worst error any planner reached "
+                            "on the same trial without hitting one (the ranking, and the "
+                            "paired differences of error, use it)",
+            "crashes": "trials whose real robot hit a wall, their rate, and the trials that "
+                       "ended within the robot's reach radius of the goal (None without a "
+                       "goal)",
             "landmarks_seen": "distinct landmarks the real robot observed",
             "difference": "paired over the same trials (same maps): planner minus the best "
-                          "baseline; significant when |mean| > 2 standard errors",
+                          "baseline (errors with crashes charged); significant when |mean| > 2 "
+                          "standard errors",
             "first_against_each": "the suite's first planner minus every other planner, "
                                   "paired over the same trials",
             "first_plan_vs_straight": "the first plan's cost against the straight path's, both "

@@ -69,6 +69,7 @@ __all__ = [
     "run_one_trial",
     "JoblibBatch",
     "summarise",
+    "reached_goal",
     "paired_ratio",
     "run",
     "run_variants",
@@ -329,6 +330,27 @@ def _identified(record: records.TrialRecord, cfg: RunConfig,
                    n_records=len({_key(e) for e in rows}))
 
 
+def reached_goal(scenario: Scenario, estimates: np.ndarray) -> bool | None:
+    """Whether the real robot ended where it counts its goal reached.
+
+    Its last estimated position within ``scenario.robot.reach_radius`` of ``scenario.goal``:
+    the criterion by which its follower counts a way-point reached and stops, so a run that
+    arrived is not counted short of its goal by its own localisation error (which the final
+    squared error measures), while a run stopped by a wall or by the step budget is. None for
+    a scenario without a goal (exploration), where there is nothing to reach.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    estimates : array of shape (T+1, n)
+        The real run's filter means.
+    """
+    if scenario.goal is None:
+        return None
+    end = np.asarray(estimates)[-1, :2]
+    return bool(np.hypot(*(end - scenario.goal)) <= scenario.robot.reach_radius)
+
+
 def _to_record(result: TrialResult, scenario: Scenario) -> records.TrialRecord:
     n = scenario.n_state
     n_plans = len(result.plans)
@@ -340,6 +362,10 @@ def _to_record(result: TrialResult, scenario: Scenario) -> records.TrialRecord:
         thetas[i, : p.theta.size] = p.theta
         waypoints[i, : p.waypoints.shape[0]] = p.waypoints
     return records.TrialRecord(
+        collided=result.collision_step is not None,
+        collision_step=result.collision_step,
+        reached_goal=reached_goal(scenario, result.estimates),
+        plan_cost_kinds=np.array([p.cost_kind for p in result.plans], dtype="<U32"),
         trial=result.trial,
         true_landmarks=result.true_states[0, 3:].reshape(-1, 2),
         true_states=result.true_states,
@@ -430,6 +456,10 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
             "evaluations": len(search),
             "failed_evaluations": sum(1 for e in search if e["status"] != "ok"),
             "landmarks_seen": trial.landmarks_seen,
+            "collided": trial.collided,
+            "collision_step": trial.collision_step,
+            "reached_goal": trial.reached_goal,
+            "held_out_evaluations": sum(1 for e in evals if e["role"] == "held_out"),
             "final_filter_trace": float(curves["filter_trace"][-1]),
             "final_squared_error": float(curves["squared_error"][-1]),
             "filter_trace": curves["filter_trace"],
@@ -442,6 +472,7 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
             best = min(first, key=lambda e: e["cost"])
             entry["first_plan"] = {
                 "chosen_cost": float(trial.plan_costs[0]),
+                "chosen_cost_kind": str(trial.plan_cost_kinds[0]),
                 "best_cost": best["cost"],
                 "best_initial_design_cost": min(initial) if initial else None,
                 "best_cost_evaluation": int(best["index"]),
@@ -460,6 +491,17 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
         key: _stats([t[key] for t in per_trial])
         for key in ("final_filter_trace", "final_squared_error", "landmarks_seen", "steps")
     } if per_trial else {}
+    if per_trial:
+        goals = [t["reached_goal"] for t in per_trial if t["reached_goal"] is not None]
+        collisions = sum(1 for t in per_trial if t["collided"])
+        aggregate["crashes"] = {
+            "collisions": collisions,
+            "trials": len(per_trial),
+            "collision_rate": collisions / len(per_trial),
+            # over the trials with a goal to reach; None where none has one (exploration)
+            "reached_goal": sum(goals) if goals else None,
+            "with_goal": len(goals),
+        }
     return {"name": cfg.name, "trials": per_trial, "aggregate": aggregate}
 
 
@@ -760,8 +802,8 @@ def _write_timing(out: Path, evaluations: list[dict]) -> None:
         per_trial.append(records.read_json(path))
     search = [e for e in evaluations if e["role"] == "search" and e.get("seconds") is not None]
     plans: dict[tuple[int, int], float] = defaultdict(float)
-    for e in evaluations:  # a plan's cost: its search and its final stage
-        if e["role"] in ("search", "final") and e.get("seconds") is not None:
+    for e in evaluations:  # a plan's cost: its search, its final stage, its held-out score
+        if e["role"] in ("search", "final", "held_out") and e.get("seconds") is not None:
             plans[(e["trial"], e["plan"])] += e["seconds"]
     timing = {
         "trials": per_trial,

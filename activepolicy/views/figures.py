@@ -271,8 +271,9 @@ def cost_figure(evaluations: list[dict], title: str = "", n_init: int | None = N
     ax = fig.subplots()
     draw_cost(ax, search, n_init, straight_cost_of(evaluations, trial_no), chosen)
     if trial is not None and chosen is None and trial.plan_costs.size:
+        what = records.plan_cost_label(trial.plan_cost_kinds[0])
         ax.axhline(trial.plan_costs[0], color=CHOSEN_COLOUR, ls="-.", lw=1.2,
-                   label=f"chosen plan (final stage, cost {trial.plan_costs[0]:.3g})")
+                   label=f"chosen plan (final stage; {what} {trial.plan_costs[0]:.3g})")
     ax.set_title(title or "cost against evaluation (first plan)")
     legend_outside(ax)
     return fig
@@ -374,7 +375,8 @@ def world_figure(trial: records.TrialRecord, evaluations: list[dict],
     shades = _plan_colours(n_plans)
     for p in range(n_plans):
         if n_plans == 1:
-            label = f"chosen plan (cost {trial.plan_costs[0]:.3g}), way-points numbered"
+            label = (f"chosen plan ({records.plan_cost_label(trial.plan_cost_kinds[0])} "
+                     f"{trial.plan_costs[0]:.3g}), way-points numbered")
         elif p == 0:
             label = (f"chosen plans: {n_plans}, re-planned at steps "
                      f"{_steps_text(trial.plan_steps)} (dark to light)")

@@ -2,9 +2,10 @@
 
 ``activepolicy benchmark`` writes ``DIR/leaderboard.json``
 (:func:`activepolicy.runs.benchmark.leaderboard`); :func:`write_leaderboard` turns it into
-``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error, each
-measure with its 95% interval, the paired differences against the best baseline, marked ``*``
-when more than two standard errors from zero, and the wall time per plan) and
+``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error with the
+trials that hit a wall charged (:func:`activepolicy.runs.benchmark.charge_crashes`), each
+measure with its 95% interval, each planner's crash count and rate, the paired differences
+against the best baseline, marked ``*`` when more than two standard errors from zero, and the wall time per plan) and
 ``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of both measures).
 """
 
@@ -45,6 +46,26 @@ def _difference(stats: Mapping[str, Any] | None) -> str:
     return _with_interval(stats, signed=True) + (" *" if stats.get("significant") else "")
 
 
+def _crash_table(rows: list[Mapping[str, Any]]) -> list[str]:
+    """Per planner: its crashes (count and rate), the goals reached, and the error it ranks by."""
+    lines = ["", "Crashes of the real robot (rank order):", "",
+             "| planner | hit a wall | crash rate | reached goal "
+             "| final squared error, crashes charged |",
+             "|---|---|---|---|---|"]
+    for row in rows:
+        crashes = row.get("crashes")
+        if not crashes:  # a leaderboard written before crashes were recorded
+            hit = rate = reached = "-"
+        else:
+            hit = f"{crashes['collisions']} of {crashes['trials']}"
+            rate = "-" if crashes["rate"] is None else f"{100 * crashes['rate']:.0f}%"
+            reached = ("-" if crashes.get("reached_goal") is None
+                       else f"{crashes['reached_goal']} of {crashes['with_goal']}")
+        lines.append(f"| {row['name']} | {hit} | {rate} | {reached} "
+                     f"| {_with_interval(row.get('ranked_error'))} |")
+    return lines
+
+
 def leaderboard_table(board: Mapping[str, Any]) -> str:
     """The leaderboard as Markdown: one table per scenario, planners ranked by final error."""
     level = f"{100 * board['confidence']:.0f}%"
@@ -56,6 +77,14 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
         "weights). Differences are paired over the same maps against the best baseline (lowest "
         "mean final squared error); * marks a mean difference more than two standard errors "
         "from zero. Seconds per plan are wall time.",
+        "",
+        "A trial whose real robot hit a wall ends short of its goal with the little drift of a "
+        "short journey, so its own error would reward the crash. Planners are therefore ranked "
+        "(and their differences of error taken) with each crashed trial charged the larger of "
+        "its own error and the worst error any planner reached on the same trial (same map, "
+        "same real-run noise) without hitting a wall, or the worst of all where every planner "
+        "hit one; a tie goes to fewer crashes. A crash then never counts better than a run "
+        "that got through on its map, and no planner ranks above itself with a crash removed.",
     ]
     for scenario in board["scenarios"]:
         best = scenario["best_baseline"]
@@ -80,6 +109,7 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
                 f"| {_difference(diff.get('landmarks_seen'))} "
                 f"| {_number(per_plan['mean'] if per_plan else None)} |"
             )
+        lines += _crash_table(scenario["planners"])
         each = scenario.get("first_against_each") or {}
         if each.get("rows"):
             first = each["planner"]

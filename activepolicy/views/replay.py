@@ -90,7 +90,7 @@ TIMELINE_STEP = "step"
 TIMELINE_EVALUATION = "evaluation"
 PROBABILITY = 0.95
 ELLIPSE_POINTS = 48
-ROLES = ("search", "final", "baseline", "validation")
+ROLES = ("search", "final", "held_out", "baseline", "validation")
 #: The roles scored after the trial, on the first plan: yardsticks, not part of a search.
 YARDSTICKS = ("baseline", "validation")
 
@@ -390,8 +390,10 @@ class _Writer:
             self.send(tried, {TIMELINE_STEP: steps}, self.strips([by_plan[p] for p in plans]))
             self.send(chosen, {TIMELINE_STEP: steps},
                       self.strips([[_path(start(p), trial.plan_waypoints[p])] for p in plans],
-                                  labels=[f"plan {p}: cost {trial.plan_costs[p]:.4g}"
-                                          for p in plans]))
+                                  labels=[f"plan {p}: {records.plan_cost_label(kind)} "
+                                          f"{trial.plan_costs[p]:.4g}"
+                                          for p, kind in zip(plans, trial.plan_cost_kinds,
+                                                             strict=True)]))
         if not evaluations:
             return
 
@@ -469,7 +471,8 @@ class _Writer:
             return int(trial.plan_steps[plan]) if plan < n_plans else 0
 
         for role, marker, size in (("search", "circle", 2.5), ("final", "up", 5.0),
-                                   ("baseline", "diamond", 5.0), ("validation", "square", 5.0)):
+                                   ("held_out", "cross", 5.0), ("baseline", "diamond", 5.0),
+                                   ("validation", "square", 5.0)):
             rows = [(i, e) for i, e in enumerate(evaluations)
                     if e["role"] == role and math.isfinite(_cost(e))]
             if not rows:
@@ -500,8 +503,10 @@ class _Writer:
             self.send(entity, {TIMELINE_EVALUATION: best_index}, self.scalars(best_values))
         if n_plans:
             entity = f"{base}/chosen"
+            kinds = {records.plan_cost_label(kind) for kind in trial.plan_cost_kinds}
+            what = kinds.pop() if len(kinds) == 1 else "recorded cost"
             self.static(entity, rr.SeriesLines(colors=[colour], widths=[2.0],
-                                               names=[f"trial {k}: chosen plan"]))
+                                               names=[f"trial {k}: chosen plan ({what})"]))
             self.send(entity, {TIMELINE_STEP: trial.plan_steps.astype(int)},
                       self.scalars(trial.plan_costs))
 

@@ -35,6 +35,17 @@ def _num(value: Any, digits: int = 4) -> str:
     return f"{value:.{digits}g}"
 
 
+def _crash(trial: Mapping[str, Any]) -> str:
+    """ "step k" where the real robot first met a wall, "no" if it met none, "-" if unknown."""
+    if "collided" not in trial:  # a summary written before collisions were recorded
+        return "-"
+    return f"step {trial['collision_step']}" if trial["collided"] else "no"
+
+
+def _yes_no(value: bool | None) -> str:
+    return "-" if value is None else "yes" if value else "no"
+
+
 def _duration(seconds: float) -> str:
     if seconds < 60:
         return f"{seconds:.1f} s"
@@ -76,9 +87,10 @@ def run_report(summary: Mapping[str, Any], out: str | Path | None = None,
     lines = [f"{name}: {n} trial{'s' if n != 1 else ''}{took}{where}", ""]
 
     header = ("trial", "steps", "plans", "evaluations", "failed", "landmarks seen",
-              f"final filter trace{u}", f"final squared error{u}")
+              "hit a wall", "reached goal", f"final filter trace{u}", f"final squared error{u}")
     rows = [(str(t["trial"]), str(t["steps"]), str(t["plans"]), str(t["evaluations"]),
-             str(t["failed_evaluations"]), str(t["landmarks_seen"]),
+             str(t["failed_evaluations"]), str(t["landmarks_seen"]), _crash(t),
+             _yes_no(t.get("reached_goal")),
              _num(t["final_filter_trace"]), _num(t["final_squared_error"]))
             for t in trials[:MAX_ROWS]]
     agg = summary.get("aggregate", {})
@@ -87,11 +99,19 @@ def run_report(summary: Mapping[str, Any], out: str | Path | None = None,
             s = agg[key]
             return f"{_num(s['mean'])} ± {_num(s['std'], 2)}"
 
+        crashes = agg.get("crashes") or {}
+        hit = f"{crashes['collisions']}/{crashes['trials']}" if crashes else "-"
+        reached = (f"{crashes['reached_goal']}/{crashes['with_goal']}"
+                   if crashes.get("reached_goal") is not None else "-")
         rows.append(("mean ± sd", mean_sd("steps"), "", "", "", mean_sd("landmarks_seen"),
-                     mean_sd("final_filter_trace"), mean_sd("final_squared_error")))
+                     hit, reached, mean_sd("final_filter_trace"),
+                     mean_sd("final_squared_error")))
     lines += format_table(header, rows)
     if n > MAX_ROWS:
         lines.append(f"(the first {MAX_ROWS} of {n} trials; every trial is in summary.json)")
+    if any(t.get("collided") for t in trials):
+        lines.append("(hit a wall: the step of the real robot's first move that a wall "
+                     "stopped; its errors are not those of a journey that got through)")
 
     first = trials[0].get("first_plan") if trials else None
     if first and first.get("validation_chosen_cost") is not None:

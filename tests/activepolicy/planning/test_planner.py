@@ -339,9 +339,122 @@ def test_run_trial_gives_each_plans_final_stage_a_seed_of_its_own():
                        ControllerSettings(kind="olc", horizon="approaching", total_steps=80),
                        seed=0)
     seeds = [c.seed for c in made]
-    assert len(seeds) == 2 and seeds[0] != seeds[1]  # the search's cost, then the final one
+    # the search's cost, the final stage's, then the held-out score's: three seeds
+    assert len(seeds) == 3 and len(set(seeds)) == 3
     finals = [e for e in result.plans[0].evaluations if e.role == "final"]
     assert len(finals) == 2 and made[1].calls == 2
+    (held,) = [e for e in result.plans[0].evaluations if e.role == "held_out"]
+    assert made[2].calls == 1 and result.plans[0].cost == held.cost
+
+
+# --------------------------------------------------------------------------------------------
+# The chosen plan's reported cost: a score that took no part in choosing it
+# --------------------------------------------------------------------------------------------
+class _NoisyCost(Cost):
+    """A flat cost under independent Monte Carlo noise: f(w) = 0.01 |w - target|^2 + N(0, 1).
+
+    The noise is a function of (seed, way-points), so one seed is one set of journeys (the same
+    theta scores the same) and distinct thetas or seeds draw independent errors: the setting in
+    which the lowest of several scores is optimistic.
+    """
+
+    def __init__(self, scenario, seed, target=(6.0, 3.0)):
+        self.scenario = scenario
+        self.seed = seed
+        self.target = np.asarray(target, dtype=float)
+        self.calls = 0
+
+    def expected(self, waypoints) -> float:
+        return 0.01 * float(np.sum((np.asarray(waypoints, dtype=float)[0] - self.target) ** 2))
+
+    def __call__(self, waypoints, belief=None) -> CostReport:
+        self.calls += 1
+        w = np.asarray(waypoints, dtype=float)
+        key = np.frombuffer(w.tobytes(), dtype=np.uint32).tolist()
+        noise = np.random.default_rng([self.seed, *key]).standard_normal()
+        return CostReport(self.expected(w) + float(noise), 0.0, 0.0, 0.0, 0.0)
+
+
+def _reported_minus_rescored(held_out: bool, n_plans: int = 200) -> np.ndarray:
+    """Over many plans, each plan's reported cost minus a fresh re-score of the plan it chose."""
+    scenario = fixed_horizon_world()
+    policy = _one_waypoint_policy()
+    settings = OptimizerSettings(n_calls=8, n_init=4, method="random", final_candidates=3)
+    out = []
+    for k in range(n_plans):
+        seeds = 4 * k + np.arange(4)
+        record = plan(policy, _NoisyCost(scenario, seeds[0]), scenario.prior, settings, seed=k,
+                      final_cost=_NoisyCost(scenario, seeds[1]),
+                      held_out_cost=_NoisyCost(scenario, seeds[2]) if held_out else None)
+        fresh = _NoisyCost(scenario, 10_000 + seeds[3])(record.waypoints).value
+        out.append(record.cost - fresh)
+    return np.asarray(out)
+
+
+def test_the_reported_cost_of_the_chosen_plan_is_unbiased_against_fresh_rescores():
+    """Mean of reported - re-scored within 3 standard errors of 0 (the two are independent,
+    each with unit noise: sd ~ sqrt(2), se ~ 0.1 over 200 plans); the lowest of the final
+    stage's scores (no held-out score) is biased low by about the expected minimum of three
+    unit normals, -0.85, far beyond that bound."""
+    d = _reported_minus_rescored(held_out=True)
+    se = d.std(ddof=1) / np.sqrt(d.size)
+    assert abs(d.mean()) < 3.0 * se, (d.mean(), se)
+    minimum = _reported_minus_rescored(held_out=False)
+    assert minimum.mean() < -3.0 * minimum.std(ddof=1) / np.sqrt(minimum.size)
+    assert minimum.mean() < -0.4
+
+
+def test_the_held_out_score_is_its_own_logged_evaluation_and_leaves_the_choice_alone():
+    scenario = fixed_horizon_world()
+    policy = _one_waypoint_policy()
+    settings = OptimizerSettings(n_calls=8, n_init=4, final_candidates=3)
+    costs = [_NoisyCost(scenario, seed) for seed in (1, 2, 3)]
+    seen = []
+    record = plan(policy, costs[0], scenario.prior, settings, seed=4, final_cost=costs[1],
+                  held_out_cost=costs[2], on_evaluation=seen.append)
+    alone = plan(policy, _NoisyCost(scenario, 1), scenario.prior, settings, seed=4,
+                 final_cost=_NoisyCost(scenario, 2))
+    np.testing.assert_array_equal(record.theta, alone.theta)  # the choice is unchanged
+    assert alone.cost_kind == "final-stage minimum"
+    assert alone.cost == min(e.cost for e in alone.evaluations if e.role == "final")
+    held = record.evaluations[-1]
+    assert (held.role, held.index, held.label) == ("held_out", 0,
+                                                   "held-out score of the chosen plan")
+    np.testing.assert_array_equal(held.theta, record.theta)
+    assert costs[2].calls == 1 and held.cost == costs[2](record.waypoints).value
+    assert record.cost == held.cost and record.cost_kind == "held-out"
+    assert seen[-1] is held  # logged like any other evaluation
+    # a resumed plan reuses the logged score instead of scoring again
+    cache = {e.key: e.to_record() for e in record.evaluations}
+    again = [_NoisyCost(scenario, seed) for seed in (1, 2, 3)]
+    resumed = plan(policy, again[0], scenario.prior, settings, seed=4, final_cost=again[1],
+                   held_out_cost=again[2], cache=cache)
+    assert [c.calls for c in again] == [0, 0, 0] and resumed.cost == record.cost
+
+
+def test_a_failed_held_out_score_falls_back_to_the_minimum_labelled_as_such():
+    scenario = fixed_horizon_world()
+    policy = _one_waypoint_policy()
+
+    class Failing(_NoisyCost):
+        def __call__(self, waypoints, belief=None):
+            raise FloatingPointError("diverged")
+
+    settings = OptimizerSettings(n_calls=8, n_init=4, final_candidates=2)
+    with pytest.warns(RuntimeWarning, match="failed and is skipped: FloatingPointError"):
+        record = plan(policy, _NoisyCost(scenario, 1), scenario.prior, settings, seed=4,
+                      final_cost=_NoisyCost(scenario, 2), held_out_cost=Failing(scenario, 3))
+    assert record.cost_kind == "final-stage minimum"
+    assert record.cost == min(e.cost for e in record.evaluations if e.role == "final")
+
+
+@pytest.mark.parametrize("choose, kind", [("best", "search minimum"), ("mean", "search score")])
+def test_without_a_final_stage_the_cost_is_labelled_the_selection_it_is(choose, kind):
+    scenario = fixed_horizon_world()
+    settings = OptimizerSettings(n_calls=8, n_init=4, final_candidates=0, choose=choose)
+    record = plan(_one_waypoint_policy(), _NoisyCost(scenario, 1), scenario.prior, settings,
+                  seed=4)
+    assert record.cost_kind == kind
 
 
 @pytest.mark.parametrize("changes", [{"n_calls": 12.5}, {"q": 1.5}, {"n_init": True}])

@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import stat
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -315,13 +316,14 @@ def make_trial(trial: int, seed: int = 0, steps: int = 6, plans: int = 2) -> Tri
 def assert_same_trial(a: TrialRecord, b: TrialRecord) -> None:
     assert a.trial == b.trial and type(b.trial) is int
     for name in TrialRecord.__dataclass_fields__:
-        if name in ("trial", "run_id", "n_records"):
+        if name in ("trial", "run_id", "n_records", "collided", "collision_step",
+                    "reached_goal"):
             assert getattr(a, name) == getattr(b, name), name
             continue
         x, y = getattr(a, name), getattr(b, name)
         assert x.dtype == y.dtype, name
         assert x.shape == y.shape, name
-        assert np.array_equal(x, y, equal_nan=True), name
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
 
 
 def test_trial_round_trip_is_exact(tmp_path):
@@ -338,6 +340,64 @@ def test_trial_round_trip_is_exact(tmp_path):
 def test_trial_round_trip_with_no_plans(tmp_path):
     record = make_trial(0, plans=0)
     assert_same_trial(record, read_trial(write_trial(tmp_path, record)))
+
+
+@pytest.mark.parametrize("crash", [(False, None, None), (True, 4, False), (False, None, True)])
+def test_a_trials_collision_and_goal_round_trip(tmp_path, crash):
+    collided, step, reached = crash
+    record = replace(make_trial(3, seed=2), collided=collided, collision_step=step,
+                     reached_goal=reached,
+                     plan_cost_kinds=np.array(["held-out", "single score"], dtype="<U32"))
+    back = read_trial(write_trial(tmp_path, record))
+    assert_same_trial(record, back)
+    assert (back.collided, back.collision_step, back.reached_goal) == crash
+    assert type(back.collided) is bool and back.plan_cost_kinds.tolist() == [
+        "held-out", "single score"]
+
+
+def test_a_collision_step_must_agree_with_collided_and_lie_in_the_run(tmp_path):
+    with pytest.raises(ValueError, match="collided=False disagrees with collision_step=2"):
+        replace(make_trial(0), collision_step=2)
+    path = write_trial(tmp_path, replace(make_trial(0, steps=6), collided=True,
+                                         collision_step=7))
+    with pytest.raises(RecordsError, match="collision_step 7 is not a step of 1..6"):
+        read_trial(path)
+
+
+def _written_before_collisions(path, record):
+    """The trial file as written before collisions, goals and cost kinds were kept."""
+    fields = ("collided", "collision_step", "reached_goal", "plan_cost_kinds")
+    np.savez(path, **{name: np.asarray(getattr(record, name))
+                      for name in TrialRecord.__dataclass_fields__ if name not in fields})
+
+
+def test_an_old_trial_file_loads_its_collision_from_its_true_path(tmp_path):
+    record = make_trial(0, steps=6)
+    states = record.true_states.copy()
+    states[4] = states[3]  # the move of step 4 met a wall: the pose stayed where it was
+    states[6] = states[5]
+    path = tmp_path / "trial_000.npz"
+    _written_before_collisions(path, replace(record, true_states=states))
+    back = read_trial(path)
+    assert (back.collided, back.collision_step, back.reached_goal) == (True, 4, None)
+    assert back.plan_cost_kinds.tolist() == ["", ""]
+    assert records.plan_cost_label(back.plan_cost_kinds[0]) == "as recorded"
+    _written_before_collisions(path, record)
+    back = read_trial(path)
+    assert (back.collided, back.collision_step, back.reached_goal) == (False, None, None)
+
+
+def test_blocked_steps_are_the_exact_repeats_of_the_pose():
+    states = np.array([[0.0, 0, 0, 9], [1.0, 0, 0, 9], [1.0, 0, 0.2, 9],  # a turn on the spot
+                       [1.0, 0, 0.2, 9], [2.0, 0, 0.2, 9], [2.0, 0, 0.2, 9]])
+    np.testing.assert_array_equal(records.blocked_steps(states), [3, 5])
+    assert records.blocked_steps(states[:1]).size == 0
+
+
+def test_the_views_know_every_kind_of_plan_cost():
+    from activepolicy.planning.planner import COST_KINDS
+
+    assert set(COST_KINDS) | {""} == set(records.PLAN_COST_LABELS)
 
 
 def test_list_trials_is_in_trial_order(tmp_path):
