@@ -78,6 +78,7 @@ __all__ = [
     "interval",
     "paired_difference",
     "charge_crashes",
+    "rank_planners",
     "leaderboard",
     "run_benchmark",
     "print_cell",
@@ -491,6 +492,20 @@ def charge_crashes(errors: Mapping[str, Mapping[int, float]],
             for p, values in errors.items()}
 
 
+def rank_planners(charged: Mapping[str, Mapping[int, float]],
+                  collided: Mapping[str, Mapping[int, bool]],
+                  planners: Sequence[str]) -> list[str]:
+    """The planners with trials, best first: by mean charged error (:func:`charge_crashes`),
+    a tie to the planner that hit fewer walls, then to the one listed first."""
+    having = [p for p in planners if charged.get(p)]
+
+    def order(p: str) -> tuple[float, int, int]:
+        return (float(np.mean(list(charged[p].values()))),
+                sum(1 for hit in collided[p].values() if hit), planners.index(p))
+
+    return sorted(having, key=order)
+
+
 def _crashes(collided: Mapping[int, bool], reached: Mapping[int, bool | None]) -> dict[str, Any]:
     """A planner's crash count and rate over its trials, and how many reached their goal."""
     goals = [r for r in reached.values() if r is not None]
@@ -525,20 +540,13 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         weights = suite.weights[scenario]
         numbers = {p: _cell_numbers(out / suite.cell(scenario, p).path, weights)
                    for p in suite.planners}
-        # Ranked by the mean error with crashes charged (charge_crashes); a tie goes to the
-        # planner that hit fewer walls.
+        collided = {p: n["collided"] for p, n in numbers.items()}
         charged = charge_crashes({p: n["final_squared_error"] for p, n in numbers.items()},
-                                 {p: n["collided"] for p, n in numbers.items()})
-        means = {p: float(np.mean(list(charged[p].values())))
-                 for p, n in numbers.items() if n["final_squared_error"]}
-
-        def order(p: str) -> tuple[float, int, int]:
-            return (means[p], sum(numbers[p]["collided"].values()), suite.planners.index(p))
-
-        ranked = sorted(means, key=order)
+                                 collided)
+        ranked = rank_planners(charged, collided, suite.planners)
+        means = {p: float(np.mean(list(charged[p].values()))) for p in ranked}
         unranked = [p for p in suite.planners if p not in means]
-        candidates = [p for p in suite.baselines if p in means]
-        best = min(candidates, key=order) if candidates else None
+        best = next((p for p in ranked if p in suite.baselines), None)
         rows = []
         for rank, planner in enumerate([*ranked, *unranked], start=1):
             n = numbers[planner]

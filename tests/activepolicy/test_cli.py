@@ -408,6 +408,7 @@ def test_cluster_addresses_for_the_wrong_backend_are_refused(options, message, t
 # What a run prints, on a terminal and in a pipe
 # --------------------------------------------------------------------------------------------
 TABLE_HEADER = re.compile(r"^trial +steps +plans +evaluations +failed +landmarks seen +"
+                          r"hit a wall +reached goal +"
                           r"final filter trace \[m²\] +final squared error \[m²\]$", re.M)
 
 

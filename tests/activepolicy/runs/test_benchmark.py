@@ -455,3 +455,96 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     assert cli.main(["benchmark", str(suite_path), "--out", str(out), "--resume"]) == 2
     _one_line_error_text(capsys.readouterr().err, "holds the results of a different suite",
                          "--force")
+
+
+# ----------------------------------------------------------------------------------------------
+# Crashes of the real robot: counted, and charged so that crashing never pays
+# ----------------------------------------------------------------------------------------------
+def test_a_crashed_trial_is_charged_the_worst_error_that_got_through_on_its_map():
+    errors = {"a": {0: 1.0, 1: 2.0}, "b": {0: 5.0, 1: 3.0}, "c": {0: 4.0, 1: 9.0}}
+    collided = {"a": {0: True, 1: False}, "b": {0: False, 1: True}, "c": {0: True, 1: True}}
+    charged = benchmark.charge_crashes(errors, collided)
+    # trial 0: only b got through (5.0); trial 1: only a (2.0), so c's own 9.0 stands
+    assert charged == {"a": {0: 5.0, 1: 2.0}, "b": {0: 5.0, 1: 3.0}, "c": {0: 5.0, 1: 9.0}}
+    every = benchmark.charge_crashes({"a": {0: 1.0}, "b": {0: 2.0}},
+                                     {"a": {0: True}, "b": {0: True}})
+    assert every == {"a": {0: 2.0}, "b": {0: 2.0}}  # all crashed: the worst of them all
+
+
+def _crash_removed(rng, n_planners: int, n_trials: int):
+    """A random board with a planner "x" that crashed, and "x-clean": x with one crash removed
+    (that trial got through, with any error at all, larger or smaller)."""
+    errors = {f"p{i}": {k: float(rng.exponential()) for k in range(n_trials)}
+              for i in range(n_planners)}
+    collided = {p: {k: bool(rng.random() < 0.4) for k in range(n_trials)} for p in errors}
+    errors["x"] = {k: float(rng.exponential()) for k in range(n_trials)}
+    collided["x"] = {k: bool(rng.random() < 0.5) for k in range(n_trials)}
+    k = int(rng.integers(n_trials))
+    collided["x"][k] = True
+    errors["x-clean"] = {**errors["x"], k: float(rng.exponential(2.0))}
+    collided["x-clean"] = {**collided["x"], k: False}
+    planners = list(errors)
+    rng.shuffle(planners)
+    return errors, collided, planners
+
+
+def test_a_planner_never_ranks_above_itself_with_a_crash_removed():
+    rng = np.random.default_rng(20)
+    raw_inversions = 0
+    for _ in range(2000):
+        errors, collided, planners = _crash_removed(rng, int(rng.integers(0, 4)),
+                                                    int(rng.integers(1, 6)))
+        ranked = benchmark.rank_planners(benchmark.charge_crashes(errors, collided), collided,
+                                         planners)
+        assert ranked.index("x-clean") < ranked.index("x")
+        # the measure as it was, each trial its own error: crashing often pays
+        raw = benchmark.rank_planners(errors, collided, planners)
+        raw_inversions += raw.index("x") < raw.index("x-clean")
+    assert raw_inversions > 200
+
+
+def _synthetic_trial(k: int, error: float, collision_step: int | None) -> records.TrialRecord:
+    """A trial of 4 steps whose final squared error (robot x only, no landmarks) is ``error``."""
+    truth = np.zeros((5, 3))
+    truth[:, 0] = np.arange(5.0)
+    if collision_step is not None:
+        truth[collision_step:] = truth[collision_step - 1]
+    estimates = truth.copy()
+    estimates[-1, 0] += np.sqrt(error)
+    return records.TrialRecord(
+        trial=k, true_landmarks=np.zeros((0, 2)), true_states=truth, estimates=estimates,
+        covariances=np.tile(np.eye(3), (5, 1, 1)), observed=np.zeros((4, 0), dtype=bool),
+        plan_steps=np.zeros(0, dtype=int), plan_thetas=np.zeros((0, 1)),
+        plan_waypoints=np.zeros((0, 1, 2)), plan_costs=np.zeros(0),
+        plan_means=np.zeros((0, 3)), plan_covariances=np.zeros((0, 3, 3)),
+        collided=collision_step is not None, collision_step=collision_step,
+        reached_goal=collision_step is None)
+
+
+def test_the_leaderboard_counts_and_charges_the_crashes_of_its_cells(tmp_path):
+    from types import SimpleNamespace
+
+    cells = {"careful": [(4.0, None), (6.0, None), (5.0, None)],
+             "reckless": [(0.5, 2), (6.5, None), (0.1, 3)]}  # low errors, stopped at walls
+    for planner, trials in cells.items():
+        for k, (error, step) in enumerate(trials):
+            records.write_trial(tmp_path / "walls" / planner, _synthetic_trial(k, error, step))
+    suite = SimpleNamespace(
+        name="crashes", seed=0, trials=3, scenarios=["walls"], planners=list(cells),
+        baselines=["careful"],
+        weights={"walls": {"position_weight": 1.0, "heading_weight": 0.0,
+                           "landmark_weight": 0.0}},
+        cell=lambda scenario, planner: SimpleNamespace(path=Path(scenario) / planner))
+    board = benchmark.leaderboard(suite, tmp_path)
+    rows = {r["name"]: r for r in board["scenarios"][0]["planners"]}
+    # its own errors (mean 2.37) would put reckless first; charged (4, 6.5, 5) it is last
+    assert rows["reckless"]["final_squared_error"]["mean"] == pytest.approx(7.1 / 3)
+    assert rows["reckless"]["ranked_error"]["values"] == pytest.approx([4.0, 6.5, 5.0])
+    assert [r["name"] for r in board["scenarios"][0]["planners"]] == ["careful", "reckless"]
+    assert rows["reckless"]["crashes"] == {"collisions": 2, "trials": 3, "rate": 2 / 3,
+                                           "reached_goal": 1, "with_goal": 3}
+    assert rows["careful"]["crashes"]["collisions"] == 0
+    table = leaderboard_view.leaderboard_table(board)
+    assert "| reckless | 2 of 3 | 67% | 1 of 3 | 5.17 [" in table
+    assert "| careful | 0 of 3 | 0% | 3 of 3 | 5 [" in table
+    assert "worst error any planner reached on the same trial" in table
