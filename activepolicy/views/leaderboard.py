@@ -5,8 +5,9 @@
 ``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error with the
 trials that hit a wall charged (:func:`activepolicy.runs.benchmark.charge_crashes`), each
 measure with its 95% interval, each planner's crash count and rate, the paired differences
-against the best baseline, marked ``*`` when more than two standard errors from zero, and the wall time per plan) and
-``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of both measures).
+against the best baseline, marked ``*`` when more than two standard errors from zero, and the
+wall time per plan) and ``DIR/leaderboard.png`` (per scenario, each planner's mean and interval
+of both measures).
 """
 
 from __future__ import annotations

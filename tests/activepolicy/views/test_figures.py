@@ -121,6 +121,10 @@ def test_the_world_figure_marks_start_goal_and_numbers_the_way_points(fixed):
     goal = next(ln for ln in ax.get_lines() if ln.get_label() == "goal")
     np.testing.assert_array_equal(goal.get_xydata()[0], [20.0, 0.0])
     chosen = next(ln for ln in ax.get_lines() if ln.get_label().startswith("chosen plan"))
+    # no final stage: the cost shown is the search's minimum, and the label says so
+    assert fixed.trial.plan_cost_kinds[0] == "search minimum"
+    assert chosen.get_label() == (f"chosen plan (minimum of the search "
+                                  f"{fixed.trial.plan_costs[0]:.3g}), way-points numbered")
     expected = np.vstack([fixed.trial.plan_means[0, :2], fixed.trial.plan_waypoints[0]])
     np.testing.assert_array_equal(chosen.get_xydata(), expected)
     # two free way-points and the goal, numbered in driving order at their places

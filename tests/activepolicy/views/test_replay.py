@@ -177,7 +177,7 @@ def test_logged_values_are_the_records(run_dir: Path) -> None:
         np.testing.assert_allclose([error[t][0] for t in range(T + 1)], entry["squared_error"])
         # every cost of the log, each at its place on the evaluation timeline
         evaluations = by_trial[trial.trial]
-        for role in ("search", "final", "baseline", "validation"):
+        for role in ("search", "final", "held_out", "baseline", "validation"):
             expected = {i: e["cost"] for i, e in enumerate(evaluations)
                         if e["role"] == role and e["status"] == "ok"}
             if not expected:
@@ -186,7 +186,7 @@ def test_logged_values_are_the_records(run_dir: Path) -> None:
             logged = _timeline(rows[f"/cost/{name}/{role}"], "evaluation", "Scalars:scalars")
             assert {i: v[0] for i, v in logged.items()} == expected
         # the best so far never rises within a plan and ends at the plan's lowest search cost;
-        # the chosen plan's cost is the lowest of its final stage, on fresh journeys
+        # the chosen plan's cost is its held-out score, not the lowest of its final stage
         best = _timeline(rows[f"/cost/{name}/best"], "evaluation", "Scalars:scalars")
         first_plan = [i for i, e in enumerate(evaluations)
                       if e["role"] == "search" and e["plan"] == 0]
@@ -194,7 +194,9 @@ def test_logged_values_are_the_records(run_dir: Path) -> None:
         assert values == sorted(values, reverse=True)
         assert values[-1] == pytest.approx(min(evaluations[i]["cost"] for i in first_plan))
         finals = [e["cost"] for e in evaluations if e["role"] == "final" and e["plan"] == 0]
-        assert finals and trial.plan_costs[0] == pytest.approx(min(finals))
+        (held,) = [e["cost"] for e in evaluations if e["role"] == "held_out" and e["plan"] == 0]
+        assert finals and trial.plan_costs[0] == pytest.approx(held)
+        assert trial.plan_cost_kinds[0] == "held-out"
 
 
 def test_the_evaluation_timeline_shows_each_plan_from_its_start(
