@@ -428,7 +428,8 @@ def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):
     assert f"quickstart: trial 0 plan 0: {N_CALLS} evaluations, lowest cost" in proc.stderr
     assert "quickstart: trial 0 done (1/1), 1 plan(s)" in proc.stderr
     assert TABLE_HEADER.search(proc.stdout), proc.stdout
-    assert re.search(r"^ +0 +\d+ +1 +4 +0 +\d+ +[0-9.]+ +[0-9.]+$", proc.stdout, re.M)
+    assert re.search(r"^ +0 +\d+ +1 +4 +0 +\d+ +no +(yes|no) +[0-9.]+ +[0-9.]+$", proc.stdout,
+                     re.M)
     assert "first plan of trial 0, re-scored on 4 fresh journeys:" in proc.stdout
     assert re.search(r"straight path +[0-9.]+ m² +chosen / straight path +[0-9.]+", proc.stdout)
     files = [ln for ln in proc.stdout.splitlines() if ln.startswith("files: ")]
