@@ -90,14 +90,16 @@ def test_olfc_replans_from_the_real_robots_posterior():
         # Each plan starts from the belief the real robot's filter had at that step.
         np.testing.assert_array_equal(p.belief.mean, result.estimates[p.step])
         np.testing.assert_array_equal(p.belief.cov, result.covariances[p.step])
-        assert [e.role for e in p.evaluations] == ["search"] * 4 + ["final"] * 3
+        assert [e.role for e in p.evaluations] == ["search"] * 4 + ["final"] * 3 + [
+            "held_out"]
     for p, nxt in zip(result.plans, result.plans[1:], strict=False):
         # OLFC drives only the first way-point: the estimate reached it before the re-plan.
         reached = np.hypot(*(result.estimates[nxt.step, :2] - p.waypoints[0]))
         assert reached <= scenario.robot.reach_radius + 1e-9
     # Plans draw fresh cost noise: every plan got its own seed.
-    # each plan: its search's cost, then its final stage's, each with a seed of its own
-    assert len({c.seed for c in costs}) == len(costs) == 2 * len(result.plans)
+    # each plan: its search's cost, its final stage's and its held-out score's, each with a
+    # seed of its own
+    assert len({c.seed for c in costs}) == len(costs) == 3 * len(result.plans)
 
 
 def test_olc_drives_every_way_point_before_replanning():
