@@ -482,7 +482,8 @@ def test_verbose_prints_a_line_per_evaluation(quiet_config, tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if " evaluation " in ln]
     roles = [re.search(r"\((.*)\): cost", ln).group(1) for ln in lines]
     assert roles == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                     + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
+                     + ["final stage"] * 3 + ["held-out score of the chosen plan"]
+                     + ["baseline: straight path", "validation: chosen plan",
                         "validation: straight path", "validation: best initial design"])
 
 
@@ -521,7 +522,8 @@ def test_every_log_row_says_what_it_is(finished_run):
     rows = records.read_evaluations(finished_run["out"] / records.EVALUATIONS_FILE)
     labels = [r["label"] for r in rows]
     assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                      + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
+                      + ["final stage"] * 3 + ["held-out score of the chosen plan"]
+                     + ["baseline: straight path", "validation: chosen plan",
                          "validation: straight path", "validation: best initial design"])
 
 
