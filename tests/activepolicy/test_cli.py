@@ -408,6 +408,7 @@ def test_cluster_addresses_for_the_wrong_backend_are_refused(options, message, t
 # What a run prints, on a terminal and in a pipe
 # --------------------------------------------------------------------------------------------
 TABLE_HEADER = re.compile(r"^trial +steps +plans +evaluations +failed +landmarks seen +"
+                          r"hit a wall +reached goal +"
                           r"final filter trace \[m²\] +final squared error \[m²\]$", re.M)
 
 
@@ -427,7 +428,8 @@ def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):
     assert f"quickstart: trial 0 plan 0: {N_CALLS} evaluations, lowest cost" in proc.stderr
     assert "quickstart: trial 0 done (1/1), 1 plan(s)" in proc.stderr
     assert TABLE_HEADER.search(proc.stdout), proc.stdout
-    assert re.search(r"^ +0 +\d+ +1 +4 +0 +\d+ +[0-9.]+ +[0-9.]+$", proc.stdout, re.M)
+    assert re.search(r"^ +0 +\d+ +1 +4 +0 +\d+ +no +(yes|no) +[0-9.]+ +[0-9.]+$", proc.stdout,
+                     re.M)
     assert "first plan of trial 0, re-scored on 4 fresh journeys:" in proc.stdout
     assert re.search(r"straight path +[0-9.]+ m² +chosen / straight path +[0-9.]+", proc.stdout)
     files = [ln for ln in proc.stdout.splitlines() if ln.startswith("files: ")]
@@ -480,7 +482,8 @@ def test_verbose_prints_a_line_per_evaluation(quiet_config, tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if " evaluation " in ln]
     roles = [re.search(r"\((.*)\): cost", ln).group(1) for ln in lines]
     assert roles == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                     + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
+                     + ["final stage"] * 3 + ["held-out score of the chosen plan"]
+                     + ["baseline: straight path", "validation: chosen plan",
                         "validation: straight path", "validation: best initial design"])
 
 
@@ -519,7 +522,8 @@ def test_every_log_row_says_what_it_is(finished_run):
     rows = records.read_evaluations(finished_run["out"] / records.EVALUATIONS_FILE)
     labels = [r["label"] for r in rows]
     assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
-                      + ["final stage"] * 3 + ["baseline: straight path", "validation: chosen plan",
+                      + ["final stage"] * 3 + ["held-out score of the chosen plan"]
+                     + ["baseline: straight path", "validation: chosen plan",
                          "validation: straight path", "validation: best initial design"])
 
 
