@@ -105,6 +105,15 @@ class Rollout:
     collision_steps : ndarray of int64, shape (N,)
         The step t (0-based) whose move would have met a wall, -1 for none; then
         ``steps == t + 1`` and the true pose at t+1 is the pose at t (see :func:`rollout`).
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> journeys = sims.rollout(world, [[20.0, 0.0]], n_samples=4, seed=0)
+    >>> T = journeys.true_states.shape[1] - 1
+    >>> journeys.estimates.shape == (4, T + 1, 13), journeys.observations.shape == (4, T, 5, 2)
+    (True, True)
     """
 
     true_states: NDArray[np.float64]
@@ -143,6 +152,13 @@ class Trajectories:
         As in :class:`Rollout`.
     collision_steps : ndarray of int64, shape (N,)
         As in :class:`Rollout`.
+
+    Examples
+    --------
+    >>> import sims
+    >>> truth = sims.simulate_truth(sims.fixed_horizon_world(), [[20.0, 0.0]], n_samples=3, seed=0)
+    >>> truth.true_states.shape[0], truth.steps.shape
+    (3, (3,))
     """
 
     true_states: NDArray[np.float64]
@@ -881,6 +897,14 @@ def rollout(
     ValueError
         For way-points that are not a finite (K, 2) array, n_samples < 1, a negative seed, a
         belief of the wrong size, or an initial_truth of the wrong shape.
+
+    Examples
+    --------
+    >>> import sims
+    >>> journeys = sims.rollout(sims.fixed_horizon_world(), [[10.0, 2.0], [20.0, 0.0]],
+    ...                         n_samples=3, seed=0)
+    >>> journeys.steps.shape, journeys.controls.shape[2]
+    ((3,), 2)
     """
     out = _simulate(
         scenario, waypoints, n_samples, seed, belief, max_steps, keep_covariances,
@@ -915,6 +939,15 @@ def simulate_truth(
     Returns
     -------
     Trajectories
+
+    Examples
+    --------
+    The true journeys alone, steering on the true pose (no filter runs):
+
+    >>> import sims
+    >>> truth = sims.simulate_truth(sims.fixed_horizon_world(), [[20.0, 0.0]], n_samples=2, seed=0)
+    >>> truth.true_states.shape[2]
+    13
     """
     out = _simulate(
         scenario, waypoints, n_samples, seed, belief, max_steps, False, initial_truth,
@@ -938,6 +971,15 @@ class Consistency:
     amse_ratio : float
         Final mean squared error over the robot position and the landmarks each sample observed,
         divided by the filter's mean trace over the same coordinates (1 if consistent).
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.fixed_horizon_world(landmark_prior_std=0.3)
+    >>> check = sims.consistency(sims.rollout(world, [[20.0, 0.0]], 20, seed=0,
+    ...                                       keep_covariances=True))
+    >>> bool(0.5 < check.pose_nees < 2.0), bool(0.0 <= check.inside_95 <= 1.0)
+    (True, True)
     """
 
     pose_nees: float
@@ -960,6 +1002,14 @@ def consistency(result: Rollout) -> Consistency:
     ------
     ValueError
         If the rollout did not keep its per-step covariances.
+
+    Examples
+    --------
+    >>> import sims
+    >>> journeys = sims.rollout(sims.fixed_horizon_world(landmark_prior_std=0.3), [[20.0, 0.0]],
+    ...                         20, seed=0, keep_covariances=True)
+    >>> bool(sims.consistency(journeys).amse_ratio > 0)
+    True
     """
     if result.covariances is None:
         raise ValueError("result must come from rollout(..., keep_covariances=True)")

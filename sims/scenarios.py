@@ -132,6 +132,13 @@ def two_rooms(
     ------
     ValueError
         Naming the argument, for ``gap <= reach`` among others.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.two_rooms(0, n_landmarks=8)
+    >>> world.landmarks.shape, bool(world.landmarks[:, 0].max() > 14.0)
+    ((8, 2), True)
     """
     owner = "two_rooms"
     generator = _generator(rng)
@@ -205,6 +212,13 @@ def loop(
     -------
     Scenario
         With ``goal = None`` and ``name = "loop"``.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.loop(0, n_landmarks=12)
+    >>> world.landmarks.shape, bool(world.unknown.all())
+    ((12, 2), True)
     """
     owner = "loop"
     generator = _generator(rng)
@@ -262,6 +276,13 @@ def sparse(
     -------
     Scenario
         With every landmark unknown, ``goal = None`` and ``name = "sparse"``.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.sparse(0)
+    >>> world.landmarks.shape, bool(world.unknown.all())
+    ((6, 2), True)
     """
     owner = "sparse"
     generator = _generator(rng)

@@ -61,6 +61,15 @@ class Walls:
     ----------
     polygons : tuple of ndarray of shape (k, 2)
         Each wall's corners in order (k >= 3, the ring not closed).
+
+    Examples
+    --------
+    >>> import sims
+    >>> walls = sims.Walls([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
+    >>> walls.contains([[0.5, 0.5], [2.0, 2.0]]).tolist()
+    [True, False]
+    >>> walls.crossings([[-1.0, 0.5]], [[2.0, 0.5]]).tolist()
+    [True]
     """
 
     polygons: tuple[NDArray[np.float64], ...] = ()

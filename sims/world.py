@@ -72,6 +72,13 @@ class RobotSettings:
     a_omega, b_omega : float
         Odometry turn-rate noise sigma_omega = a_omega * |omega| + b_omega
         (defaults 0.05 and 0.5 deg/s).
+
+    Examples
+    --------
+    >>> import sims
+    >>> robot = sims.RobotSettings()
+    >>> robot.dt, robot.v_max, robot.reach_radius
+    (0.5, 1.0, 0.5)
     """
 
     dt: float = 0.5
@@ -112,6 +119,14 @@ class SensorSettings:
         Bearing noise sigma_beta, rad (default 0.5 deg).
     p_detect : float
         Probability that a landmark in view is detected, in (0, 1] (default 1.0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import sims
+    >>> sensor = sims.SensorSettings(max_range=5.0)
+    >>> sensor.max_range, float(np.degrees(sensor.half_fov))
+    (5.0, 45.0)
     """
 
     max_range: float = 7.0
@@ -146,6 +161,17 @@ class FilterSettings:
         simulator's (default 1.0: the true model).
     odometry_noise_scale : float
         Same for the odometry standard deviations (default 1.0).
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> world.filter.iterations
+    3
+    >>> plain = replace(world, filter=replace(world.filter, iterations=1))   # the plain EKF
+    >>> plain.filter.iterations
+    1
     """
 
     iterations: int = 3
@@ -184,6 +210,14 @@ class Belief:
         Finite mean.
     cov : ndarray of shape (n, n)
         Symmetric positive-definite covariance (symmetrised exactly on construction).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import sims
+    >>> belief = sims.Belief(np.zeros(5), np.diag([0.1, 0.1, 0.01, 1.0, 1.0]))
+    >>> belief.mean.shape, belief.cov.shape
+    ((5,), (5, 5))
     """
 
     mean: NDArray[np.float64]
@@ -266,6 +300,13 @@ class Scenario:
         (the planner's guess of where landmarks might be): the filter ignores it, and on first
         sighting initialises the landmark from the measurement (:mod:`sims.rollout`). Its prior
         block must be uncorrelated with the rest of the state.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> world.true_pose.shape, world.landmarks.shape, world.prior.cov.shape
+    ((3,), (5, 2), (13, 13))
     """
 
     true_pose: NDArray[np.float64]
@@ -409,6 +450,13 @@ def fixed_horizon_world(
     -------
     Scenario
         With ``goal = (20, 0)`` and ``name = "fixed-horizon"``.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.fixed_horizon_world(landmark_prior_std=1.0)
+    >>> world.goal.tolist(), world.landmarks.shape
+    ([20.0, 0.0], (5, 2))
     """
     _positive("fixed_horizon_world", "landmark_prior_std", landmark_prior_std)
     landmarks = np.array(FIXED_HORIZON_LANDMARKS)
@@ -457,6 +505,17 @@ def random_exploration_map(
     -------
     Scenario
         With ``goal = None`` and ``name = "random-exploration"``.
+
+    Examples
+    --------
+    The same seed draws the same map:
+
+    >>> import numpy as np
+    >>> import sims
+    >>> a = sims.random_exploration_map(3, n_landmarks=8)
+    >>> b = sims.random_exploration_map(3, n_landmarks=8)
+    >>> a.landmarks.shape, bool(np.array_equal(a.landmarks, b.landmarks))
+    ((8, 2), True)
     """
     if isinstance(rng, bool) or not isinstance(rng, np.random.Generator | Integral):
         raise ValueError(f"rng must be a numpy.random.Generator or an int seed, got {rng!r}")

@@ -123,6 +123,13 @@ class OptimizeResult(scipy.optimize.OptimizeResult):
         Points whose cost was NaN or infinite (``skip_nonfinite=True``).
     func_vals_skipped : ndarray of shape (m,)
         Those costs.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> result = ap.minimize(lambda x: abs(x[0]), [(-1.0, 1.0)], n_calls=6, n_init=3, seed=0)
+    >>> bool(result.fun == min(result.func_vals)), len(result.x_iters)
+    (True, 6)
     """
 
 
@@ -272,6 +279,18 @@ class BayesianOptimizer:
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
+
+    Examples
+    --------
+    Ask for a point, evaluate it anywhere, tell the optimiser what it cost:
+
+    >>> import activepolicy as ap
+    >>> opt = ap.BayesianOptimizer([(-2.0, 2.0)], n_init=3, seed=0)
+    >>> for _ in range(6):
+    ...     x = opt.ask()
+    ...     opt.tell(x, (x[0] - 1.0) ** 2)
+    >>> len(opt.result().func_vals)
+    6
     """
 
     def __init__(
@@ -798,6 +817,14 @@ def minimize(
     Returns
     -------
     OptimizeResult
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> result = ap.minimize(lambda x: (x[0] - 1.0) ** 2, [(-2.0, 2.0)], n_calls=12, n_init=4,
+    ...                      seed=0)
+    >>> len(result.func_vals), bool(abs(result.x[0] - 1.0) < 0.1)
+    (12, True)
     """
     for name in optimizer_options:
         if name not in _OPTIMIZER_OPTIONS:

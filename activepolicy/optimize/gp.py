@@ -192,6 +192,16 @@ class GaussianProcess:
         Posterior modes (5.1) and (5.2), in standardised units.
     log_marginal_likelihood_value_ : float or None
         (5.5) at ``theta_``; None when a or b is 0 (improper prior).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import activepolicy as ap
+    >>> X = np.linspace(0.0, 1.0, 8)[:, None]
+    >>> gp = ap.GaussianProcess(nu=2.5).fit(X, np.sin(6.0 * X[:, 0]))
+    >>> mean, std = gp.predict([[0.5]], return_std=True)
+    >>> bool(abs(mean[0] - np.sin(3.0)) < 0.05), bool(std[0] < 0.1)
+    (True, True)
     """
 
     def __init__(

@@ -55,6 +55,12 @@ class ControllerSettings:
         Approaching: the end is fixed; each plan has one free way-point fewer than the last.
     total_steps : int
         The real robot's step budget (a cap for approaching horizons too).
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> ap.ControllerSettings(kind="olfc", horizon="receding", total_steps=70).kind
+    'olfc'
     """
 
     kind: str = "olfc"
@@ -72,7 +78,21 @@ class ControllerSettings:
 
 @dataclass(frozen=True)
 class TrialResult:
-    """A finished trial: the real run step by step, and its plans."""
+    """A finished trial: the real run step by step, and its plans.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> trial = ap.run_trial(world, ap.FixedEndpoints([0.0, 0.0], [20.0, 0.0], n_waypoints=1),
+    ...                      lambda seed: sims.AMSECost(world, n_samples=5, seed=seed),
+    ...                      ap.OptimizerSettings(n_calls=3, n_init=3, final_candidates=0),
+    ...                      ap.ControllerSettings(kind="olc"), seed=0)
+    >>> T = trial.observed.shape[0]
+    >>> trial.estimates.shape == (T + 1, 13), trial.covariances.shape[1:]
+    (True, (13, 13))
+    """
 
     trial: int
     true_states: np.ndarray  # (T+1, n)
@@ -166,6 +186,20 @@ def run_trial(
     Returns
     -------
     TrialResult
+
+    Examples
+    --------
+    One OLC trial on the fixed-horizon world, one plan of one way-point:
+
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> trial = ap.run_trial(world, ap.FixedEndpoints([0.0, 0.0], [20.0, 0.0], n_waypoints=1),
+    ...                      lambda seed: sims.AMSECost(world, n_samples=5, seed=seed),
+    ...                      ap.OptimizerSettings(n_calls=4, n_init=2, final_candidates=0),
+    ...                      ap.ControllerSettings(kind="olc"), seed=0)
+    >>> len(trial.plans) >= 1, trial.true_states.shape[1]
+    (True, 13)
     """
     if isinstance(make_cost, Cost) or not callable(make_cost):
         what = f"a {type(make_cost).__name__} instance" if isinstance(make_cost, Cost) else (

@@ -48,7 +48,14 @@ INCUMBENTS = ("observed", "posterior_mean", "auto")
 
 
 class PlanningError(RuntimeError):
-    """A cost evaluation failed and the run was told to stop on errors."""
+    """A cost evaluation failed and the run was told to stop on errors.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> issubclass(ap.PlanningError, RuntimeError)
+    True
+    """
 
 
 class EvaluationFailedWarning(RuntimeWarning):
@@ -116,6 +123,15 @@ class OptimizerSettings:
         "greedy": the search's first evaluation is the ``greedy`` baseline's theta (the
         next-best-view plan, found without Monte Carlo), then ``n_init - 1`` design points, so
         the search is told at once where a good plan lies and the budget is the same.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> settings = ap.OptimizerSettings(n_calls=20, n_init=8)
+    >>> settings.budget(6)
+    (20, 8)
+    >>> ap.OptimizerSettings(n_calls_per_dim=5, n_init=8).budget(2)
+    (10, 8)
     """
 
     n_calls: int = 40
@@ -187,7 +203,22 @@ class OptimizerSettings:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One cost evaluation: a theta, its way-points, and what the cost said of them."""
+    """One cost evaluation: a theta, its way-points, and what the cost said of them.
+
+    Examples
+    --------
+    Every evaluation of a plan's search is one of these:
+
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> record = ap.plan(ap.FixedEndpoints([0.0, 0.0], [20.0, 0.0], n_waypoints=1),
+    ...                  sims.AMSECost(world, n_samples=5, seed=1), world.prior,
+    ...                  ap.OptimizerSettings(n_calls=3, n_init=3, final_candidates=0), seed=0)
+    >>> first = record.evaluations[0]
+    >>> first.role, first.label, first.status
+    ('search', 'initial design', 'ok')
+    """
 
     trial: int
     plan: int
@@ -269,7 +300,19 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class PlanRecord:
-    """One plan: where it started, what it tried, what it chose."""
+    """One plan: where it started, what it tried, what it chose.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> record = ap.plan(ap.FixedEndpoints([0.0, 0.0], [20.0, 0.0], n_waypoints=1),
+    ...                  sims.AMSECost(world, n_samples=5, seed=1), world.prior,
+    ...                  ap.OptimizerSettings(n_calls=3, n_init=3, final_candidates=0), seed=0)
+    >>> record.cost == min(e.cost for e in record.evaluations), record.theta.shape
+    (True, (2,))
+    """
 
     plan: int
     step: int
@@ -475,6 +518,17 @@ def plan(
     ------
     ValueError
         For "greedy" with a cost that has no ``scenario``.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> policy = ap.FixedEndpoints(start=[0.0, 0.0], goal=[20.0, 0.0], n_waypoints=1)
+    >>> record = ap.plan(policy, sims.AMSECost(world, n_samples=5, seed=1), world.prior,
+    ...                  ap.OptimizerSettings(n_calls=5, n_init=3, final_candidates=0), seed=0)
+    >>> record.waypoints.shape, len(record.evaluations)
+    ((2, 2), 5)
     """
     scorer = Scorer(policy, cost, belief, trial, plan_index, cache, on_evaluation)
     bounds = policy.bounds

@@ -29,7 +29,16 @@ DEFAULT_BOX = ((-2.0, 22.0), (-10.0, 10.0))
 
 @runtime_checkable
 class Policy(Protocol):
-    """What the planner needs of a way-point parameterisation."""
+    """What the planner needs of a way-point parameterisation.
+
+    Examples
+    --------
+    Both built-in policies have the protocol's members:
+
+    >>> import activepolicy as ap
+    >>> isinstance(ap.RelativeWaypoints(n_waypoints=3), ap.Policy)
+    True
+    """
 
     n_waypoints: int
     #: The fewest free way-points the policy can have (0 when a fixed goal remains to drive to).
@@ -110,6 +119,18 @@ class FixedEndpoints:
     box : array of shape (2, 2)
         ``[[x_min, x_max], [y_min, y_max]]``: where the free way-points may lie (default
         :data:`DEFAULT_BOX`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import activepolicy as ap
+    >>> policy = ap.FixedEndpoints(start=[0.0, 0.0], goal=[20.0, 0.0], n_waypoints=2)
+    >>> policy.bounds.shape
+    (4, 2)
+    >>> policy.waypoints(np.array([5.0, 2.0, 15.0, -2.0]))
+    array([[ 5.,  2.],
+           [15., -2.],
+           [20.,  0.]])
     """
 
     start: np.ndarray
@@ -175,6 +196,19 @@ class RelativeWaypoints:
     min_distance : float
         Smallest distance, metres: a way-point closer than the follower's reach radius would be
         reached at once, so the box starts a little above zero.
+
+    Examples
+    --------
+    Each way-point is a heading change and a distance from the pose at the previous one:
+
+    >>> import numpy as np
+    >>> import activepolicy as ap
+    >>> policy = ap.RelativeWaypoints(n_waypoints=2)
+    >>> policy.bounds.shape
+    (4, 2)
+    >>> np.round(policy.waypoints(np.array([0.0, 5.0, np.pi / 2, 3.0]), np.zeros(3)), 6)
+    array([[5., 0.],
+           [5., 3.]])
     """
 
     n_waypoints: int

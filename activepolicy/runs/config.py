@@ -60,7 +60,17 @@ __all__ = [
 
 
 class ConfigError(ValueError):
-    """A config key is unknown, of the wrong type, out of range, or the file cannot be read."""
+    """A config key is unknown, of the wrong type, out of range, or the file cannot be read.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> try:
+    ...     ap.resolve_config({"cost": {"n_samples": 0}})
+    ... except ap.ConfigError as err:
+    ...     print(err)
+    cost.n_samples: must be >= 1, got 0
+    """
 
 
 # ----------------------------------------------------------------------------------------------
@@ -452,6 +462,16 @@ class RunConfig:
     Change it with :func:`dataclasses.replace` (``replace(cfg, trials=4)``, or a section:
     ``replace(cfg, cost=replace(cfg.cost, n_samples=50))``); :func:`activepolicy.run` checks it
     again before it runs. :meth:`to_dict` is the resolved mapping that :func:`dumps` writes.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> import activepolicy as ap
+    >>> cfg = ap.resolve_config({"name": "demo"})
+    >>> cfg.cost.kind, cfg.optimizer.n_calls
+    ('amse', 40)
+    >>> replace(cfg, trials=3).trials
+    3
     """
 
     name: str
@@ -788,6 +808,15 @@ def resolve(raw: Mapping[str, Any] | RunConfig) -> RunConfig:
     ------
     ConfigError
         Naming the first bad key and what is wrong with it.
+
+    Examples
+    --------
+    Every key left out takes its default:
+
+    >>> import activepolicy as ap
+    >>> cfg = ap.resolve_config({"scenario": {"kind": "random_map", "n_landmarks": 8}})
+    >>> cfg.scenario.n_landmarks, cfg.scenario.map_prior_std, cfg.seed
+    (8, 1.0, 0)
     """
     if isinstance(raw, RunConfig):
         raw = raw.to_dict()
@@ -960,6 +989,17 @@ def load(path: str | Path) -> RunConfig:
     ------
     ConfigError
         If the file is missing or unreadable, is not valid TOML, or a key is bad.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import activepolicy as ap
+    >>> path = Path(tempfile.mkdtemp()) / "small.toml"
+    >>> _ = path.write_text('name = "small"\\n[cost]\\nn_samples = 10\\n')
+    >>> cfg = ap.load_config(path)
+    >>> cfg.name, cfg.cost.n_samples, cfg.scenario.kind
+    ('small', 10, 'fixed_horizon')
     """
     return resolve(read_toml(path))
 

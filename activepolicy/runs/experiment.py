@@ -86,7 +86,16 @@ RunDirectoryError = rundir.RunDirectoryError
 
 @dataclass(frozen=True)
 class RunResult:
-    """What :func:`run` returns: the summary, the trial records, and where they were written."""
+    """What :func:`run` returns: the summary, the trial records, and where they were written.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> result = ap.run({"trials": 2, "cost": {"n_samples": 5},
+    ...                  "optimizer": {"n_calls": 3, "n_init": 3, "final_candidates": 0}})
+    >>> len(result.trials), len(result.summary["trials"]), result.config.trials
+    (2, 2, 2)
+    """
 
     config: config_module.RunConfig
     summary: dict[str, Any]
@@ -598,6 +607,16 @@ def run(
     Returns
     -------
     RunResult
+
+    Examples
+    --------
+    Without ``out`` nothing is written and the records stay in memory:
+
+    >>> import activepolicy as ap
+    >>> result = ap.run({"cost": {"n_samples": 5},
+    ...                  "optimizer": {"n_calls": 3, "n_init": 3, "final_candidates": 0}})
+    >>> result.out is None, result.summary["trials"][0]["landmarks_seen"] <= 5
+    (True, True)
     """
     started, clock = provenance.utc_now(), time.perf_counter()
     cfg = config_module.resolve(cfg)

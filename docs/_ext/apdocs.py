@@ -26,12 +26,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from docutils import nodes
-from docutils.statemachine import StringList
-from numpydoc.docscrape import NumpyDocString
-from sphinx.util.docutils import SphinxDirective
-from sphinx.util.nodes import nested_parse_with_titles
-
 #: The packages whose ``__all__`` is the public API, and the layers the API page groups by.
 PACKAGES = ("activepolicy", "sims")
 LAYERS = {
@@ -278,6 +272,8 @@ def attribute_docs(cls: type, owner: str = "") -> dict[str, tuple[str, str]]:
     ``owner`` is the public path of the class: a ``:meth:`name``` of the description, relative
     to the class in its own docstring, is made absolute so that it resolves in a table.
     """
+    from numpydoc.docscrape import NumpyDocString
+
     doc = NumpyDocString(inspect.getdoc(cls) or "")
     out = {}
     for entry in [*doc["Attributes"], *doc["Parameters"]]:
@@ -333,9 +329,8 @@ def schema_sections() -> list[tuple[str, str, list[Row]]]:
         sections.append((f'[scenario], kind = "{kind}"',
                          f'The world of ``scenario.kind = "{kind}"``.', _key_rows(keys)))
     for name, cls in config.SETTINGS_SECTIONS.items():
-        sections.append((f"[scenario.{name}]",
-                         (inspect.getdoc(cls) or "").splitlines()[0] + f" (:class:`sims.{cls.__name__}`)",
-                         _settings_rows(cls)))
+        what = (inspect.getdoc(cls) or "").splitlines()[0] + f" (:class:`sims.{cls.__name__}`)"
+        sections.append((f"[scenario.{name}]", what, _settings_rows(cls)))
     for kind, keys in config.POLICY_KINDS.items():
         sections.append((f'[policy], kind = "{kind}"', f'The policy ``kind = "{kind}"``.',
                          _key_rows(keys)))
@@ -345,9 +340,12 @@ def schema_sections() -> list[tuple[str, str, list[Row]]]:
     dataclass_of = {"optimizer": OptimizerSettings, "controller": ControllerSettings}
     for name, keys in config.SECTIONS.items():
         cls = dataclass_of.get(name)
-        what = ((inspect.getdoc(cls) or "").splitlines()[0] + f" (:class:`activepolicy.{cls.__name__}`)"
-                if cls else f"The ``[{name}]`` table.")
-        sections.append((f"[{name}]", what, _key_rows(keys, attribute_docs(cls, f"activepolicy.{cls.__name__}") if cls else None)))
+        if cls is None:
+            sections.append((f"[{name}]", f"The ``[{name}]`` table.", _key_rows(keys)))
+            continue
+        owner = f"activepolicy.{cls.__name__}"
+        what = (inspect.getdoc(cls) or "").splitlines()[0] + f" (:class:`{owner}`)"
+        sections.append((f"[{name}]", what, _key_rows(keys, attribute_docs(cls, owner))))
     return sections
 
 
@@ -368,19 +366,30 @@ def schema_rst(sections: Iterable[tuple[str, str, list[Row]]]) -> str:
     return "\n".join(lines)
 
 
-class ConfigSchema(SphinxDirective):
-    """``.. config-schema::``: the tables of every config key, generated from the schema."""
+def _config_schema_directive() -> type:
+    """``.. config-schema::``: the tables of every config key, generated from the schema.
 
-    has_content = False
+    Made when the extension is set up, so that the generators above import without Sphinx.
+    """
+    from docutils import nodes
+    from docutils.statemachine import StringList
+    from sphinx.util.docutils import SphinxDirective
+    from sphinx.util.nodes import nested_parse_with_titles
 
-    def run(self) -> list[nodes.Node]:
-        self.env.note_dependency(inspect.getfile(importlib.import_module("activepolicy.runs.config")))
-        text = schema_rst(schema_sections())
-        container = nodes.section()
-        container.document = self.state.document
-        nested_parse_with_titles(self.state, StringList(text.splitlines(), "config-schema"),
-                                 container)
-        return container.children
+    class ConfigSchema(SphinxDirective):
+        has_content = False
+
+        def run(self) -> list[nodes.Node]:
+            schema = importlib.import_module("activepolicy.runs.config")
+            self.env.note_dependency(inspect.getfile(schema))
+            text = schema_rst(schema_sections())
+            container = nodes.section()
+            container.document = self.state.document
+            nested_parse_with_titles(self.state, StringList(text.splitlines(), "config-schema"),
+                                     container)
+            return container.children
+
+    return ConfigSchema
 
 
 def _on_config_inited(app: Any, config: Any) -> None:
@@ -388,7 +397,7 @@ def _on_config_inited(app: Any, config: Any) -> None:
 
 
 def setup(app: Any) -> dict[str, Any]:
-    app.add_directive("config-schema", ConfigSchema)
+    app.add_directive("config-schema", _config_schema_directive())
     app.connect("config-inited", _on_config_inited)
     app.connect("missing-reference", _resolve_public)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

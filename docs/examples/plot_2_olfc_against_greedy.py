@@ -30,8 +30,9 @@ runs = {
 }
 for label, result in runs.items():
     t = result.summary["trials"][0]
-    print(f"{label:32} landmarks seen {t['landmarks_seen']:2d}   final filter trace "
-          f"{t['final_filter_trace']:6.2f} m²   final squared error {t['final_squared_error']:6.2f} m²")
+    print(f"{label:32} landmarks seen {t['landmarks_seen']:2d}   "
+          f"final filter trace {t['final_filter_trace']:6.2f} m²   "
+          f"final squared error {t['final_squared_error']:6.2f} m²")
 
 # %%
 # The true paths on the map, and the filter's uncertainty trace(W P) along the steps.
@@ -49,3 +50,8 @@ right.set(xlabel="step", ylabel="filter trace(W P) [m²]", yscale="log",
           title="uncertainty against steps")
 right.legend(fontsize=8)
 plt.show()
+
+# %%
+# One map and one real run each, at a budget this small, say little about which planner is
+# better: the benchmark (:ref:`benchmark`) compares planners over many maps with paired
+# intervals, and on random maps BENCHMARKS.md finds Bayesian optimisation and greedy level.

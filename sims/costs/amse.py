@@ -45,6 +45,15 @@ class AMSECost(Cost):
         wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
     backend : {"auto", "numpy", "numba"}, default "auto"
         Passed to :func:`sims.rollout.rollout`: the compiled path when numba can be imported.
+
+    Examples
+    --------
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> amse = sims.AMSECost(world, n_samples=10, seed=0)
+    >>> report = amse([[20.0, 0.0]])
+    >>> bool(report.value > 0), report.samples.shape, amse.value([[20.0, 0.0]]) == report.value
+    (True, (10,), True)
     """
 
     def __init__(

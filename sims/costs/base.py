@@ -56,6 +56,13 @@ class CostReport:
     measures : mapping of str to float
         The unweighted means behind the terms: "duration" (s), "collision_fraction" and
         "clearance_violation" (m s); see :func:`journey_measures`. Empty where unknown.
+
+    Examples
+    --------
+    >>> import sims
+    >>> report = sims.AMSECost(sims.fixed_horizon_world(), n_samples=5)([[20.0, 0.0]])
+    >>> bool(report.path_length > 19.0), bool(report.n_seen <= 5), sorted(report.terms)
+    (True, True, ['clearance', 'collision', 'estimation', 'time'])
     """
 
     value: float
@@ -180,6 +187,14 @@ def state_weights(
     Returns
     -------
     ndarray of shape (3 + 2L,)
+
+    Examples
+    --------
+    The diagonal of W: robot position and landmarks 1, heading 0, by default:
+
+    >>> import sims
+    >>> sims.state_weights(2).tolist()
+    [1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0]
     """
     weights = {
         "position_weight": position_weight,
@@ -208,6 +223,14 @@ class Cost(ABC):
     the way-points, so it is drawn once, on first use, and reused by every evaluation (common
     random numbers without redrawing). It is not pickled: a copy sent to a worker process draws
     the same numbers again there.
+
+    Examples
+    --------
+    Every cost of the package is one, and so is a cost of your own that implements ``__call__``:
+
+    >>> import sims
+    >>> isinstance(sims.AMSECost(sims.fixed_horizon_world()), sims.Cost)
+    True
     """
 
     scenario: Scenario

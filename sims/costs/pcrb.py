@@ -73,6 +73,13 @@ class SingularMatrixError(np.linalg.LinAlgError):
 
     A subclass of ``numpy.linalg.LinAlgError`` (and so of ``ValueError``); the message names the
     matrix, and the step and sample where known.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import sims
+    >>> issubclass(sims.SingularMatrixError, np.linalg.LinAlgError)
+    True
     """
 
 
@@ -398,6 +405,17 @@ class PCRBCost(Cost):
         ``"numpy"``: the batched recursions of this module (the reference); ``"numba"``: the
         journeys and both recursions compiled (:mod:`sims.compiled`), one sample at a time;
         ``"auto"``: numba when it can be imported.
+
+    Examples
+    --------
+    The bound lies below the AMSE of the same journeys:
+
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> path = [[10.0, 3.0], [20.0, 0.0]]
+    >>> nl = sims.PCRBCost(world, variant="nl", n_samples=10, seed=0).value(path)
+    >>> bool(0 < nl < sims.AMSECost(world, n_samples=10, seed=0).value(path))
+    True
     """
 
     def __init__(
