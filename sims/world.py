@@ -68,9 +68,9 @@ class RobotSettings:
         0.25 per step without overshoot; k * dt must stay below 2 for the discrete loop to be
         stable, which is checked.
     a_v, b_v : float
-        Odometry speed noise sigma_v = a_v * |v| + b_v (defaults 0.05 and 0.01 m/s).
+        Odometry speed noise ``sigma_v = a_v * |v| + b_v`` (defaults 0.05 and 0.01 m/s).
     a_omega, b_omega : float
-        Odometry turn-rate noise sigma_omega = a_omega * |omega| + b_omega
+        Odometry turn-rate noise ``sigma_omega = a_omega * |omega| + b_omega``
         (defaults 0.05 and 0.5 deg/s).
 
     Examples

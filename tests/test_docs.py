@@ -137,6 +137,8 @@ class _Node(dict):
     ("sims.rollout.SampleNoise", {}, True),
     ("loop_centreline", {"py:module": "sims.scenarios"}, True),
     ("resolve", {"refdoc": "api/generated/activepolicy.RunConfig"}, True),
+    ("resolve", {"refdoc": "api/activepolicy"}, True),
+    ("resolve", {"refdoc": "api/sims"}, False),
     ("sims.Rollout.collided", {}, True),
     ("tuple[~activepolicy.planning.planner.PlanRecord", {}, True),
     ("sims.maps.load_mapp", {}, False),

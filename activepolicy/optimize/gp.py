@@ -174,7 +174,7 @@ class GaussianProcess:
     y_mean_, y_std_ : float
         Standardisation of the outputs.
     lower_, scale_ : ndarray of shape (d,)
-        Input box: x = lower_ + scale_ * u.
+        Input box: ``x = lower_ + scale_ * u``.
     theta_ : ndarray of shape (n_theta,)
         Fitted hyper-parameters: log length scales, then the log nugget when it is fitted.
     kernel_ : sklearn.gaussian_process.kernels.Matern

@@ -148,9 +148,13 @@ def _existing(node: Any) -> str | None:
         ours = [n for n in names if n.split(".")[0] in PACKAGES]
         return target if ours and all(_find(n) for n in ours) else None
     module, cls = node.get("py:module"), node.get("py:class")
-    defining = _defining_module(Path(node.get("refdoc", "")).name)
+    page = Path(node.get("refdoc", ""))
+    places = [module, _defining_module(page.name)]
+    if page.parent.name == "api" and page.name in PACKAGES:
+        # an autosummary table quotes each name's first docstring line: its own module's terms
+        places += [_defining_module(f"{page.name}.{n}") for n in public_names(page.name)]
     candidates = []
-    for where in dict.fromkeys(m for m in (module, defining) if m):
+    for where in dict.fromkeys(m for m in places if m):
         if cls:
             candidates.append(f"{where}.{cls}.{target}")
         candidates.append(f"{where}.{target}")
@@ -350,7 +354,10 @@ def schema_sections() -> list[tuple[str, str, list[Row]]]:
 
 
 def _cell(text: str) -> str:
-    return " ".join(str(text).split()) or "\\ "
+    """One table cell: one line, and a ``|`` outside literals kept as text (not a substitution)."""
+    parts = re.split(r"(``.*?``)", " ".join(str(text).split()))
+    text = "".join(p if p.startswith("``") else p.replace("|", "\\|") for p in parts)
+    return text or "\\ "
 
 
 def schema_rst(sections: Iterable[tuple[str, str, list[Row]]]) -> str:
