@@ -32,9 +32,9 @@ trials = 4
 name = "random_map"
 scenario = { kind = "random_map", n_landmarks = 10, area = [16.0, 12.0] }
 policy = { kind = "relative", n_waypoints = 1, max_distance = 6.0 }
-controller = { kind = "olc", horizon = "receding", total_steps = 24 }
-cost = { kind = "amse", n_samples = 8 }
-optimizer = { n_calls = 6, n_init = 3, final_candidates = 0 }
+controller = { kind = "olc", horizon = "receding", total_steps = 20 }
+cost = { kind = "amse", n_samples = 6 }
+optimizer = { n_calls = 5, n_init = 3, final_candidates = 0 }
 
 [[planners]]
 name = "bayesopt"
