@@ -111,6 +111,13 @@ class SingularMatrixError(np.linalg.LinAlgError):
 
     A subclass of ``numpy.linalg.LinAlgError`` (and so of ``ValueError``); the message names the
     matrix, and the step and sample where known.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import sims
+    >>> issubclass(sims.SingularMatrixError, np.linalg.LinAlgError)
+    True
     """
 
 
@@ -543,6 +550,17 @@ class PCRBCost(Cost):
         bound grows about linearly in M, its Monte Carlo error as 1/sqrt(M); see
         :attr:`PCRBBound.pattern_traces`). Drawn from the seed (:class:`MissPatterns`), so the
         cost is deterministic in theta under common random numbers. Unused at p_detect = 1.
+
+    Examples
+    --------
+    The bound lies below the AMSE of the same journeys:
+
+    >>> import sims
+    >>> world = sims.fixed_horizon_world()
+    >>> path = [[10.0, 3.0], [20.0, 0.0]]
+    >>> nl = sims.PCRBCost(world, variant="nl", n_samples=10, seed=0).value(path)
+    >>> bool(0 < nl < sims.AMSECost(world, n_samples=10, seed=0).value(path))
+    True
     """
 
     def __init__(
