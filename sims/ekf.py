@@ -69,6 +69,7 @@ def update(
     visible: NDArray[np.bool_],
     sensor: SensorSettings,
     settings: FilterSettings,
+    linearise_at: NDArray[np.float64] | None = None,
 ) -> None:
     """EKF (or iterated EKF) update with the landmarks each sample observed, in place.
 
@@ -99,6 +100,11 @@ def update(
         Which landmarks each sample observed.
     sensor : SensorSettings
     settings : FilterSettings
+    linearise_at : ndarray of shape (N, L, 2), optional
+        First-estimate Jacobians: where finite, the position at which landmark j's rows of H
+        are evaluated (with the current pose) instead of its current estimate; NaN where the
+        current estimate is used. The predicted measurement h(x) is always that of the current
+        estimate; only the linearisation is held. Default: every landmark at its estimate.
     """
     N, n = mean.shape
     counts = visible.sum(axis=1)
@@ -121,6 +127,12 @@ def update(
 
     prior = mean.copy()
     prior_landmarks = landmarks_of(prior)
+    held = None  # (N, M, 2) first estimates of the observed landmarks, NaN where none is held
+    if linearise_at is not None:
+        held = np.take_along_axis(linearise_at, order[..., None], axis=1)
+        held = np.where(valid[..., None] & np.isfinite(held), held, np.nan)
+        if not np.isfinite(held).any():
+            held = None
     predicted = observe(prior[:, :3], prior_landmarks)  # h(x^-), reused by the first iteration
     r_prior = predicted[..., 0]
     variance = (settings.sensor_noise_scale * measurement_std(r_prior, sensor)) ** 2
@@ -137,7 +149,8 @@ def update(
     for iteration in range(settings.iterations):
         pose = x[:, :3]
         lm = prior_landmarks if iteration == 0 else landmarks_of(x)
-        H_robot, H_landmark = observation_jacobians(pose, lm)
+        at = lm if held is None else np.where(np.isnan(held), lm, held)
+        H_robot, H_landmark = observation_jacobians(pose, at)
         H[:, :, :3] = np.where(valid[..., None, None], H_robot, 0.0).reshape(N, 2 * M, 3)
         H[batch, pair_rows, pair_cols] = np.where(valid[..., None, None], H_landmark, 0.0)
         innovation = zs - (predicted if iteration == 0 else observe(pose, lm))
@@ -184,8 +197,14 @@ def initialise_landmark(
     - P_ll = Gx P_rr Gx^T + Gz R Gz^T,
     - P_l* = Gx P_r* for every other coordinate * of the state (robot and landmarks),
 
-    where R = diag(sigma_r^2, sigma_b^2) at the *measured* range (no prediction exists), scaled
-    by ``noise_scale``. Whatever the landmark held before (its prior block, no correlation) is
+    where R = diag(c sigma_r^2, sigma_b^2) with sigma_r = f r_m at the *measured* range r_m (no
+    prediction exists) and f the filter's range-noise fraction (``range_noise_fraction`` times
+    ``noise_scale``). The sensor's range noise is proportional to the *true* range, r_m =
+    r (1 + f u) with u ~ N(0, 1), so r_m - r = r_m f u / (1 + f u), and its mean square given
+    r_m is f^2 r_m^2 E[u^2 / (1 + f u)^2] = f^2 r_m^2 (1 + 9 f^2 + O(f^4)): c = 1 + 9 f^2, the
+    second-order term, which the plain f r_m misses (at the default f = 0.2 it is 1.36: a
+    landmark entered at f r_m alone is over-confident along its ray, its NEES about 2.7 for 2).
+    Whatever the landmark held before (its prior block, no correlation) is
     discarded. The measurement is spent on the initialisation: the caller must not also use it
     in this step's update. Several landmarks of one step may be initialised one after the other
     in any order: initialisation leaves the robot's rows unchanged, so the sequence gives the
@@ -223,6 +242,8 @@ def initialise_landmark(
     Gz[:, 1, 0] = s
     Gz[:, 1, 1] = r * c
     variance = (noise_scale * measurement_std(r, sensor)) ** 2  # (N, 2)
+    f = noise_scale * sensor.range_noise_fraction
+    variance[:, 0] *= 1.0 + 9.0 * f * f  # the second-order term of the range's mean square
     cross = Gx @ cov[:, :3, :]  # (N, 2, n): Gx P_r*
     block = Gx @ cov[:, :3, :3] @ np.swapaxes(Gx, 1, 2)
     block += (Gz * variance[:, None, :]) @ np.swapaxes(Gz, 1, 2)

@@ -36,7 +36,7 @@ same stages one sample at a time in compiled kernels (:mod:`sims.compiled`), and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from numbers import Integral
 
 import numpy as np
@@ -105,6 +105,12 @@ class Rollout:
     collision_steps : ndarray of int64, shape (N,)
         The step t (0-based) whose move would have met a wall, -1 for none; then
         ``steps == t + 1`` and the true pose at t+1 is the pose at t (see :func:`rollout`).
+    nominal_steps : ndarray of int64, shape (N,)
+        The steps each journey needs (its nominal duration in steps): ``steps`` for a journey
+        that hit no wall; for one that hit a wall, the steps of the same journey (the same
+        sample's noise, the same filter and step limit) in the same world without its walls,
+        which is the time it would have taken had the wall not stopped it. A cost charges time
+        on these, so that a crash never shortens a journey (see :func:`rollout`).
     """
 
     true_states: NDArray[np.float64]
@@ -117,6 +123,7 @@ class Rollout:
     arrived: NDArray[np.bool_]
     collided: NDArray[np.bool_]
     collision_steps: NDArray[np.int64]
+    nominal_steps: NDArray[np.int64]
 
     @property
     def errors(self) -> NDArray[np.float64]:
@@ -143,6 +150,8 @@ class Trajectories:
         As in :class:`Rollout`.
     collision_steps : ndarray of int64, shape (N,)
         As in :class:`Rollout`.
+    nominal_steps : ndarray of int64, shape (N,)
+        As in :class:`Rollout` (the unobstructed journey steers on the truth, as this one).
     """
 
     true_states: NDArray[np.float64]
@@ -152,6 +161,7 @@ class Trajectories:
     arrived: NDArray[np.bool_]
     collided: NDArray[np.bool_]
     collision_steps: NDArray[np.int64]
+    nominal_steps: NDArray[np.int64]
 
 
 def validate_waypoints(waypoints: ArrayLike) -> NDArray[np.float64]:
@@ -390,6 +400,8 @@ class SampleNoise:
         chunks = -(-int(steps) // NOISE_CHUNK) - self.steps // NOISE_CHUNK
         if chunks <= 0:
             return
+        if self._generators is None:
+            raise ValueError(f"this subset of the noise holds {self.steps} steps, not {steps}")
         N, L, size = self.n_samples, self.n_landmarks, chunks * NOISE_CHUNK
         normals = np.empty((N, self.steps + size, 2 + 2 * L))
         uniforms = np.empty((N, self.steps + size, L))
@@ -400,6 +412,22 @@ class SampleNoise:
                 g.standard_normal(out=normals[i, c : c + NOISE_CHUNK])
                 g.random(out=uniforms[i, c : c + NOISE_CHUNK])
         self.normals, self.uniforms = normals, uniforms
+
+    def subset(self, rows: ArrayLike, steps: int) -> SampleNoise:
+        """The noise of the samples ``rows`` alone, at least ``steps`` steps of it, as a bank.
+
+        The bank is grown to ``steps`` first and the subset holds copies of its rows and no
+        generators: it must not be asked for more steps than it holds (it raises).
+        """
+        self.ensure(steps)
+        rows = np.asarray(rows, dtype=np.int64)
+        sub = object.__new__(SampleNoise)
+        sub.seed, sub.n_samples, sub.n_landmarks = self.seed, int(rows.size), self.n_landmarks
+        sub._generators = None
+        sub.initial = self.initial[rows]
+        sub.normals, sub.uniforms = self.normals[rows], self.uniforms[rows]
+        sub._belief = sub._truth = sub._coupled = None
+        return sub
 
     def matches(self, seed: int, n_samples: int, n_landmarks: int) -> bool:
         """Whether this is the noise of (seed, n_samples) in a world of n_landmarks."""
@@ -605,14 +633,15 @@ class _WorkingSet:
 
     def initialise(
         self, first: NDArray[np.bool_], z: NDArray[np.float64], sensor: SensorSettings,
-        noise_scale: float,
+        noise_scale: float, record: NDArray[np.float64] | None = None,
     ) -> None:
         """Initialise the landmarks seen for the first time by :func:`sims.ekf.initialise_landmark`.
 
         ``first`` (N_w, L) marks, for each working sample, the unknown landmarks it sees now for
         the first time; they must be active already. ``z`` (N_w, L, 2) are the measurements.
         Within a sample they are entered in landmark order, one after the other (the same as
-        jointly: the robot's rows do not change).
+        jointly: the robot's rows do not change). With ``record`` (N, L, 2), each landmark's
+        initial estimate is written there (its first estimate, for the Jacobians).
         """
         for j in np.flatnonzero(first.any(axis=0)):
             rows = np.flatnonzero(first[:, j])
@@ -620,6 +649,8 @@ class _WorkingSet:
             mean, cov = self.mean[rows], self.cov[rows]
             ekf.initialise_landmark(mean, cov, position, z[rows, j], sensor, noise_scale)
             self.mean[rows], self.cov[rows] = mean, cov
+            if record is not None:
+                record[self.samples[rows], j] = mean[:, position:position + 2]
 
     def write_means(self) -> None:
         self.full_mean[np.ix_(self.samples, self.index)] = self.mean
@@ -696,11 +727,14 @@ def _simulate(
         from sims.compiled.journeys import simulate
 
         noise.ensure(max_steps)
-        return simulate(
+        out = simulate(
             truth, belief.mean, belief.cov, coupled, wp, noise.normals, noise.uniforms, robot,
             sensor, settings, max_steps, run_filter, keep_covariances, walls=segments,
             unknown=pending,
         )
+        out["nominal_steps"] = _nominal_steps(
+            out, scenario, wp, seed, belief, max_steps, initial_truth, steer_on, backend, noise)
+        return out
     true_landmarks = truth[:, 3:].reshape(N, L, 2)
     mean = np.tile(belief.mean, (N, 1))
     cov = np.tile(belief.cov, (N, 1, 1))
@@ -712,6 +746,10 @@ def _simulate(
     # (N, L): the unknown landmarks each sample's filter has not seen yet; None when there are
     # none, which leaves the filter exactly as it is without delayed initialisation.
     fresh = np.tile(pending, (N, 1)) if run_filter and pending.any() else None
+    # (N, L, 2): with first-estimate Jacobians, where each initialised landmark entered the
+    # state (its rows of H are evaluated there); NaN for the others.
+    first_estimates = (np.full((N, L, 2), np.nan)
+                       if fresh is not None and settings.first_estimate_jacobians else None)
 
     index = np.zeros(N, dtype=np.int64)
     steps = np.zeros(N, dtype=np.int64)
@@ -776,10 +814,12 @@ def _simulate(
                 # on the initialisation, so the update uses only the others.
                 first = used & fresh[work.samples]
                 if first.any():
-                    work.initialise(first, z[work.samples], sensor, settings.sensor_noise_scale)
+                    work.initialise(first, z[work.samples], sensor, settings.sensor_noise_scale,
+                                    first_estimates)
                     fresh[work.samples] &= ~first
                     used = used & ~first
-            ekf.update(m, P, z[work.samples][:, lm], used[:, lm], sensor, settings)
+            held = None if first_estimates is None else first_estimates[work.samples][:, lm]
+            ekf.update(m, P, z[work.samples][:, lm], used[:, lm], sensor, settings, held)
             work.write_means()
             if cov_list is not None:
                 work.write_covariances()
@@ -810,7 +850,43 @@ def _simulate(
     else:
         out["detections"] = stacked(detection_list, (L,), bool)
     assert out["true_states"].shape[1] == T + 1
+    out["nominal_steps"] = _nominal_steps(
+        out, scenario, wp, seed, belief, max_steps, initial_truth, steer_on, backend, noise)
     return out
+
+
+def _nominal_steps(
+    out: dict[str, NDArray | None],
+    scenario: Scenario,
+    wp: NDArray[np.float64],
+    seed: int,
+    belief: Belief,
+    max_steps: int,
+    initial_truth: ArrayLike | None,
+    steer_on: str,
+    backend: str,
+    noise: SampleNoise | None,
+) -> NDArray[np.int64]:
+    """The steps each journey needs: its own, or for a collided one, the same journey unwalled.
+
+    The collided samples alone are run again, with their own noise (the same numbers: a sample's
+    noise does not depend on the others), the same belief, filter, step limit and backend, in the
+    scenario without its walls; nothing can stop them there, so no journey is charged less time
+    than it would have needed. The others keep their steps.
+    """
+    steps = np.array(out["steps"], dtype=np.int64)
+    collided = np.asarray(out["collided"], dtype=bool)
+    if not collided.any():
+        return steps
+    rows = np.flatnonzero(collided)
+    bank = noise if noise is not None else SampleNoise(seed, steps.size, scenario.n_landmarks)
+    truth = None if initial_truth is None else np.asarray(initial_truth, dtype=float)[rows]
+    free = _simulate(
+        replace(scenario, walls=Walls([])), wp, rows.size, seed, belief, max_steps, False,
+        truth, steer_on, backend, bank.subset(rows, max_steps),
+    )
+    steps[rows] = free["steps"]
+    return steps
 
 
 def rollout(

@@ -146,11 +146,22 @@ class FilterSettings:
         simulator's (default 1.0: the true model).
     odometry_noise_scale : float
         Same for the odometry standard deviations (default 1.0).
+    first_estimate_jacobians : bool
+        For a landmark the filter enters from its first measurement (``Scenario.unknown``),
+        evaluate its rows of the observation Jacobian at that first estimate (with the current
+        pose) in every later update, instead of at its current estimate (default True). A
+        landmark entered from one range-bearing measurement is long along its ray, and its
+        estimate slides along that ray from update to update; re-linearising there lets the
+        filter gain information it does not have (over-confidence that grows with time), while
+        the first estimate keeps the linearisation, hence the information, consistent
+        (first-estimate Jacobians: Huang, Mourikis and Roumeliotis 2008). Landmarks of the prior
+        map are linearised at their estimate either way.
     """
 
     iterations: int = 3
     sensor_noise_scale: float = 1.0
     odometry_noise_scale: float = 1.0
+    first_estimate_jacobians: bool = True
 
     def __post_init__(self) -> None:
         if (
@@ -163,6 +174,9 @@ class FilterSettings:
             )
         for name in ("sensor_noise_scale", "odometry_noise_scale"):
             _positive("FilterSettings", name, getattr(self, name))
+        if not isinstance(self.first_estimate_jacobians, (bool, np.bool_)):
+            raise ValueError("FilterSettings.first_estimate_jacobians must be True or False, "
+                             f"got {self.first_estimate_jacobians!r}")
 
 
 def _frozen_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

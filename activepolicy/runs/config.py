@@ -127,6 +127,8 @@ def _from_dataclass(cls: type, docs: Mapping[str, str] | None = None) -> dict[st
         kind = "int" if isinstance(default, int) and not isinstance(default, bool) else "float"
         if isinstance(default, str):
             kind = "str"
+        if isinstance(default, bool):
+            kind = "bool"
         keys[f.name] = Key(default, kind, (docs or {}).get(f.name, ""))
     return keys
 

@@ -30,6 +30,12 @@ import math
 import numpy as np
 from numba import njit
 
+from sims.compiled import use_cache_dir
+
+# Before any @njit(cache=True) below: numba fixes each function's cache directory when it is
+# decorated, from numba.config.CACHE_DIR (sims.compiled.cache_dir).
+use_cache_dir()
+
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
@@ -153,8 +159,8 @@ def _initialise(j, x, P, nw, slot, zr, zb, sensor, noise_scale):
     """Delayed initialisation of active landmark j from z = (zr, zb) (sims.ekf.initialise_landmark).
 
     m_l = (x + r cos(phi + b), y + r sin(phi + b)); P_l* = Gx P_r*; P_ll = Gx P_rr Gx^T +
-    Gz R Gz^T with R at the measured range. The landmark's old rows (its uncorrelated prior
-    block) are overwritten.
+    Gz R Gz^T with R at the measured range, its range variance times 1 + 9 f^2 (the second-order
+    term). The landmark's old rows (its uncorrelated prior block) are overwritten.
     """
     p = slot[j]
     f = 3 + 2 * j
@@ -171,7 +177,9 @@ def _initialise(j, x, P, nw, slot, zr, zb, sensor, noise_scale):
         P[p + 1, k] = P[1, k] + g1 * P[2, k]
     sr = noise_scale * (sensor[2] * zr)
     sb = noise_scale * sensor[3]
+    fr = noise_scale * sensor[2]
     vr = sr * sr
+    vr *= 1.0 + 9.0 * fr * fr
     vb = sb * sb
     gz = ((c, -zr * s), (s, zr * c))
     gx2 = (g0, g1)
@@ -423,11 +431,13 @@ def _jacobian_rows(px, py, lx, ly, a, Hr, Hl):
 
 
 @njit(cache=True)
-def _update(x, P, nw, coord, slot, obs, m, z, sensor, iterations, noise_scale, buf):
+def _update(x, P, nw, coord, slot, obs, m, z, sensor, iterations, noise_scale, held, buf):
     """(Iterated) EKF update of one sample with its m observed landmarks (sims.ekf.update).
 
     ``x`` is the full mean (n,), ``P`` the compact covariance, ``obs[:m]`` the landmarks observed
-    and ``z[:m]`` their [range, bearing]. Returns False if S was not positive definite.
+    and ``z[:m]`` their [range, bearing]; ``held`` (L, 2) the first estimates at which the
+    Jacobian rows of a landmark are evaluated where finite (``linearise_at``). Returns False if
+    S was not positive definite.
     """
     Hr, Hl, PHt, Kt, D, S, C, innov, R, prior, acc, cols = buf
     rows = 2 * m
@@ -442,7 +452,10 @@ def _update(x, P, nw, coord, slot, obs, m, z, sensor, iterations, noise_scale, b
         for a in range(m):
             f = 3 + 2 * obs[a]
             lx, ly = x[f], x[f + 1]
-            _jacobian_rows(px, py, lx, ly, a, Hr, Hl)
+            if math.isnan(held[obs[a], 0]):
+                _jacobian_rows(px, py, lx, ly, a, Hr, Hl)
+            else:
+                _jacobian_rows(px, py, held[obs[a], 0], held[obs[a], 1], a, Hr, Hl)
             dx = lx - px
             dy = ly - py
             pr = math.hypot(dx, dy)
@@ -503,9 +516,9 @@ def _buffers(n, L):
 @njit(cache=True)
 def _journey(
     i, x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
-    sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out,
-    cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
-    collided_out, collision_out,
+    sensor_scale, odometry_scale, fej, max_steps, run_filter, keep_cov, walls, true_out,
+    est_out, cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out,
+    status_out, collided_out, collision_out,
 ):
     n = x0.shape[1]
     L = (n - 3) // 2
@@ -527,6 +540,9 @@ def _journey(
         if fresh[j]:
             n_fresh += 1
     buf = _buffers(n, L)
+    # With first-estimate Jacobians (fej), where each initialised landmark entered the state;
+    # NaN for the others (sims.ekf.update, linearise_at).
+    held = np.full((L, 2), np.nan)
     obs = np.empty(L, dtype=np.int64)
     z = np.empty((L, 2))
     true_out[i, 0] = truth
@@ -633,6 +649,9 @@ def _journey(
                     j = obs[a]
                     if fresh[j]:
                         _initialise(j, x, P, nw, slot, z[a, 0], z[a, 1], sensor, sensor_scale)
+                        if fej:
+                            held[j, 0] = x[3 + 2 * j]
+                            held[j, 1] = x[4 + 2 * j]
                         fresh[j] = False
                         n_fresh -= 1
                     else:
@@ -643,7 +662,7 @@ def _journey(
                 m = kept
             if m > 0 and status == 0:
                 if not _update(x, P, nw, coord, slot, obs, m, z, sensor, iterations,
-                               sensor_scale, buf):
+                               sensor_scale, held, buf):
                     status = t + 1
             est_out[i, t + 1] = x
             if keep_cov:
@@ -668,15 +687,15 @@ def _journey(
 @njit(cache=True)
 def journeys(
     x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
-    sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out, est_out,
-    cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out, status_out,
-    collided_out, collision_out,
+    sensor_scale, odometry_scale, fej, max_steps, run_filter, keep_cov, walls, true_out,
+    est_out, cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out,
+    status_out, collided_out, collision_out,
 ):
     """Run every sample's journey (and filter), writing rows 0..T_i of each output."""
     for i in range(x0.shape[0]):
         _journey(
             i, x0, mean0, cov0, active0, unknown0, wp, normals, uniforms, robot, sensor, iterations,
-            sensor_scale, odometry_scale, max_steps, run_filter, keep_cov, walls, true_out,
+            sensor_scale, odometry_scale, fej, max_steps, run_filter, keep_cov, walls, true_out,
             est_out, cov_out, final_out, controls_out, obs_out, det_out, steps_out, arrived_out,
             status_out, collided_out, collision_out,
         )

@@ -88,7 +88,8 @@ def simulate(
         _plain(unknown, np.bool_), _plain(waypoints),
         _plain(normals), _plain(uniforms), robot_parameters(robot),
         sensor_parameters(sensor), int(settings.iterations), float(settings.sensor_noise_scale),
-        float(settings.odometry_noise_scale), int(max_steps), bool(run_filter),
+        float(settings.odometry_noise_scale), bool(settings.first_estimate_jacobians),
+        int(max_steps), bool(run_filter),
     )
     S = max_steps + 1
     true_out = np.empty((N, S, n))

@@ -40,9 +40,11 @@ class AMSECost(Cost):
         Overrides ``scenario.filter.iterations`` (1 EKF, k > 1 iterated EKF).
     time_weight, collision_penalty, clearance, clearance_weight : float >= 0, default 0
         The terms added to the estimation measure (:attr:`sims.costs.CostReport.terms`):
-        ``time_weight`` x mean duration (s), ``collision_penalty`` x the fraction of journeys
-        that hit a wall, ``clearance_weight`` x the mean time spent within ``clearance`` (m) of a
-        wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
+        ``time_weight`` x mean nominal duration (s; a journey stopped by a wall is charged the
+        time the same journey takes without the walls), ``collision_penalty`` x the fraction
+        of journeys that hit a wall, ``clearance_weight`` x the mean time spent within
+        ``clearance`` (m) of a wall weighted by the depth
+        (:func:`sims.costs.base.journey_measures`).
     backend : {"auto", "numpy", "numba"}, default "auto"
         Passed to :func:`sims.rollout.rollout`: the compiled path when numba can be imported.
     """
@@ -117,7 +119,8 @@ class AMSECost(Cost):
         positions = result.true_states[:, :, :2]
         driven = np.sum(np.hypot(*np.moveaxis(np.diff(positions, axis=1), -1, 0)), axis=1)
         value, samples, terms, measures = self._with_terms(
-            float(np.mean(per_sample)), per_sample, positions, last, result.collided)
+            float(np.mean(per_sample)), per_sample, positions, last, result.collided,
+            result.nominal_steps)
         return CostReport(
             value=value,
             filter_trace=float(np.mean(final_var @ w)),

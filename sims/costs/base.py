@@ -50,9 +50,10 @@ class CostReport:
         They include the weighted terms of each journey.
     terms : mapping of str to float
         The weighted terms whose sum is ``value`` (to rounding): "estimation" (the error
-        measure), "time" (``time_weight`` x mean duration), "collision" (``collision_penalty``
-        x fraction of journeys that hit a wall) and "clearance" (``clearance_weight`` x mean
-        clearance violation). Empty for a report made without them.
+        measure), "time" (``time_weight`` x mean nominal duration: a journey stopped by a
+        wall is charged the time it would have needed, :func:`journey_measures`), "collision"
+        (``collision_penalty`` x fraction of journeys that hit a wall) and "clearance"
+        (``clearance_weight`` x mean clearance violation). Empty for a report made without them.
     measures : mapping of str to float
         The unweighted means behind the terms: "duration" (s), "collision_fraction" and
         "clearance_violation" (m s); see :func:`journey_measures`. Empty where unknown.
@@ -122,12 +123,16 @@ def journey_measures(
     dt: float,
     segments: ArrayLike,
     clearance: float,
+    nominal_steps: ArrayLike | None = None,
 ) -> dict[str, NDArray[np.float64]]:
     """Per-journey duration, collision and clearance violation.
 
-    With T_i the last active step of journey i and p_t^(i) its true position after step t:
+    With T_i the last active step of journey i, p_t^(i) its true position after step t and
+    T*_i its nominal steps (``nominal_steps``, default T_i):
 
-    - ``duration``: T_i dt, s;
+    - ``duration``: T*_i dt, s: the time the journey needs. A journey a wall stopped has
+      T*_i >= T_i, the steps of the same journey without the walls
+      (:attr:`sims.rollout.Rollout.nominal_steps`), so that crashing never buys time;
     - ``collision``: 1 if the journey hit a wall, else 0;
     - ``clearance_violation``: sum_{t=1..T_i} max(0, c - d(p_t^(i))) dt, m s, where c is
       ``clearance`` and d the distance to the nearest wall edge (0 without walls or with c = 0):
@@ -143,6 +148,8 @@ def journey_measures(
     segments : array_like of shape (W, 4)
         The walls' edges (W may be 0).
     clearance : float >= 0
+    nominal_steps : array_like of int, shape (N,), optional
+        The steps each journey needs; default ``steps``.
 
     Returns
     -------
@@ -150,6 +157,7 @@ def journey_measures(
     """
     p = np.asarray(positions, dtype=float)
     last = np.asarray(steps, dtype=np.int64)
+    needed = last if nominal_steps is None else np.asarray(nominal_steps, dtype=np.int64)
     seg = np.asarray(segments, dtype=float).reshape(-1, 4)
     N = p.shape[0]
     violation = np.zeros(N)
@@ -158,7 +166,7 @@ def journey_measures(
         active = np.arange(1, p.shape[1])[None, :] <= last[:, None]
         violation = np.sum(np.where(active, depth, 0.0), axis=1) * dt
     return {
-        "duration": last * float(dt),
+        "duration": needed * float(dt),
         "collision": np.asarray(collided, dtype=bool).astype(float),
         "clearance_violation": violation,
     }
@@ -282,13 +290,17 @@ class Cost(ABC):
         positions: NDArray[np.float64],
         steps: NDArray[np.int64],
         collided: NDArray[np.bool_],
+        nominal_steps: NDArray[np.int64] | None = None,
     ) -> tuple[float, NDArray[np.float64] | None, dict[str, float], dict[str, float]]:
         """The estimation value and samples with the weighted terms added, and the terms.
 
-        A term of weight 0 adds exactly 0.0, so a cost without terms is unchanged bit for bit.
+        The time term charges each journey its ``nominal_steps`` (the journeys' own
+        ``nominal_steps``: a journey stopped by a wall is charged the time it would have
+        needed, not the time it lasted). A term of weight 0 adds exactly 0.0, so a cost
+        without terms is unchanged bit for bit.
         """
         per = journey_measures(positions, steps, collided, self.scenario.robot.dt,
-                               self.scenario.walls.segments, self.clearance)
+                               self.scenario.walls.segments, self.clearance, nominal_steps)
         weighted = {
             "time": self.time_weight * per["duration"],
             "collision": self.collision_penalty * per["collision"],

@@ -566,7 +566,7 @@ class PCRBCost(Cost):
         samples = ((result.traces[:, -1] if self.discount is None else per_sample)
                    if self.variant == "jml" else None)
         value, samples, terms, measures = self._with_terms(value, samples, positions, last,
-                                                           traj.collided)
+                                                           traj.collided, traj.nominal_steps)
         return CostReport(
             value=value,
             filter_trace=final,

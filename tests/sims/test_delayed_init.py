@@ -204,3 +204,85 @@ def test_pcrb_refuses_a_scenario_with_unknown_landmarks():
                                          "unknown to the filter"):
         PCRBCost(sparse(0), n_samples=2)
     AMSECost(sparse(0), n_samples=2, backend="numpy").value([[5.0, 0.0]])
+
+
+def _default_noise(**filter_changes):
+    """Every landmark unknown at the default 20% range noise, the filter's options changed."""
+    scenario = _tight_prior()
+    return replace(scenario, filter=replace(scenario.filter, **filter_changes))
+
+
+def _pose_nees_and_entry(scenario):
+    """Pose NEES/3 over all live steps and over steps 40-60, and the landmark NEES at entry."""
+    run = rollout(scenario, [[20.0, 0.0]], 200, 2024, keep_covariances=True, backend="numpy")
+    e = run.errors
+    T1 = e.shape[1]
+    t = np.arange(T1)[None, :]
+    live = t <= run.steps[:, None]
+    nees = np.einsum("nti,nti->nt", e[..., :3],
+                     np.linalg.solve(run.covariances[..., :3, :3], e[..., :3, None])[..., 0])
+    late = live & (t >= 40) & (t < 60)
+    seen = np.isfinite(run.observations[..., 0])
+    entry = []
+    for i, j in zip(*np.nonzero(seen.any(axis=1)), strict=True):
+        k = int(np.argmax(seen[i, :, j])) + 1
+        c = slice(3 + 2 * j, 5 + 2 * j)
+        entry.append(e[i, k, c] @ np.linalg.solve(run.covariances[i, k, c, c], e[i, k, c]))
+    assert consistency(run).pose_nees == pytest.approx(np.mean(nees[live]) / 3.0)
+    return np.mean(nees[live]) / 3.0, np.mean(nees[late]) / 3.0, float(np.mean(entry))
+
+
+# At the default 20% range noise a landmark entered from one measurement slides along its ray;
+# Jacobians re-evaluated there made the pose NEES/3 1.37, growing to 1.59 over steps 40-60.
+# First-estimate Jacobians hold it to 1.15 at all times; a filter told half the sensor noise is
+# flagged by the same bound, as is the filter linearised at its estimates.
+@pytest.mark.parametrize(("changes", "consistent"), [
+    ({}, True),
+    ({"sensor_noise_scale": 0.5}, False),
+    ({"first_estimate_jacobians": False}, False),
+], ids=["first-estimate", "negative-control", "at-the-estimate"])
+def test_first_estimate_jacobians_keep_the_pose_consistent_at_the_default_noise(changes,
+                                                                                consistent):
+    overall, late, _ = _pose_nees_and_entry(_default_noise(**changes))
+    assert bool(overall <= 1.15 and late <= 1.15) is consistent, (overall, late)
+
+
+def test_first_estimate_jacobians_are_the_default():
+    assert fixed_horizon_world().filter.first_estimate_jacobians is True
+
+
+def test_a_landmark_entered_at_the_default_noise_is_not_over_confident_along_its_ray():
+    # E[(r_m - r)^2 | r_m] = f^2 r_m^2 (1 + 9 f^2 + ...) for r_m = r (1 + f u): a range variance of
+    # f^2 r_m^2 alone made the landmark NEES just after entry 2.87 (2.63 with first-estimate
+    # Jacobians), against 2 for a consistent filter.
+    _, _, entry = _pose_nees_and_entry(_default_noise())
+    assert entry <= 2.45, entry
+
+
+def test_the_entry_covariance_matches_a_monte_carlo_of_the_inverse_model_along_the_ray():
+    # Independent of the filter: true poses drawn around the estimate, one measurement of a
+    # landmark 6 m away; the variance along the measured ray of (entered - true) landmark,
+    # normalised by the entered covariance, averages 1 with the second-order term and
+    # 1 + 9 f^2 + ... (1.3 or more at f = 0.2) without it.
+    rng = np.random.default_rng(7)
+    N, f = 40_000, 0.2
+    scenario = _tight_prior()
+    sensor = scenario.sensor
+    P_rr = np.diag([0.05**2, 0.05**2, np.radians(1.0) ** 2])
+    pose = rng.standard_normal((N, 3)) @ np.linalg.cholesky(P_rr).T  # truth; the estimate is 0
+    b = rng.uniform(-0.5, 0.5, N)
+    true_l = pose[:, :2] + 6.0 * np.stack([np.cos(pose[:, 2] + b), np.sin(pose[:, 2] + b)], 1)
+    rng_true = np.hypot(*(true_l - pose[:, :2]).T)
+    z = np.stack([rng_true * (1.0 + f * rng.standard_normal(N)),
+                  b + sensor.bearing_std * rng.standard_normal(N)], 1)
+    mean = np.zeros((N, 5))
+    cov = np.zeros((N, 5, 5))
+    cov[:, :3, :3] = P_rr
+    from sims.ekf import initialise_landmark
+
+    initialise_landmark(mean, cov, 3, z, sensor)
+    ray = np.stack([np.cos(z[:, 1]), np.sin(z[:, 1])], 1)
+    along = np.einsum("ni,ni->n", mean[:, 3:5] - true_l, ray)
+    variance = np.einsum("ni,nij,nj->n", ray, cov[:, 3:5, 3:5], ray)
+    ratio = float(np.mean(along**2 / variance))
+    assert 0.9 <= ratio <= 1.2, ratio

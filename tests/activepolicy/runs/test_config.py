@@ -403,7 +403,8 @@ def test_every_shipped_config_writes_its_filter_and_search_settings(path):
     for cfg in resolved:
         doc = tomllib.loads(dumps(cfg))
         assert set(doc["scenario"]["filter"]) == {"iterations", "sensor_noise_scale",
-                                                   "odometry_noise_scale"}
+                                                   "odometry_noise_scale",
+                                                   "first_estimate_jacobians"}
         assert {"method", "output_transform", "incumbent", "final_candidates",
                 "final_samples"} <= set(doc["optimizer"])
         said = raw.get("scenario", {}).get("filter", {}).get("iterations")
