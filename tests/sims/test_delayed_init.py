@@ -62,8 +62,8 @@ def test_a_landmark_first_seen_enters_by_the_inverse_observation_model(
         z = run.observations[i, 0, 0]
         G = numerical_jacobian(_inverse_model, np.concatenate([pose, z]))
         Gx, Gz = G[:, :3], G[:, 3:]
-        R = np.diag([(scenario.sensor.range_noise_fraction * z[0]) ** 2,
-                     scenario.sensor.bearing_std**2])
+        f = scenario.sensor.range_noise_fraction  # the range variance's second-order term:
+        R = np.diag([(1.0 + 9.0 * f**2) * (f * z[0]) ** 2, scenario.sensor.bearing_std**2])
         P = run.covariances[i, 1]
         np.testing.assert_allclose(run.estimates[i, 1, :3], pose, rtol=0, atol=1e-12)
         np.testing.assert_allclose(run.estimates[i, 1, 3:], _inverse_model([*pose, *z]),

@@ -134,3 +134,11 @@ def test_random_exploration_map_is_reproducible_and_validated():
         random_exploration_map(0, n_landmarks=0)
     with pytest.raises(ValueError, match="map_prior_std"):
         random_exploration_map(0, map_prior_std=0.0)
+
+
+def test_first_estimate_jacobians_must_be_a_bool():
+    assert FilterSettings().first_estimate_jacobians is True
+    assert FilterSettings(first_estimate_jacobians=False).first_estimate_jacobians is False
+    for bad in (1, "yes", None):
+        with pytest.raises(ValueError, match="first_estimate_jacobians must be True or False"):
+            FilterSettings(first_estimate_jacobians=bad)

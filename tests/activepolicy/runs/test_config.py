@@ -462,3 +462,16 @@ def test_a_byte_order_mark_is_named(tmp_path):
     path.write_bytes(b"\xef\xbb\xbfname = 'x'\n")
     with pytest.raises(ConfigError, match=r"byte-order mark \(BOM\)"):
         read_toml(path)
+
+
+def test_the_filter_option_first_estimate_jacobians_is_a_bool_key():
+    base = {"name": "x", "scenario": {"kind": "fixed_horizon"}}
+    off = copy.deepcopy(base)
+    off["scenario"]["filter"] = {"first_estimate_jacobians": False}
+    assert config.resolve(off).scenario.filter.first_estimate_jacobians is False
+    assert config.resolve(base).scenario.filter.first_estimate_jacobians is True
+    bad = copy.deepcopy(base)
+    bad["scenario"]["filter"] = {"first_estimate_jacobians": 1}
+    with pytest.raises(ConfigError, match=r"^scenario\.filter\.first_estimate_jacobians: "
+                                          r"expected true or false"):
+        config.resolve(bad)

@@ -159,4 +159,6 @@ def test_the_collision_term_counts_the_journeys_a_wall_stops(backend):
     assert result.collided.all()
     assert report.measures["collision_fraction"] == 1.0
     assert report.terms["collision"] == 10.0
-    np.testing.assert_allclose(report.measures["duration"], result.steps.mean() * 0.5)
+    # A crashed journey is charged the time it would have needed, more than it lasted.
+    np.testing.assert_allclose(report.measures["duration"], result.nominal_steps.mean() * 0.5)
+    assert np.all(result.nominal_steps > result.steps)
