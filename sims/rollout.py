@@ -918,7 +918,9 @@ def rollout(
     t it predicts with the commanded odometry as usual (so it believes the robot moved) and
     updates with the landmarks seen from the true, unmoved pose; its estimate and covariance
     after step t are the sample's final ones. A sample whose drawn true start lies inside a
-    wall polygon is not stopped until a step meets an edge.
+    wall polygon is not stopped until a step meets an edge. The samples a wall stopped are then
+    run again, alone, in the scenario without its walls, with their own noise: the steps they
+    take there are their ``nominal_steps``, the time a cost charges them.
 
     Parameters
     ----------
