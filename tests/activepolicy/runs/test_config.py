@@ -419,7 +419,8 @@ def test_every_shipped_config_writes_its_filter_and_search_settings(path):
     for cfg in resolved:
         doc = tomllib.loads(dumps(cfg))
         assert set(doc["scenario"]["filter"]) == {"iterations", "sensor_noise_scale",
-                                                   "odometry_noise_scale"}
+                                                   "odometry_noise_scale",
+                                                   "first_estimate_jacobians"}
         assert {"method", "output_transform", "incumbent", "final_candidates",
                 "final_samples"} <= set(doc["optimizer"])
         said = raw.get("scenario", {}).get("filter", {}).get("iterations")
@@ -642,3 +643,15 @@ def test_figures_reference_refuses_a_dim_before_it_runs(tmp_path, monkeypatch, c
     assert err[0] == ("activepolicy: error: dim must be in [0, 6) for this policy (the "
                       "'fixed_horizon' run's), got 99")
     assert not out.exists() or not any(out.iterdir())
+
+def test_the_filter_option_first_estimate_jacobians_is_a_bool_key():
+    base = {"name": "x", "scenario": {"kind": "fixed_horizon"}}
+    off = copy.deepcopy(base)
+    off["scenario"]["filter"] = {"first_estimate_jacobians": False}
+    assert config.resolve(off).scenario.filter.first_estimate_jacobians is False
+    assert config.resolve(base).scenario.filter.first_estimate_jacobians is True
+    bad = copy.deepcopy(base)
+    bad["scenario"]["filter"] = {"first_estimate_jacobians": 1}
+    with pytest.raises(ConfigError, match=r"^scenario\.filter\.first_estimate_jacobians: "
+                                          r"expected true or false"):
+        config.resolve(bad)
