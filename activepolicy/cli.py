@@ -3,7 +3,8 @@
 Usage::
 
     activepolicy run CONFIG [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
-    activepolicy benchmark SUITE [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume] [--force]
+    activepolicy benchmark SUITE [--out DIR] [--seed S] [--trials K] [--jobs J] [--resume]
+                                 [--force] [--backend B [--scheduler A | --address A]]
     activepolicy plot DIR
     activepolicy compare DIR [DIR ...] [--out PREFIX]
     activepolicy figures reference DIR [--trials N] [--jobs J] [--configs CONFIGS] [--force]
@@ -132,8 +133,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--trials", type=_positive_int, default=None,
                        help="override the suite's number of trials")
     bench.add_argument("--jobs", type=_positive_int, default=1,
-                       help="worker processes for each cell's trials (default 1); results do "
-                       "not depend on it")
+                       help="trials at a time, every cell's in one pool (default 1); results "
+                       "do not depend on it")
+    bench.add_argument("--backend", choices=("loky", "dask", "ray"), default="loky",
+                       help="joblib backend (dask and ray need their extras installed)")
+    bench.add_argument("--scheduler", default=None,
+                       help="address of the Dask scheduler, with --backend dask")
+    bench.add_argument("--address", default=None,
+                       help="address of the Ray cluster, with --backend ray")
     bench.add_argument("--resume", action="store_true",
                        help="continue an interrupted benchmark in --out")
     bench.add_argument("--force", action="store_true",
@@ -228,12 +235,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.trials is not None:
         raw["trials"] = args.trials
     backend = args.backend
-    if args.scheduler is not None and backend != "dask":
-        raise CLIError(f"--scheduler is for --backend dask, not --backend {backend}")
-    if args.address is not None and backend != "ray":
-        raise CLIError(f"--address is for --backend ray, not --backend {backend}"
-                       + ("; give a Dask scheduler with --scheduler" if backend == "dask" else ""))
-    address = args.scheduler if backend == "dask" else args.address
+    address = _cluster_address(args)
     progress = ("quiet" if args.quiet or args.no_progress else
                 "verbose" if args.verbose else "auto")
     options = dict(jobs=args.jobs, backend=backend, address=address, resume=args.resume,
@@ -264,6 +266,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cluster_address(args: argparse.Namespace) -> str | None:
+    """The Dask scheduler or Ray cluster of --backend; a one-line error for a mismatch."""
+    backend = args.backend
+    if args.scheduler is not None and backend != "dask":
+        raise CLIError(f"--scheduler is for --backend dask, not --backend {backend}")
+    if args.address is not None and backend != "ray":
+        raise CLIError(f"--address is for --backend ray, not --backend {backend}"
+                       + ("; give a Dask scheduler with --scheduler" if backend == "dask" else ""))
+    return args.scheduler if backend == "dask" else args.address
+
+
 def _cmd_benchmark(args: argparse.Namespace) -> int:
     from activepolicy.runs import benchmark
 
@@ -271,7 +284,9 @@ def _cmd_benchmark(args: argparse.Namespace) -> int:
     suite = benchmark.load_suite(args.suite, seed=args.seed, trials=args.trials)
     out = args.out if args.out is not None else Path("runs") / suite.name
     quiet = args.quiet or args.no_progress
-    benchmark.run_benchmark(suite, out, jobs=args.jobs, resume=args.resume, force=args.force,
+    address = _cluster_address(args)
+    benchmark.run_benchmark(suite, out, jobs=args.jobs, backend=args.backend, address=address,
+                            resume=args.resume, force=args.force,
                             progress="quiet" if quiet else "auto",
                             on_cell=None if quiet else benchmark.print_cell)
     if args.quiet:

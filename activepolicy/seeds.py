@@ -19,6 +19,7 @@ __all__ = [
     "STREAM_VALIDATION",
     "STREAM_TRUTH",
     "STREAM_FINAL",
+    "STREAM_REAL_RUN",
 ]
 
 
@@ -40,3 +41,6 @@ STREAM_OPTIMIZER = 3
 STREAM_VALIDATION = 4
 STREAM_TRUTH = 5
 STREAM_FINAL = 6
+#: Journey r > 0 of the real robot through trial k's map: derive_seed(seed, k, STREAM_REAL_RUN, r)
+#: is the seed of every stream of that journey (activepolicy.planning.controllers.real_run_seed).
+STREAM_REAL_RUN = 7

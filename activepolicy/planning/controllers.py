@@ -9,6 +9,12 @@ belief with what the real robot observed:
 
 With a *receding* horizon every plan looks K way-points ahead until the step budget is spent;
 with an *approaching* horizon the end is fixed and each plan has one way-point fewer.
+
+With ``optimizer.start = "previous"`` each plan after the first begins its search where model
+predictive control begins: at the previous plan, shifted by the way-points driven
+(:func:`shifted_theta`). ``controller.real_run`` = r > 0 drives the real robot through the same
+map again, every stream of the trial (real-run noise, planning costs, optimiser) derived anew
+from (seed, trial, STREAM_REAL_RUN, r) (:func:`real_run_seed`).
 """
 
 from __future__ import annotations
@@ -27,19 +33,21 @@ from activepolicy.planning.planner import (
     PlanRecord,
     plan,
 )
-from activepolicy.planning.policies import Policy
+from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 from activepolicy.seeds import (
     STREAM_COST,
     STREAM_FINAL,
     STREAM_OPTIMIZER,
+    STREAM_REAL_RUN,
     STREAM_WORLD,
     derive_seed,
 )
 from sims.costs import Cost
+from sims.geometry import wrap_angle
 from sims.rollout import rollout
 from sims.world import Belief, Scenario
 
-__all__ = ["ControllerSettings", "TrialResult", "run_trial"]
+__all__ = ["ControllerSettings", "TrialResult", "run_trial", "shifted_theta", "real_run_seed"]
 
 
 @dataclass(frozen=True)
@@ -55,11 +63,17 @@ class ControllerSettings:
         Approaching: the end is fixed; each plan has one free way-point fewer than the last.
     total_steps : int
         The real robot's step budget (a cap for approaching horizons too).
+    real_run : int >= 0
+        Which journey of the real robot through the trial's map this is: 0 (the default) has
+        the trial's own streams; r > 0 an independent journey through the same map, every
+        stream of the trial derived from :func:`real_run_seed` (a benchmark's
+        ``[suite] real_runs``).
     """
 
     kind: str = "olfc"
     horizon: str = "receding"
     total_steps: int = 70
+    real_run: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in ("olc", "olfc"):
@@ -68,6 +82,80 @@ class ControllerSettings:
             raise ValueError(f"horizon must be 'receding' or 'approaching', got {self.horizon!r}")
         if self.total_steps < 1:
             raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
+        if isinstance(self.real_run, bool) or not isinstance(self.real_run, int) \
+                or self.real_run < 0:
+            raise ValueError(f"real_run must be an integer >= 0, got {self.real_run!r}")
+
+
+def real_run_seed(seed: int, trial: int, real_run: int) -> int:
+    """The seed every stream of journey ``real_run`` of trial ``trial`` is derived from.
+
+    Journey 0 is the trial's own (``seed``, as before there were several); journey r > 0 gets
+    ``derive_seed(seed, trial, STREAM_REAL_RUN, r)``, so the R journeys of trial k are the same
+    for every planner of a benchmark and independent of one another. The map and the real
+    world's initial truth are the trial's, drawn from ``seed`` by the caller.
+    """
+    if real_run == 0:
+        return int(seed)
+    return derive_seed(seed, trial, STREAM_REAL_RUN, real_run)
+
+
+def shifted_theta(policy: Policy, theta: np.ndarray, waypoints: np.ndarray, driven: int,
+                  pose: np.ndarray) -> np.ndarray:
+    """The previous plan's remaining way-points as the next plan's theta (warm start).
+
+    What model predictive control does with its previous solution: the way-points not yet
+    driven, expressed in ``policy``'s parameters from where the next plan starts, the last
+    leg repeated until there are ``policy.n_waypoints`` of them, clipped into
+    ``policy.bounds``.
+
+    Parameters
+    ----------
+    policy : Policy
+        The next plan's policy (:class:`RelativeWaypoints` or :class:`FixedEndpoints`).
+    theta : ndarray of shape (d_prev,)
+        The previous plan's parameters (their last leg is the one repeated).
+    waypoints : ndarray of shape (K, 2)
+        The previous plan's absolute way-points (a FixedEndpoints plan's goal last: it is not
+        a free way-point and is dropped).
+    driven : int
+        How many of them the robot drove to (1 for OLFC, K for OLC).
+    pose : ndarray of shape (3,)
+        The pose the next plan starts from (the belief's mean pose).
+
+    Returns
+    -------
+    ndarray of shape (d,)
+        Inside ``policy.bounds``. For RelativeWaypoints: the first remaining way-point as a
+        turn and distance from ``pose``, each later one relative to the heading of the leg
+        before, the turns wrapped to (-pi, pi] before clipping; then the previous plan's last
+        (turn, distance) repeated.
+    """
+    theta = np.asarray(theta, dtype=float).ravel()
+    points = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    pose = np.asarray(pose, dtype=float)
+    k = policy.n_waypoints
+    bounds = policy.bounds
+    if isinstance(policy, RelativeWaypoints):
+        starts = np.vstack([pose[None, :2], points[driven:]])
+        legs: list[tuple[float, float]] = []
+        heading = float(pose[2])
+        for a, b in zip(starts[:-1], starts[1:], strict=True):
+            delta = b - a
+            direction = float(np.arctan2(delta[1], delta[0]))
+            legs.append((float(wrap_angle(direction - heading)), float(np.hypot(*delta))))
+            heading = direction
+        last = (float(theta[-2]), float(theta[-1]))
+        while len(legs) < k:  # the last leg repeated: the same turn and length again
+            legs.append(last)
+        shifted = np.asarray(legs[:k], dtype=float).ravel()
+    else:
+        free = points[:-1] if isinstance(policy, FixedEndpoints) else points  # not the goal
+        rest = free[driven:] if driven < free.shape[0] else free[-1:]
+        while rest.shape[0] < k:
+            rest = np.vstack([rest, rest[-1:]])
+        shifted = rest[:k].ravel()
+    return np.clip(shifted, bounds[:, 0], bounds[:, 1])
 
 
 @dataclass(frozen=True)
@@ -190,6 +278,8 @@ def run_trial(
     plans: list[PlanRecord] = []
     n_free = policy.n_waypoints
     segment = 0
+    seed = real_run_seed(seed, trial, controller.real_run)
+    previous: np.ndarray | None = None  # the warm start "previous" of the next plan
     while real.steps < controller.total_steps:
         if controller.horizon == "approaching":
             if n_free < policy.min_waypoints:
@@ -215,6 +305,7 @@ def run_trial(
             on_evaluation=on_evaluation,
             batch_evaluator=batch_evaluator,
             final_cost=final,
+            previous=previous,
         )
         plans.append(record)
         if on_plan is not None:
@@ -228,6 +319,13 @@ def run_trial(
             max_steps=controller.total_steps - real.steps,
         )
         segment += 1
+        if "previous" in optimizer.starts:
+            n_next = n_free - 1 if controller.horizon == "approaching" else n_free
+            previous = None
+            if n_next >= max(policy.min_waypoints, 1) and record.theta.size > 0:
+                driven = record.waypoints.shape[0] if drive_all else 1
+                previous = shifted_theta(policy.shortened(n_next), record.theta,
+                                         record.waypoints, driven, real.belief.mean[:3])
         if controller.horizon == "approaching":
             if drive_all:
                 break

@@ -42,7 +42,7 @@ ACQUISITIONS = ("ei", "pi", "lcb")
 #: The ask/tell searches of :func:`make_search`, then the baselines (which search nothing).
 SEARCHES = ("bayesopt", "random")
 METHODS = (*SEARCHES, *BASELINES)
-STARTS = ("design", "greedy")
+STARTS = ("design", "greedy", "previous")
 OUTPUT_TRANSFORMS = ("none", "log", "yeo-johnson", "auto")
 INCUMBENTS = ("observed", "posterior_mean", "auto")
 
@@ -111,11 +111,18 @@ class OptimizerSettings:
         and its initial design ``min(n_init, budget)`` points; so controllers whose plans have
         different numbers of parameters (OLC1 against OLFC3, say) compare at an equal budget per
         parameter. 0 (the default) is off. See :meth:`budget`.
-    start : {"design", "greedy"}
+    start : {"design", "greedy", "previous"} or tuple of them
         How a search begins. "design" (the default): the seeded Latin-hypercube design.
         "greedy": the search's first evaluation is the ``greedy`` baseline's theta (the
         next-best-view plan, found without Monte Carlo), then ``n_init - 1`` design points, so
         the search is told at once where a good plan lies and the budget is the same.
+        "previous": the receding-horizon warm start of model predictive control, the previous
+        plan's remaining way-points (shifted by the legs driven, the last leg repeated, in the
+        policy's box: :func:`activepolicy.planning.controllers.shifted_theta`) as the first
+        evaluation; skipped by a trial's first plan, which has no previous one. A tuple
+        (a list in a config) evaluates its starts in order, each one inside the budget and
+        before the design: ``("previous", "greedy")`` makes the shifted plan the first
+        evaluation and the greedy plan the second. See :attr:`starts`.
     """
 
     n_calls: int = 40
@@ -133,9 +140,16 @@ class OptimizerSettings:
     final_candidates: int = 3
     final_samples: int = 0
     n_calls_per_dim: int = 0
-    start: str = "design"
+    start: str | tuple[str, ...] = "design"
 
     def __post_init__(self) -> None:
+        if isinstance(self.start, list):  # a TOML array
+            object.__setattr__(self, "start", tuple(self.start))
+        if isinstance(self.start, tuple):
+            if not self.start or any(s not in STARTS for s in self.start) \
+                    or len(set(self.start)) != len(self.start):
+                raise ValueError(f"start must be one of {STARTS} or a list of distinct ones, "
+                                 f"got {list(self.start)!r}")
         for name in ("n_calls", "n_init", "q"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
@@ -159,6 +173,8 @@ class OptimizerSettings:
             raise ValueError(f"on_error must be 'skip' or 'stop', got {self.on_error!r}")
         for name, choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFORMS),
                               ("incumbent", INCUMBENTS), ("start", STARTS)):
+            if name == "start" and isinstance(self.start, tuple):
+                continue  # checked above
             if getattr(self, name) not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         for name in ("final_candidates", "final_samples"):
@@ -169,6 +185,12 @@ class OptimizerSettings:
             raise ValueError(f"xi must be finite and >= 0, got {self.xi}")
         if not (self.kappa >= 0.0 and math.isfinite(self.kappa)):
             raise ValueError(f"kappa must be finite and >= 0, got {self.kappa}")
+
+    @property
+    def starts(self) -> tuple[str, ...]:
+        """The warm starts of a search in the order they are evaluated ("design" is none)."""
+        chosen = self.start if isinstance(self.start, tuple) else (self.start,)
+        return tuple(s for s in chosen if s != "design")
 
     def budget(self, dimension: int) -> tuple[int, int]:
         """``(n_calls, n_init)`` of a plan that searches ``dimension`` parameters.
@@ -424,6 +446,7 @@ def plan(
     on_evaluation: Callable[[Evaluation], None] | None = None,
     batch_evaluator: BatchEvaluator | None = None,
     final_cost: Cost | None = None,
+    previous: np.ndarray | None = None,
 ) -> PlanRecord:
     """Choose theta for ``policy`` from ``belief`` by Bayesian optimisation of ``cost``.
 
@@ -464,6 +487,9 @@ def plan(
         the ``settings.final_candidates`` best candidates are re-scored with it and the best of
         those is the plan, its cost the fresh one. Without it, or with ``final_candidates = 0``,
         the plan is chosen from the search alone (``settings.choose``).
+    previous : ndarray of shape (d,), optional
+        The warm start "previous" of ``settings.start``: the previous plan shifted into this
+        one's parameters (the controller makes it); without it that start is skipped.
 
     Returns
     -------
@@ -499,11 +525,21 @@ def plan(
     optimizer = make_search(bounds, settings, seed)
     evaluate_batch = batch_evaluator or _serial
     evaluations: list[Evaluation] = []
-    if settings.start == "greedy":
-        # Warm start: the next-best-view plan is the search's first point; telling it before
-        # the first ask leaves n_init - 1 design points to follow.
-        theta0 = baseline_theta("greedy", policy, cost, belief, seed)
-        evaluation = scorer.compute(theta0, "search", 0, "greedy start")
+    for start in settings.starts:
+        # Warm starts: the shifted previous plan and the next-best-view plan are the search's
+        # first points, in the order given; telling them before the first ask leaves the rest
+        # of the initial design to follow, within the same budget.
+        if len(evaluations) >= n_calls:
+            break
+        if start == "previous":
+            if previous is None:
+                continue  # a trial's first plan
+            theta0 = np.asarray(previous, dtype=float)
+            label = "previous plan (shifted)"
+        else:
+            theta0 = baseline_theta("greedy", policy, cost, belief, seed)
+            label = "greedy start"
+        evaluation = scorer.compute(theta0, "search", len(evaluations), label)
         scorer.record(evaluation)
         evaluations.append(evaluation)
         _check_evaluation(evaluation, settings, trial, plan_index)

@@ -8,6 +8,7 @@ A *suite* is a TOML file::
     trials = 20              # every cell's number of trials
     figures = false          # draw each cell's figures (default false)
     replay = false           # write each cell's rerun recording (default false)
+    real_runs = 1            # journeys of the real robot through each trial's map (default 1)
 
     [[scenarios]]
     name = "random_map"
@@ -20,39 +21,62 @@ A *suite* is a TOML file::
     optimizer.method = "bayesopt"                     # keys merged into every scenario's config
     controller.kind = "olfc"
 
+    [[sweep]]                # optional: scenarios generated from a listed one
+    key = "scenario.n_landmarks"
+    values = [10, 20, 40]
+    scenarios = ["random_map"]                        # optional: default every scenario
+
+A ``[[sweep]]`` adds, for each listed scenario B and each value v, the scenario
+``B.LEAF-v`` (LEAF the key's last part): B with ``key = v`` merged in, after the listed
+scenarios; the leaderboard draws the suite's first planner's paired differences against every
+other planner as a function of v (``DIR/sweep.png``).
+
 Cell (scenario S, planner P) is the config of S (its file, then its keys merged table by
 table), then P's keys merged in, then the suite's ``name`` (``S.P``), ``seed``, ``trials`` and
 ``output``. A planner may change ``policy``, ``cost``, ``optimizer`` and ``controller`` only;
 the scenario, the seed and the trials are the suite's, so that every planner of a scenario meets
-the same maps and the same real-run noise. Every cell is resolved (and checked against the size
+the same maps and the same real-run noise. With ``real_runs = R`` > 1 trial k of every cell
+drives the real robot R times through map k, journey r with ``controller.real_run = r`` (all of
+its streams derived from (seed, k, STREAM_REAL_RUN, r), the same R journeys for every planner:
+:func:`activepolicy.planning.controllers.real_run_seed`); journey 0 is the cell's run
+directory ``DIR/S/P`` as with R = 1, journey r > 0 the run directory
+``DIR/S/P/real_run_r``. Every cell is resolved (and checked against the size
 limits) before anything runs, and an error names the key: ``planners[1].baseline: ...``,
 ``scenarios[0].config: ...``, or, for a key of a cell's config,
 ``random_map/bayesopt: optimizer.n_calls: ... (set by planners[0])``.
 
-:func:`run_benchmark` runs cell (S, P) into ``DIR/S/P/`` with :func:`experiment.run`, resuming
-what is there, so a killed benchmark continues where it stopped; then it writes
+:func:`run_benchmark` runs every trial of every cell (and journey) as one pool of joblib tasks
+(on this machine, or on a Dask or Ray cluster), each cell's run directory resumed from what it
+holds, so a killed benchmark continues where it stopped; then each cell's summary, and
 ``DIR/leaderboard.json`` (:func:`leaderboard`) and, through
 :mod:`activepolicy.views.leaderboard`, ``DIR/leaderboard.md`` and ``DIR/leaderboard.png``.
 ``DIR/suite.toml`` holds the resolved suite (every cell's config): a directory of another suite
 is refused, as a run directory of another config is.
 
-The leaderboard's measures, per trial, from the trial records of the real run: the final true
-squared error e_T^T W e_T (W the diagonal of the *scenario's* cost weights, the same for every
-planner, as the run summaries define it: robot position and landmarks by default) and the
-landmarks seen (distinct landmarks the real robot observed). Each is given as a mean with a 95%
-Student-t interval over trials. The *baselines* are the planners with ``baseline = true``, or,
-if none says so, every planner but the first; the best baseline of a scenario is the one of
-lowest mean final squared error, and every other planner gets its paired differences against it
-(the same trials, hence the same maps), with a 95% t-interval and whether the mean difference
-is more than two standard errors from zero. Wall time per plan is reported apart, as it is not
+The leaderboard's measures, per trial, from the trial records of the real run (the mean over
+the trial's R journeys): the final true squared error e_T^T W e_T (W the diagonal of the
+*scenario's* cost weights, the same for every planner, as the run summaries define it: robot
+position and landmarks by default), the mean over steps t = 0..T of e_t^T W e_t, the final
+filter trace trace(W P_T), and the landmarks seen (distinct landmarks the real robot observed).
+Each is given as a mean with a 95% Student-t interval over trials. The *baselines* are the
+planners with ``baseline = true``, or, if none says so, every planner but the first; the best
+baseline of a scenario is the one of lowest mean final squared error, and every other planner
+gets its paired differences against it (the same trials, hence the same maps), with a 95%
+t-interval, the two-sided paired t-test's p-value (``significant``: p < 0.05, the interval
+excludes 0) and Holm's step-down correction across the comparisons of that table in that
+scenario (``holm_significant``). Wall time per plan is reported apart, as it is not
 reproducible.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +85,7 @@ import scipy.stats
 import tomli_w
 
 from activepolicy.runs import config as config_module
-from activepolicy.runs import limits, records, rundir
+from activepolicy.runs import limits, provenance, records, rundir
 from activepolicy.runs.config import ConfigError, RunConfig
 from sims.costs import state_weights
 
@@ -77,6 +101,7 @@ __all__ = [
     "resolve_suite",
     "interval",
     "paired_difference",
+    "holm",
     "leaderboard",
     "run_benchmark",
     "print_cell",
@@ -86,11 +111,16 @@ SUITE_FILE = "suite.toml"
 LEADERBOARD_JSON = "leaderboard.json"
 LEADERBOARD_MD = "leaderboard.md"
 LEADERBOARD_PNG = "leaderboard.png"
+#: Per scenario, final error against seconds per plan; the sweeps' paired differences.
+COST_PNG = "cost_vs_error.png"
+SWEEP_PNG = "sweep.png"
+#: The run directory of journey r > 0 inside its cell's (``DIR/S/P/real_run_r``).
+REAL_RUN_DIR = "real_run_{}"
 #: The level of every interval of the leaderboard.
 CONFIDENCE = 0.95
 
 _SUITE_KEYS = {"name": "str", "seed": "int", "trials": "int", "figures": "bool",
-               "replay": "bool"}
+               "replay": "bool", "real_runs": "int"}
 #: Config keys a scenario or planner may not set: the suite sets them for every cell.
 _SET_BY_SUITE = {"name": "the cell's name is SCENARIO.PLANNER", "seed": "[suite] seed",
                  "trials": "[suite] trials", "output": "[suite] figures and replay",
@@ -106,11 +136,14 @@ class Cell:
     scenario: str
     planner: str
     config: RunConfig
+    #: The journey of the real robot (0 .. real_runs - 1): ``config.controller.real_run``.
+    real_run: int = 0
 
     @property
     def path(self) -> Path:
         """The cell's run directory, relative to the benchmark directory."""
-        return Path(self.scenario) / self.planner
+        base = Path(self.scenario) / self.planner
+        return base if self.real_run == 0 else base / REAL_RUN_DIR.format(self.real_run)
 
 
 @dataclass(frozen=True)
@@ -139,21 +172,33 @@ class Suite:
     baselines: tuple[str, ...]
     weights: Mapping[str, Mapping[str, float]]
     cells: tuple[Cell, ...]
+    real_runs: int = 1
+    #: The ``[[sweep]]`` tables, resolved: per listed scenario, the key, its values and the
+    #: names of the scenarios they generated.
+    sweeps: tuple[Mapping[str, Any], ...] = ()
 
-    def cell(self, scenario: str, planner: str) -> Cell:
-        """The cell of ``planner`` on ``scenario``."""
+    def cell(self, scenario: str, planner: str, real_run: int = 0) -> Cell:
+        """The cell of ``planner`` on ``scenario`` (its journey ``real_run``)."""
         for c in self.cells:
-            if c.scenario == scenario and c.planner == planner:
+            if c.scenario == scenario and c.planner == planner and c.real_run == real_run:
                 return c
         raise KeyError(f"no cell {scenario}/{planner} in suite {self.name!r}")
 
+    def journeys(self, scenario: str, planner: str) -> list[Cell]:
+        """Every journey's cell of ``planner`` on ``scenario``, journey 0 first."""
+        return [self.cell(scenario, planner, r) for r in range(self.real_runs)]
+
     def text(self) -> str:
         """The resolved suite as TOML, every cell's config written out (``DIR/suite.toml``)."""
+        head: dict[str, Any] = {"name": self.name, "seed": self.seed, "trials": self.trials}
+        if self.real_runs != 1:  # a suite of one journey reads as it did before there were more
+            head["real_runs"] = self.real_runs
         return tomli_w.dumps({
-            "suite": {"name": self.name, "seed": self.seed, "trials": self.trials},
+            "suite": head,
             "scenarios": [{"name": s, "weights": dict(self.weights[s])} for s in self.scenarios],
             "planners": [{"name": p, "baseline": p in self.baselines} for p in self.planners],
             "cells": [{"scenario": c.scenario, "planner": c.planner,
+                       **({"real_run": c.real_run} if c.real_run else {}),
                        "config": c.config.to_dict()} for c in self.cells],
         })
 
@@ -224,9 +269,10 @@ def _dotted(table: Mapping[str, Any], prefix: str = "") -> set[str]:
 
 def _scenario_raw(i: int, entry: Mapping[str, Any], base: Path) -> dict[str, Any]:
     """A scenario's config: its file (if any) with its other keys merged in."""
-    where = f"scenarios[{i}]"
-    overrides = {k: v for k, v in entry.items() if k not in ("name", "config")}
+    where = entry.get("_where", f"scenarios[{i}]")
+    overrides = {k: v for k, v in entry.items() if k not in ("name", "config", "_where")}
     _refuse_suite_keys(where, overrides)
+    _refuse_real_run(where, overrides)
     raw: dict[str, Any] = {}
     if "config" in entry:
         path_text = entry["config"]
@@ -275,10 +321,10 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
     base = Path(base)
     if not isinstance(raw, Mapping):
         raise ConfigError(f"the suite must be a table, got {_describe(raw)}")
-    unknown = sorted(set(raw) - {"suite", "scenarios", "planners"})
+    unknown = sorted(set(raw) - {"suite", "scenarios", "planners", "sweep"})
     if unknown:
-        raise ConfigError(f"{unknown[0]}: unknown key (a suite has [suite], [[scenarios]] and "
-                          "[[planners]])")
+        raise ConfigError(f"{unknown[0]}: unknown key (a suite has [suite], [[scenarios]], "
+                          "[[planners]] and [[sweep]])")
     head = raw.get("suite", {})
     if not isinstance(head, Mapping):
         raise ConfigError(f"suite: expected a table, got {_describe(head)}")
@@ -297,11 +343,16 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
         raise ConfigError(f"suite.seed: must be >= 0, got {seed}")
     if trials < 1:
         raise ConfigError(f"suite.trials: must be >= 1, got {trials}")
+    real_runs = head.get("real_runs", 1)
+    if real_runs < 1:
+        raise ConfigError(f"suite.real_runs: must be >= 1, got {real_runs}")
     output = {"figures": head.get("figures", False), "replay": head.get("replay", False)}
     fixed = {"seed": seed, "trials": trials, "output": output}
 
     scenario_entries = _entries(raw, "scenarios")
     planner_entries = _entries(raw, "planners")
+    _names(scenario_entries, "scenarios")
+    scenario_entries, sweeps = _sweep(raw, scenario_entries)
     scenario_names = _names(scenario_entries, "scenarios")
     planner_names = _names(planner_entries, "planners")
 
@@ -312,6 +363,7 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
             _check_value(f"{where}.baseline", "bool", entry["baseline"])
         overrides = {k: v for k, v in entry.items() if k not in ("name", "baseline")}
         _refuse_suite_keys(where, overrides)
+        _refuse_real_run(where, overrides)
         for key, value in overrides.items():
             if key not in _PLANNER_SECTIONS:
                 why = ("a planner may not change the scenario, so that every planner of a "
@@ -333,8 +385,9 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
     weights: dict[str, dict[str, float]] = {}
     for i, (scenario, entry) in enumerate(zip(scenario_names, scenario_entries, strict=True)):
         scenario_raw = _scenario_raw(i, entry, base)
-        where = f"scenarios[{i}]"
-        scenario_overrides = {k: v for k, v in entry.items() if k not in ("name", "config")}
+        where = entry.get("_where", f"scenarios[{i}]")
+        scenario_overrides = {k: v for k, v in entry.items()
+                              if k not in ("name", "config", "_where")}
         try:
             alone = config_module.resolve({**config_module._merge(scenario_raw, fixed),
                                            "name": scenario})
@@ -359,9 +412,84 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
             except ConfigError as err:
                 raise _cell_error(label, err, sources) from None
             cells.append(Cell(scenario, planner, cfg))
+            for r in range(1, real_runs):  # the same journeys r for every planner
+                journey = replace(cfg, controller=replace(cfg.controller, real_run=r))
+                cells.append(Cell(scenario, planner, journey, r))
     return Suite(name=name, seed=seed, trials=trials, scenarios=tuple(scenario_names),
                  planners=tuple(planner_names), baselines=baselines, weights=weights,
-                 cells=tuple(cells))
+                 cells=tuple(cells), real_runs=real_runs, sweeps=tuple(sweeps))
+
+
+def _refuse_real_run(where: str, overrides: Mapping[str, Any]) -> None:
+    controller = overrides.get("controller")
+    if isinstance(controller, Mapping) and "real_run" in controller:
+        raise ConfigError(f"{where}.controller.real_run: not allowed here ([suite] real_runs "
+                          "sets the journeys, the same for every planner)")
+
+
+def _value_text(value: Any) -> str:
+    """A sweep value as part of a scenario's name: 20, 2.5, 30x20, true."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, list):
+        return "x".join(_value_text(v) for v in value)
+    return str(value)
+
+
+def _sweep(raw: Mapping[str, Any], entries: list[Mapping[str, Any]]
+           ) -> tuple[list[Mapping[str, Any]], list[dict[str, Any]]]:
+    """The scenarios with those the ``[[sweep]]`` tables generate appended, and the sweeps."""
+    tables = raw.get("sweep", [])
+    if not isinstance(tables, list) or not all(isinstance(t, Mapping) for t in tables):
+        raise ConfigError("sweep: must be an array of tables ([[sweep]])")
+    names = [e["name"] for e in entries]
+    out = list(entries)
+    sweeps: list[dict[str, Any]] = []
+    for i, table in enumerate(tables):
+        where = f"sweep[{i}]"
+        unknown = sorted(set(table) - {"key", "values", "scenarios"})
+        if unknown:
+            raise ConfigError(f"{where}.{unknown[0]}: unknown key (known keys here: key, "
+                              "scenarios, values)")
+        key = table.get("key")
+        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"{where}.key: expected a dotted key such as "
+                              f"'scenario.n_landmarks', got {_describe(key)}")
+        parts = key.split(".")
+        if parts[0] in _SET_BY_SUITE or parts[0] in ("name", "config"):
+            raise ConfigError(f"{where}.key: {key!r} is not a scenario's to vary")
+        values = table.get("values")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{where}.values: expected a non-empty list, got "
+                              f"{_describe(values)}")
+        bases = table.get("scenarios", names)
+        if not isinstance(bases, list) or not bases or not all(isinstance(b, str) for b in bases):
+            raise ConfigError(f"{where}.scenarios: expected a list of scenario names, got "
+                              f"{_describe(bases)}")
+        for base in bases:
+            if base not in names:
+                raise ConfigError(f"{where}.scenarios: no scenario named {base!r} (the "
+                                  f"scenarios: {', '.join(names)})")
+            entry = entries[names.index(base)]
+            generated = []
+            for j, value in enumerate(values):
+                nested: Any = value
+                for part in reversed(parts):
+                    nested = {part: nested}
+                new = config_module._merge(dict(entry), nested)
+                new["name"] = f"{base}.{parts[-1]}-{_value_text(value)}"
+                new["_where"] = f"{where}.values[{j}]"
+                problem = config_module._path_component(new["name"])
+                if problem:
+                    raise ConfigError(f"{where}.values[{j}]: the scenario's name "
+                                      f"{new['name']!r} {problem}")
+                out.append(new)
+                generated.append(new["name"])
+            sweeps.append({"key": key, "base": base, "values": list(values),
+                           "scenarios": generated})
+    return out, sweeps
 
 
 def load_suite(path: str | Path, seed: int | None = None, trials: int | None = None) -> Suite:
@@ -405,8 +533,11 @@ def paired_difference(a: Mapping[int, float], b: Mapping[int, float],
                       confidence: float = CONFIDENCE) -> dict[str, Any] | None:
     """a - b over the trials both have (the same maps), with its interval and significance.
 
-    ``significant`` is whether the mean difference is more than two standard errors from 0
-    (False with fewer than two common trials). None if no trial is common.
+    ``t_critical`` is t_{(1+c)/2, n-1}; ``significant`` is whether the mean difference is more
+    than ``t_critical`` standard errors from 0 (the interval excludes 0; False with fewer than
+    two common trials); ``p_value`` is the two-sided paired t-test's, 2 P(T_{n-1} > |mean|/sem)
+    (None with fewer than two common trials; 0 or 1 when every difference is the same). None if
+    no trial is common. ``holm_significant`` is filled in by :func:`holm` over a family.
     """
     common = sorted(set(a) & set(b))
     if not common:
@@ -414,9 +545,54 @@ def paired_difference(a: Mapping[int, float], b: Mapping[int, float],
     d = [a[k] - b[k] for k in common]
     out = interval(d, confidence)
     out["trials"] = common
-    sem = out["sem"]
-    out["significant"] = bool(sem is not None and abs(out["mean"]) > 2.0 * sem)
+    sem, n = out["sem"], out["n"]
+    critical = float(scipy.stats.t.ppf(0.5 + confidence / 2, n - 1)) if n >= 2 else None
+    out["t_critical"] = critical
+    if sem is None:
+        p_value = None
+    elif sem == 0.0:
+        p_value = 1.0 if out["mean"] == 0.0 else 0.0
+    else:
+        p_value = float(2.0 * scipy.stats.t.sf(abs(out["mean"]) / sem, n - 1))
+    out["p_value"] = p_value
+    out["significant"] = bool(sem is not None and abs(out["mean"]) > critical * sem)
+    out["holm_significant"] = out["significant"]  # a family of one until holm() says
     return out
+
+
+def holm(p_values: Sequence[float | None], alpha: float = 1.0 - CONFIDENCE
+         ) -> tuple[list[float | None], list[bool]]:
+    """Holm's step-down correction of a family of p-values (None: not tested).
+
+    With the m p-values sorted, p_(1) <= ... <= p_(m), the adjusted value of the i-th is
+    max_{j <= i} min(1, (m - j + 1) p_(j)), and a comparison is rejected when its adjusted
+    p-value is <= ``alpha``: the family-wise error rate is at most ``alpha`` (Holm 1979).
+    Hand-written: scipy has no Holm correction (``scipy.stats.false_discovery_control`` does
+    Benjamini-Hochberg), and statsmodels is not a dependency for twelve lines.
+
+    Returns
+    -------
+    adjusted : list
+        The adjusted p-values, None where the input was None, in the input's order.
+    rejected : list of bool
+    """
+    tested = [i for i, p in enumerate(p_values) if p is not None]
+    m = len(tested)
+    adjusted: list[float | None] = [None] * len(p_values)
+    running = 0.0
+    for rank, i in enumerate(sorted(tested, key=lambda i: p_values[i])):
+        running = max(running, min(1.0, (m - rank) * float(p_values[i])))
+        adjusted[i] = running
+    return adjusted, [a is not None and a <= alpha for a in adjusted]
+
+
+def _holm_family(differences: Sequence[dict[str, Any] | None]) -> None:
+    """Fill in ``p_holm`` and ``holm_significant`` of a family of paired differences."""
+    present = [d for d in differences if d is not None]
+    adjusted, rejected = holm([d["p_value"] for d in present])
+    for d, a, r in zip(present, adjusted, rejected, strict=True):
+        d["p_holm"] = a
+        d["holm_significant"] = bool(r)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -428,13 +604,25 @@ def _final_squared_error(trial: records.TrialRecord, weights: Mapping[str, float
     return float(records.trial_curves(trial, w)["squared_error"][-1])
 
 
+#: The measures of a trial, read from its record (each the mean over the trial's journeys).
+MEASURES = ("final_squared_error", "mean_squared_error", "final_filter_trace",
+            "landmarks_seen")
+
+
 def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]:
-    """Per-trial measures of one cell, read back from its records."""
+    """Per-trial measures of one cell (one journey), read back from its records."""
     error: dict[int, float] = {}
+    mean_error: dict[int, float] = {}
+    trace: dict[int, float] = {}
     seen: dict[int, float] = {}
     per_plan: dict[int, float] = {}
     for trial in records.list_trials(run_dir):
+        w = state_weights(trial.true_landmarks.shape[0], weights["position_weight"],
+                          weights["heading_weight"], weights["landmark_weight"])
+        curves = records.trial_curves(trial, w)
         error[trial.trial] = _final_squared_error(trial, weights)
+        mean_error[trial.trial] = float(np.mean(curves["squared_error"]))
+        trace[trial.trial] = float(curves["filter_trace"][-1])
         seen[trial.trial] = float(trial.landmarks_seen)
         timing = run_dir / records.TRIALS_DIR / f"timing_{trial.trial:03d}.json"
         if timing.exists():
@@ -449,8 +637,38 @@ def _cell_numbers(run_dir: Path, weights: Mapping[str, float]) -> dict[str, Any]
             if "validation_chosen_cost" in first and "validation_straight_cost" in first:
                 straight["chosen"][int(t["trial"])] = float(first["validation_chosen_cost"])
                 straight["straight"][int(t["trial"])] = float(first["validation_straight_cost"])
-    return {"final_squared_error": error, "landmarks_seen": seen, "seconds_per_plan": per_plan,
+    return {"final_squared_error": error, "mean_squared_error": mean_error,
+            "final_filter_trace": trace, "landmarks_seen": seen, "seconds_per_plan": per_plan,
             "validation": straight}
+
+
+def _journey_numbers(out: Path, cells: Sequence[Cell],
+                     weights: Mapping[str, float]) -> dict[str, Any]:
+    """Per-trial measures of a planner on a scenario: the mean over its R journeys.
+
+    Only the trials every journey has finished count (with R = 1, the cell's own numbers).
+    """
+    per = [_cell_numbers(out / c.path, weights) for c in cells]
+    if len(per) == 1:
+        return per[0]
+    numbers: dict[str, Any] = {"validation": per[0]["validation"]}
+    complete = set.intersection(*(set(n["final_squared_error"]) for n in per))
+    for key in (*MEASURES, "seconds_per_plan"):
+        numbers[key] = {k: float(np.mean([n[key][k] for n in per]))
+                        for k in sorted(complete) if all(k in n[key] for n in per)}
+    return numbers
+
+
+def _family(cfg: RunConfig) -> str:
+    """A planner's config without its budget: planners that differ only in budget share it."""
+    table = cfg.to_dict()
+    for key in ("name", "seed", "trials", "output"):
+        table.pop(key, None)
+    for key in ("n_calls", "n_init", "n_calls_per_dim", "final_samples", "final_candidates"):
+        table["optimizer"].pop(key, None)
+    for key in ("n_samples", "validation_samples"):
+        table["cost"].pop(key, None)
+    return json.dumps(table, sort_keys=True, default=str)
 
 
 def _measure(values: Mapping[int, float]) -> dict[str, Any] | None:
@@ -475,8 +693,11 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
     scenarios = []
     for scenario in suite.scenarios:
         weights = suite.weights[scenario]
-        numbers = {p: _cell_numbers(out / suite.cell(scenario, p).path, weights)
+        numbers = {p: _journey_numbers(out, suite.journeys(scenario, p), weights)
                    for p in suite.planners}
+        families: dict[str, str] = {}
+        for p in suite.planners:  # the first planner of each family names it
+            families.setdefault(_family(suite.cell(scenario, p).config), p)
         means = {p: float(np.mean(list(n["final_squared_error"].values())))
                  for p, n in numbers.items() if n["final_squared_error"]}
         ranked = sorted(means, key=lambda p: (means[p], suite.planners.index(p)))
@@ -491,18 +712,15 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
                 "name": planner,
                 "rank": rank if planner in means else None,
                 "baseline": planner in suite.baselines,
-                "final_squared_error": _measure(n["final_squared_error"]),
-                "landmarks_seen": _measure(n["landmarks_seen"]),
+                **{key: _measure(n[key]) for key in MEASURES},
                 "difference": None,
+                "family": families[_family(suite.cell(scenario, planner).config)],
                 "wall": {"seconds_per_plan": _measure(n["seconds_per_plan"])},
             }
             if best is not None and planner != best:
                 row["difference"] = {
                     "against": best,
-                    "final_squared_error": paired_difference(
-                        n["final_squared_error"], numbers[best]["final_squared_error"]),
-                    "landmarks_seen": paired_difference(
-                        n["landmarks_seen"], numbers[best]["landmarks_seen"]),
+                    **{key: paired_difference(n[key], numbers[best][key]) for key in MEASURES},
                 }
             chosen, straight = n["validation"]["chosen"], n["validation"]["straight"]
             if chosen:
@@ -518,16 +736,18 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         # goals "beats each baseline" are read here, not only against the best.
         first = suite.planners[0]
         each = [{"against": p,
-                 "final_squared_error": paired_difference(
-                     numbers[first]["final_squared_error"], numbers[p]["final_squared_error"]),
-                 "landmarks_seen": paired_difference(
-                     numbers[first]["landmarks_seen"], numbers[p]["landmarks_seen"])}
+                 **{key: paired_difference(numbers[first][key], numbers[p][key])
+                    for key in MEASURES}}
                 for p in suite.planners if p != first]
+        # Holm's correction across the comparisons of one table of this scenario, per measure.
+        for key in MEASURES:
+            _holm_family([(r["difference"] or {}).get(key) for r in rows])
+            _holm_family([r[key] for r in each])
         scenarios.append({"name": scenario, "weights": dict(weights),
                           "baselines": list(suite.baselines), "best_baseline": best,
                           "planners": rows, "first_against_each": {"planner": first,
                                                                    "rows": each}})
-    return {
+    board = {
         "suite": suite.name,
         "seed": suite.seed,
         "trials": suite.trials,
@@ -535,9 +755,13 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         "measures": {
             "final_squared_error": "e_T^T W e_T of the real run at its last step, W the "
                                    "scenario's cost weights",
+            "mean_squared_error": "the mean over steps t = 0..T of e_t^T W e_t of the real run",
+            "final_filter_trace": "trace(W P_T) of the real run's filter at its last step",
             "landmarks_seen": "distinct landmarks the real robot observed",
             "difference": "paired over the same trials (same maps): planner minus the best "
-                          "baseline; significant when |mean| > 2 standard errors",
+                          "baseline; significant when |mean| > t_{0.975, n-1} standard errors "
+                          "(paired t-test, p < 0.05); holm_significant after Holm's step-down "
+                          "correction across the comparisons of the table in the scenario",
             "first_against_each": "the suite's first planner minus every other planner, "
                                   "paired over the same trials",
             "first_plan_vs_straight": "the first plan's cost against the straight path's, both "
@@ -545,6 +769,13 @@ def leaderboard(suite: Suite, out: str | Path) -> dict[str, Any]:
         },
         "scenarios": scenarios,
     }
+    if suite.real_runs != 1:  # a leaderboard of one journey reads as it did before
+        board["real_runs"] = suite.real_runs
+        board["measures"]["real_runs"] = ("each trial's measure is the mean over real_runs "
+                                          "journeys of the real robot through its map")
+    if suite.sweeps:
+        board["sweeps"] = [dict(s) for s in suite.sweeps]
+    return board
 
 
 # ----------------------------------------------------------------------------------------------
@@ -563,8 +794,12 @@ def _old_cells(path: Path) -> list[Path]:
             isinstance(c.get(k), str) and not config_module._path_component(c[k])
             for k in ("scenario", "planner")
         ):
-            found.append(Path(c["scenario"]) / c["planner"])
-    return found
+            journey = c.get("real_run", 0)
+            path = Path(c["scenario"]) / c["planner"]
+            if isinstance(journey, int) and not isinstance(journey, bool) and journey > 0:
+                path = path / REAL_RUN_DIR.format(journey)
+            found.append(path)
+    return sorted(found, key=lambda p: -len(p.parts))  # a journey's folder before its cell's
 
 
 def _prepare(out: Path, suite: Suite, resume: bool, force: bool) -> None:
@@ -596,15 +831,20 @@ def _prepare(out: Path, suite: Suite, resume: bool, force: bool) -> None:
                     empty.rmdir()
                 except OSError:
                     break
-        for name in (LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG):
+        for name in (LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG, COST_PNG, SWEEP_PNG):
             (out / name).unlink(missing_ok=True)
     records.atomic_write_text(path, text)
 
 
-def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, resume: bool = False,
-                  force: bool = False, progress: bool | str = False,
+def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, backend: str = "loky",
+                  address: str | None = None, resume: bool = False, force: bool = False,
+                  progress: bool | str = False,
                   on_cell: Callable[[int, int, Cell], None] | None = None) -> dict[str, Any]:
     """Run every cell of a suite into ``out`` and write the leaderboard.
+
+    Every pending trial of every cell (and journey) is one task of a single joblib pool, so
+    that the workers are never idle at the end of a cell; each cell's summary is written once
+    its trials are done, from its records alone.
 
     Parameters
     ----------
@@ -613,16 +853,19 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, resume: bool = F
     out : path
         The benchmark directory; cell (S, P) is the run directory ``out/S/P``.
     jobs : int
-        Worker processes for each cell's trials (results do not depend on it).
+        Tasks at a time (worker processes with loky); results do not depend on it.
+    backend : {"loky", "threading", "dask", "ray"}
+        joblib's backend, as for ``activepolicy run``; ``address`` names the Dask scheduler
+        or the Ray cluster.
     resume : bool
-        Continue the benchmark in ``out``: finished cells are read back, an interrupted one is
+        Continue the benchmark in ``out``: finished trials are read back, an interrupted one is
         resumed from its evaluation log.
     force : bool
         Replace whatever results of a benchmark ``out`` holds.
     progress : bool or str
-        Each cell's progress display (:func:`activepolicy.runs.experiment.run`).
+        A line on standard error per finished trial unless False or "quiet".
     on_cell : callable, optional
-        Called with (index, number of cells, cell) before each cell runs.
+        Called with (index, number of cells, cell) as each cell's trials are queued.
 
     Returns
     -------
@@ -633,16 +876,31 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, resume: bool = F
 
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
+    if backend not in experiment.BACKENDS:
+        raise ValueError(f"backend must be one of {experiment.BACKENDS}, got {backend!r}")
+    experiment._check_backend(backend)
     out = rundir.check_out(out)
     with rundir.locked(out):
         _prepare(out, suite, resume, force)
-        for index, cell in enumerate(suite.cells):
-            if on_cell is not None:
-                on_cell(index, len(suite.cells), cell)
-            # Each cell resumes what it holds: the benchmark-level check above already refused
-            # a directory of another suite, or a finished one without --resume.
-            experiment.run(cell.config, out=out / cell.path, jobs=jobs, resume=not force,
-                           force=force, progress=progress)
+        with contextlib.ExitStack() as held:
+            opened = []
+            tasks: list[tuple[RunConfig, int, Path, dict]] = []
+            for index, cell in enumerate(suite.cells):
+                if on_cell is not None:
+                    on_cell(index, len(suite.cells), cell)
+                folder = out / cell.path
+                held.enter_context(rundir.locked(folder))
+                started, clock = provenance.utc_now(), time.perf_counter()
+                # Each cell resumes what it holds: the benchmark-level check above already
+                # refused a directory of another suite, or a finished one without --resume.
+                cache, pending = experiment.open_run(cell.config, folder, resume=not force,
+                                                     force=force)
+                opened.append((cell, folder, started, clock))
+                tasks += [(cell.config, k, folder, cache.get(k, {})) for k in pending]
+            _run_tasks(tasks, jobs, backend, address,
+                       progress not in (False, "quiet"))
+            for cell, folder, started, clock in opened:
+                experiment.close_run(cell.config, folder, started, clock, resume=not force)
         board = leaderboard(suite, out)
         records.write_json(out / LEADERBOARD_JSON, board)
         # The one way in from the run layer to the views, as for a run's figures.
@@ -650,6 +908,45 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, resume: bool = F
 
         leaderboard_view.write_leaderboard(out)
     return board
+
+
+def _pooled_trial(cfg: RunConfig, trial: int, folder: Path, cache: dict,
+                  owner: int) -> tuple[str, int]:
+    """One task of the pool: trial ``trial`` of the cell in ``folder`` (runs in a worker)."""
+    import threadpoolctl
+
+    from activepolicy.runs import experiment
+
+    # One BLAS thread, as in a joblib worker: the same arithmetic wherever the task runs.
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        experiment.run_one_trial(cfg, trial, folder, cache, owner=owner)
+    return str(folder), trial
+
+
+def _run_tasks(tasks: list[tuple[RunConfig, int, Path, dict]], jobs: int, backend: str,
+               address: str | None, show: bool) -> None:
+    """Run the pool of (config, trial, run directory, resume cache) tasks."""
+    from activepolicy.runs import experiment
+
+    def report(done: int, folder: str, trial: int) -> None:
+        if show:
+            print(f"  [{done}/{len(tasks)}] {folder} trial {trial}", file=sys.stderr,
+                  flush=True)
+
+    if not tasks:
+        return
+    if jobs == 1 and backend == "loky":
+        for done, (cfg, k, folder, cache) in enumerate(tasks, start=1):
+            report(done, *_pooled_trial(cfg, k, folder, cache, os.getpid()))
+        return
+    import joblib
+
+    with experiment._backend(backend, address):
+        parallel = joblib.Parallel(n_jobs=jobs, return_as="generator_unordered")
+        finished = parallel(joblib.delayed(_pooled_trial)(cfg, k, folder, cache, os.getpid())
+                            for cfg, k, folder, cache in tasks)
+        for done, (folder, k) in enumerate(finished, start=1):
+            report(done, folder, k)
 
 
 def print_cell(index: int, total: int, cell: Cell) -> None:

@@ -279,6 +279,10 @@ for _name, _choices in (("method", METHODS), ("output_transform", OUTPUT_TRANSFO
 for _name in ("final_candidates", "final_samples", "n_calls_per_dim"):
     SECTIONS["optimizer"][_name] = dataclasses.replace(SECTIONS["optimizer"][_name],
                                                        check=_at_least(0))
+SECTIONS["optimizer"]["start"] = dataclasses.replace(SECTIONS["optimizer"]["start"],
+                                                    kind="str or strs")
+SECTIONS["controller"]["real_run"] = dataclasses.replace(
+    SECTIONS["controller"]["real_run"], check=_at_least(0))
 SECTIONS["controller"]["kind"] = dataclasses.replace(
     SECTIONS["controller"]["kind"], choices=("olc", "olfc"))
 SECTIONS["controller"]["horizon"] = dataclasses.replace(
@@ -499,9 +503,18 @@ def _to_dict(cfg: RunConfig) -> dict[str, Any]:
         "policy": _kind_keys(cfg.policy, POLICY_KINDS),
         "cost": cost,
         "optimizer": dataclasses.asdict(cfg.optimizer),
-        "controller": dataclasses.asdict(cfg.controller),
+        "controller": _controller_dict(cfg.controller),
         "output": dataclasses.asdict(cfg.output),
     }
+
+
+def _controller_dict(controller: ControllerSettings) -> dict[str, Any]:
+    """The [controller] table; ``real_run`` only when it is not 0, so that the config of a
+    trial's first journey reads (and is identified) as it did before journeys were counted."""
+    table = dataclasses.asdict(controller)
+    if table["real_run"] == 0:
+        del table["real_run"]
+    return table
 
 
 def _tupled(value: Any) -> Any:
@@ -563,6 +576,18 @@ def _coerce(path: str, key: Key, value: Any) -> Any:
         value = _float(path, value)
         if not math.isfinite(value):
             raise ConfigError(f"{path}: expected a finite number, got {value!r}")
+    elif key.kind == "str or strs":  # one choice, or a list of distinct ones (in order)
+        items = value if isinstance(value, list) else [value]
+        options = ", ".join(repr(c) for c in key.choices or ())
+        if not items or not all(isinstance(v, str) for v in items):
+            raise ConfigError(f"{path}: expected a string or a list of strings, "
+                              f"got {_describe(value)}")
+        bad = [v for v in items if key.choices is not None and v not in key.choices]
+        if bad:
+            raise ConfigError(f"{path}: expected one of {options} (or a list of them), "
+                              f"got {bad[0]!r}")
+        if len(set(items)) != len(items):
+            raise ConfigError(f"{path}: lists {value!r} with a repeat")
     elif key.kind == "str":
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {_describe(value)}")

@@ -43,6 +43,7 @@ from activepolicy.planning import (
     TrialResult,
     run_trial,
 )
+from activepolicy.planning.controllers import real_run_seed
 from activepolicy.planning.planner import SEARCHES, OptimizerSettings
 from activepolicy.runs import config as config_module
 from activepolicy.runs import limits, provenance, records, rundir
@@ -67,6 +68,8 @@ __all__ = [
     "build_policy",
     "build_cost",
     "run_one_trial",
+    "open_run",
+    "close_run",
     "JoblibBatch",
     "summarise",
     "paired_ratio",
@@ -230,7 +233,8 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
         made.append(evaluation)
         scorer.record(evaluation)
 
-    plan_cost = build_cost(cfg, scenario, derive_seed(cfg.seed, result.trial, STREAM_COST, 0))
+    seed = real_run_seed(cfg.seed, result.trial, cfg.controller.real_run)  # the journey's
+    plan_cost = build_cost(cfg, scenario, derive_seed(seed, result.trial, STREAM_COST, 0))
     scorer = Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
     keep(scorer.compute(policy.straight(), "baseline", 0, "baseline: straight path"))
     n_val = cfg.cost.validation_samples
@@ -243,7 +247,7 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
     if initial:  # every initial-design point may have failed
         thetas.append(min(initial, key=lambda e: e.cost).theta)
     val_cost = build_cost(cfg, scenario,
-                          derive_seed(cfg.seed, result.trial, STREAM_VALIDATION, 0), n_val)
+                          derive_seed(seed, result.trial, STREAM_VALIDATION, 0), n_val)
     scorer = Scorer(policy, val_cost, first.belief, result.trial, 0, cache, record,
                     keep_samples=True)
     for index, theta in enumerate(thetas):
@@ -606,26 +610,7 @@ def run(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     out_path = Path(out) if out is not None else None
-    text = config_module.dumps(cfg)
-    evaluations: list[dict] = []
-    if out_path is not None:
-        _prepare(out_path, text, resume, force, cfg.trials)
-        if resume:
-            evaluations = records.read_evaluations(out_path / records.EVALUATIONS_FILE,
-                                                   repair=True, check=True)
-    # Logged successes are reused; logged failures are tried again (they may have been
-    # transient, and a deterministic one fails again the same way).
-    cache: dict[int, dict] = defaultdict(dict)
-    for e in evaluations:
-        if e["status"] == "ok":
-            cache[int(e["trial"])][_key(e)] = e
-
-    done: dict[int, records.TrialRecord] = {}
-    if out_path is not None and resume:
-        for rec in records.list_trials(out_path):
-            if _log_is_complete(out_path, rec, evaluations):
-                done[rec.trial] = rec
-    pending = [k for k in range(cfg.trials) if k not in done]
+    cache, pending = open_run(cfg, out_path, resume, force)
     in_memory: dict[int, TrialResult] = {}
 
     mode = "auto" if progress is True else "quiet" if progress is False else progress
@@ -677,6 +662,48 @@ def run(
         summary = summarise(cfg, trials, all_evals)
         return RunResult(cfg, summary, tuple(trials), None, time.perf_counter() - clock)
 
+    return close_run(cfg, out_path, started, clock, resume, figures)
+
+
+def open_run(cfg: RunConfig, out: Path | None, resume: bool,
+             force: bool) -> tuple[dict[int, dict], list[int]]:
+    """Prepare run directory ``out`` (the caller holds its lock) and say what is left to run.
+
+    Returns
+    -------
+    cache : dict
+        Per trial, its logged successful evaluations by key (reused on resume).
+    pending : list of int
+        The trials without a complete record, in order.
+    """
+    text = config_module.dumps(cfg)
+    evaluations: list[dict] = []
+    if out is not None:
+        _prepare(out, text, resume, force, cfg.trials)
+        if resume:
+            evaluations = records.read_evaluations(out / records.EVALUATIONS_FILE,
+                                                   repair=True, check=True)
+    # Logged successes are reused; logged failures are tried again (they may have been
+    # transient, and a deterministic one fails again the same way).
+    cache: dict[int, dict] = defaultdict(dict)
+    for e in evaluations:
+        if e["status"] == "ok":
+            cache[int(e["trial"])][_key(e)] = e
+
+    done: dict[int, records.TrialRecord] = {}
+    if out is not None and resume:
+        for rec in records.list_trials(out):
+            if _log_is_complete(out, rec, evaluations):
+                done[rec.trial] = rec
+    return cache, [k for k in range(cfg.trials) if k not in done]
+
+
+def close_run(cfg: RunConfig, out_path: Path, started: str, clock: float, resume: bool,
+              figures: bool | None = None) -> RunResult:
+    """Write a run's summary, timing, figures and provenance from its records alone.
+
+    ``started`` (UTC text) and ``clock`` (``time.perf_counter()``) are when the call began.
+    """
     trials = records.list_trials(out_path)
     all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE, check=True)
     summary = summarise(cfg, trials, all_evals)

@@ -4,8 +4,13 @@
 (:func:`activepolicy.runs.benchmark.leaderboard`); :func:`write_leaderboard` turns it into
 ``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error, each
 measure with its 95% interval, the paired differences against the best baseline, marked ``*``
-when more than two standard errors from zero, and the wall time per plan) and
-``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of both measures).
+when the paired t-test rejects a zero difference at 5% (the t-interval excludes 0) and ``**``
+when it still does after Holm's correction across the comparisons of the table, and the wall
+time per plan), ``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of
+final squared error and landmarks seen), ``DIR/cost_vs_error.png`` (per scenario, each
+planner's final squared error against its seconds per plan, planners that differ only in
+budget joined by a line) and, for a suite with ``[[sweep]]`` tables, ``DIR/sweep.png`` (the
+first planner's paired differences against each other planner along each swept key).
 """
 
 from __future__ import annotations
@@ -20,7 +25,8 @@ from matplotlib.figure import Figure
 
 from activepolicy.runs import records
 
-__all__ = ["LEADERBOARD_JSON", "leaderboard_table", "plot_leaderboard", "write_leaderboard"]
+__all__ = ["LEADERBOARD_JSON", "leaderboard_table", "plot_leaderboard", "plot_cost",
+           "plot_sweeps", "stars", "write_leaderboard"]
 
 #: The file the benchmark writes and these views read (runs.benchmark.LEADERBOARD_JSON).
 LEADERBOARD_JSON = "leaderboard.json"
@@ -39,23 +45,42 @@ def _with_interval(stats: Mapping[str, Any] | None, signed: bool = False) -> str
     return f"{mean} [{stats['low']:.3g}, {stats['high']:.3g}]"
 
 
+def stars(stats: Mapping[str, Any] | None) -> str:
+    """"**": significant after Holm's correction; "*": by the paired t-test alone; else ""."""
+    if not stats:
+        return ""
+    if stats.get("holm_significant"):
+        return "**"
+    return "*" if stats.get("significant") else ""
+
+
 def _difference(stats: Mapping[str, Any] | None) -> str:
     if not stats:
         return "-"
-    return _with_interval(stats, signed=True) + (" *" if stats.get("significant") else "")
+    mark = stars(stats)
+    return _with_interval(stats, signed=True) + (f" {mark}" if mark else "")
 
 
 def leaderboard_table(board: Mapping[str, Any]) -> str:
     """The leaderboard as Markdown: one table per scenario, planners ranked by final error."""
     level = f"{100 * board['confidence']:.0f}%"
+    alpha = f"{1 - board['confidence']:.2g}"
+    journeys = board.get("real_runs", 1)
+    per_trial = (f" Each trial's measure is the mean of {journeys} journeys of the real robot "
+                 "through its map (the same journeys for every planner)." if journeys > 1 else "")
     lines = [
         f"# Leaderboard: {board['suite']}",
         "",
         f"{board['trials']} trials per cell (seed {board['seed']}); mean [{level} t-interval] "
-        "over trials. Final squared error: e_T^T W e_T of the real run (W: the scenario's cost "
-        "weights). Differences are paired over the same maps against the best baseline (lowest "
-        "mean final squared error); * marks a mean difference more than two standard errors "
-        "from zero. Seconds per plan are wall time.",
+        "over trials." + per_trial + " Final squared error: e_T^T W e_T of the real run (W: "
+        "the scenario's cost weights); mean squared error: its mean over the steps of the run; "
+        "filter trace: trace(W P_T), what the filter believes of that error. Differences are "
+        "paired over the same maps against the best baseline (lowest mean final squared "
+        f"error). * marks a paired t-test significant at {alpha} (|mean| > t_(0.975, n-1) "
+        "standard errors, n the number of trials: the interval excludes 0); ** a difference "
+        f"still significant at {alpha} after Holm's step-down correction across the "
+        "comparisons of the same table and measure in the scenario. Seconds per plan are wall "
+        "time.",
     ]
     for scenario in board["scenarios"]:
         best = scenario["best_baseline"]
@@ -64,9 +89,9 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
             "",
             f"## {scenario['name']}" + (f" (best baseline: {best})" if best else ""),
             "",
-            f"| rank | planner | final squared error | {against} | landmarks seen | {against} "
-            "| seconds per plan |",
-            "|---|---|---|---|---|---|---|",
+            f"| rank | planner | final squared error | {against} | mean squared error "
+            f"| {against} | final filter trace | landmarks seen | {against} | seconds per plan |",
+            "|---|---|---|---|---|---|---|---|---|---|",
         ]
         for row in scenario["planners"]:
             diff = row.get("difference") or {}
@@ -76,6 +101,9 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
                 f"| {row['rank'] if row['rank'] is not None else '-'} | {name} "
                 f"| {_with_interval(row['final_squared_error'])} "
                 f"| {_difference(diff.get('final_squared_error'))} "
+                f"| {_with_interval(row.get('mean_squared_error'))} "
+                f"| {_difference(diff.get('mean_squared_error'))} "
+                f"| {_with_interval(row.get('final_filter_trace'))} "
                 f"| {_with_interval(row['landmarks_seen'])} "
                 f"| {_difference(diff.get('landmarks_seen'))} "
                 f"| {_number(per_plan['mean'] if per_plan else None)} |"
@@ -88,11 +116,13 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
                 f"{first} against each planner (paired over the same maps; negative Δ of error "
                 "and positive Δ of landmarks favour " + first + "):",
                 "",
-                f"| {first} − | Δ final squared error | Δ landmarks seen |",
-                "|---|---|---|",
+                f"| {first} − | Δ final squared error | Δ mean squared error "
+                "| Δ landmarks seen |",
+                "|---|---|---|---|",
             ]
             for pair in each["rows"]:
                 lines.append(f"| {pair['against']} | {_difference(pair['final_squared_error'])} "
+                             f"| {_difference(pair.get('mean_squared_error'))} "
                              f"| {_difference(pair['landmarks_seen'])} |")
         straight = [r for r in scenario["planners"] if r.get("first_plan_vs_straight")]
         if straight:
@@ -164,12 +194,118 @@ def plot_leaderboard(board: Mapping[str, Any], path: str | Path) -> Path:
     return path
 
 
-def write_leaderboard(out: str | Path) -> tuple[Path, Path]:
-    """Write ``OUT/leaderboard.md`` and ``OUT/leaderboard.png`` from ``OUT/leaderboard.json``."""
+def _save(fig: Figure, path: str | Path) -> Path:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    path = Path(path)
+    records.atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _bounds(stats: Mapping[str, Any]) -> tuple[float, float]:
+    """The distances from the mean down to the interval's low and up to its high end."""
+    lo = stats["low"] if stats.get("low") is not None else stats["mean"]
+    hi = stats["high"] if stats.get("high") is not None else stats["mean"]
+    return stats["mean"] - lo, hi - stats["mean"]
+
+
+def plot_cost(board: Mapping[str, Any], path: str | Path) -> Path:
+    """Per scenario, each planner's mean final squared error (95% interval) against its mean
+    seconds per plan on a log axis; the planners of one family (the same config but for its
+    budget) are joined by a line, so that "better" and "cheaper" are read together."""
+    scenarios = board["scenarios"]
+    columns = min(len(scenarios), 3)
+    rows = -(-len(scenarios) // columns)
+    fig = Figure(figsize=(5.2 * columns, 4.2 * rows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, columns, squeeze=False).ravel()
+    level = f"{100 * board['confidence']:.0f}%"
+    for ax, scenario in zip(axes, scenarios, strict=False):
+        families: dict[str, list[tuple[float, Mapping[str, Any], str]]] = {}
+        for row in scenario["planners"]:
+            error = row.get("final_squared_error")
+            seconds = (row.get("wall") or {}).get("seconds_per_plan")
+            if not error or not seconds or not seconds["mean"] > 0:
+                continue
+            families.setdefault(row.get("family", row["name"]), []).append(
+                (seconds["mean"], error, row["name"]))
+        for family, points in families.items():
+            points.sort(key=lambda t: t[0])
+            xs = [x for x, _, _ in points]
+            ys = [e["mean"] for _, e, _ in points]
+            errs = list(zip(*(_bounds(e) for _, e, _ in points), strict=True))
+            line = ax.errorbar(xs, ys, yerr=[list(errs[0]), list(errs[1])], fmt="o-",
+                               capsize=3, label=family)
+            for x, y, (_, _, name) in zip(xs, ys, points, strict=True):
+                ax.annotate(name, (x, y), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color=line[0].get_color())
+        ax.set_xscale("log")
+        ax.set_xlabel("seconds per plan (wall time, log scale)")
+        ax.set_ylabel(f"final squared error (mean, {level} interval)")
+        ax.set_title(scenario["name"], fontsize=10)
+        ax.grid(alpha=0.3, which="both")
+        if families:
+            ax.legend(fontsize=7)
+    for ax in axes[len(scenarios):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{board['suite']}: error against time per plan", fontsize=11)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.4 / fig.get_figheight()))
+    return _save(fig, path)
+
+
+def plot_sweeps(board: Mapping[str, Any], path: str | Path) -> Path | None:
+    """Per ``[[sweep]]`` of the suite (and scenario it varies), the first planner's paired
+    difference of final squared error against every other planner (mean, 95% interval) at
+    each value of the key; None if the suite has no sweep."""
+    sweeps = board.get("sweeps") or []
+    if not sweeps:
+        return None
+    by_name = {s["name"]: s for s in board["scenarios"]}
+    fig = Figure(figsize=(6.0, 3.8 * len(sweeps)))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(sweeps), 1, squeeze=False).ravel()
+    for ax, sweep in zip(axes, sweeps, strict=True):
+        values = sweep["values"]
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        xs = list(values) if numeric else list(range(len(values)))
+        first = None
+        series: dict[str, list[tuple[float, Mapping[str, Any]]]] = {}
+        for x, name in zip(xs, sweep["scenarios"], strict=True):
+            each = (by_name.get(name) or {}).get("first_against_each") or {}
+            first = each.get("planner", first)
+            for pair in each.get("rows", []):
+                stats = pair.get("final_squared_error")
+                if stats:
+                    series.setdefault(pair["against"], []).append((x, stats))
+        for k, (other, points) in enumerate(series.items()):
+            offset = (k - (len(series) - 1) / 2) * (0.0 if numeric else 0.08)
+            errs = list(zip(*(_bounds(st) for _, st in points), strict=True))
+            ax.errorbar([x + offset for x, _ in points], [st["mean"] for _, st in points],
+                        yerr=[list(errs[0]), list(errs[1])], fmt="o-", capsize=3,
+                        label=f"{first} − {other}")
+        ax.axhline(0.0, color="black", lw=0.8)
+        if not numeric:
+            ax.set_xticks(xs, [str(v) for v in values])
+        ax.set_xlabel(f"{sweep['key']} ({sweep['base']})")
+        ax.set_ylabel("Δ final squared error (paired)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{board['suite']}: paired differences along each sweep (95% intervals; "
+                 "below 0 favours the first planner)", fontsize=9)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.4 / fig.get_figheight()))
+    return _save(fig, path)
+
+
+def write_leaderboard(out: str | Path) -> tuple[Path, ...]:
+    """Write ``OUT/leaderboard.md``, ``leaderboard.png``, ``cost_vs_error.png`` (and
+    ``sweep.png`` for a suite with sweeps) from ``OUT/leaderboard.json``."""
     out = Path(out)
     board = records.read_json(out / LEADERBOARD_JSON)
     if not isinstance(board, dict) or not isinstance(board.get("scenarios"), list):
         raise records.RecordsError(f"{out / LEADERBOARD_JSON}: not a leaderboard")
     table = out / "leaderboard.md"
     records.atomic_write_text(table, leaderboard_table(board))
-    return table, plot_leaderboard(board, out / "leaderboard.png")
+    written = [table, plot_leaderboard(board, out / "leaderboard.png"),
+               plot_cost(board, out / "cost_vs_error.png")]
+    sweep = plot_sweeps(board, out / "sweep.png")
+    return tuple([*written, *([sweep] if sweep else [])])

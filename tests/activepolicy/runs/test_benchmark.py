@@ -224,7 +224,8 @@ def test_paired_difference_pairs_by_trial_and_tests_two_standard_errors():
     d = np.array([1.0, 3.0, -1.0])  # trials 1, 2, 5
     assert got["trials"] == [1, 2, 5] and got["n"] == 3
     assert got["mean"] == pytest.approx(d.mean())
-    assert got["significant"] is bool(abs(d.mean()) > 2 * scipy.stats.sem(d))
+    critical = scipy.stats.t.ppf(0.975, d.size - 1)
+    assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
     big = benchmark.paired_difference({k: 10.0 + 0.1 * k for k in range(5)},
                                       {k: 0.2 * k for k in range(5)})
     assert big["significant"] is True
@@ -306,7 +307,8 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                           zip(direct[first], direct[pair["against"]], strict=True)])
             got = pair["final_squared_error"]
             assert got["mean"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
-            assert got["significant"] is bool(abs(d.mean()) > 2 * scipy.stats.sem(d))
+            critical = scipy.stats.t.ppf(0.975, d.size - 1)
+    assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
     table = (out / benchmark.LEADERBOARD_MD).read_text()
     assert f"{suite.planners[0]} against each planner" in table
 
@@ -433,7 +435,9 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     watched = out / "map" / "bo" / records.EVALUATIONS_FILE  # the second cell's log
     kill_when([sys.executable, "-m", "activepolicy", "benchmark", str(suite_path), "--out",
                str(out), "--no-progress"], watched, 2, "benchmark", cwd=tmp_path, timeout=120)
-    assert (out / "map" / "rs" / records.SUMMARY_FILE).exists()  # the first cell was done
+    # One pool of tasks: the first cell's trials were done, no cell's summary is written yet.
+    assert sorted(p.name for p in (out / "map" / "rs" / "trials").glob("trial_*.npz")) == [
+        f"trial_{k:03d}.npz" for k in range(KILL_SUITE["suite"]["trials"])]
     assert not (out / "map" / "bo" / records.SUMMARY_FILE).exists()
     assert not (out / benchmark.LEADERBOARD_JSON).exists()
 
