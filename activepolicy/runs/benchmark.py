@@ -884,7 +884,7 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, backend: str = "
         _prepare(out, suite, resume, force)
         with contextlib.ExitStack() as held:
             opened = []
-            tasks: list[tuple[RunConfig, int, Path, dict]] = []
+            tasks: list[tuple[tuple[int, int, int], tuple[RunConfig, int, Path, dict]]] = []
             for index, cell in enumerate(suite.cells):
                 if on_cell is not None:
                     on_cell(index, len(suite.cells), cell)
@@ -896,8 +896,13 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, backend: str = "
                 cache, pending = experiment.open_run(cell.config, folder, resume=not force,
                                                      force=force)
                 opened.append((cell, folder, started, clock))
-                tasks += [(cell.config, k, folder, cache.get(k, {})) for k in pending]
-            _run_tasks(tasks, jobs, backend, address,
+                order = suite.scenarios.index(cell.scenario)
+                tasks += [((order, k, index), (cell.config, k, folder, cache.get(k, {})))
+                          for k in pending]
+            # Scenario by scenario, map by map, every planner and journey of a map together:
+            # a benchmark stopped early has complete, paired maps to read.
+            tasks.sort(key=lambda t: t[0])
+            _run_tasks([t for _, t in tasks], jobs, backend, address,
                        progress not in (False, "quiet"))
             for cell, folder, started, clock in opened:
                 experiment.close_run(cell.config, folder, started, clock, resume=not force)

@@ -217,7 +217,7 @@ def test_interval_is_scipys_t_interval():
     assert (same["low"], same["high"]) == (2.0, 2.0)
 
 
-def test_paired_difference_pairs_by_trial_and_tests_two_standard_errors():
+def test_paired_difference_pairs_by_trial_and_tests_the_t_critical_value():
     a = {0: 1.0, 1: 2.0, 2: 4.0, 5: 0.0}
     b = {1: 1.0, 2: 1.0, 3: 9.0, 5: 1.0}
     got = benchmark.paired_difference(a, b)
@@ -295,7 +295,8 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                     low, high = scipy.stats.t.interval(0.95, d.size - 1, loc=d.mean(), scale=sem)
                     assert (got["low"], got["high"]) == (pytest.approx(low, rel=1e-9),
                                                          pytest.approx(high, rel=1e-9))
-                assert got["significant"] is bool(abs(d.mean()) > 2 * sem)
+                critical = scipy.stats.t.ppf(0.975, d.size - 1)
+                assert got["significant"] is bool(abs(d.mean()) > critical * sem)
 
         # The suite's first planner against every other, pairwise, in the suite's order.
         each = scenario["first_against_each"]
@@ -308,7 +309,7 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
             got = pair["final_squared_error"]
             assert got["mean"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
             critical = scipy.stats.t.ppf(0.975, d.size - 1)
-    assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
+            assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
     table = (out / benchmark.LEADERBOARD_MD).read_text()
     assert f"{suite.planners[0]} against each planner" in table
 
