@@ -8,7 +8,8 @@ baseline that searches nothing). With ``--target SUITE`` it forecasts the target
 its cells at the seconds of the measured cell of the same scenario *kind* and planner name,
 scaled by the ratio of the cost measures (the search's own overhead, the GP, grows faster
 than that with the budget, so the forecast is a lower bound), times the target's maps and
-journeys; ``--jobs`` divides by the tasks run at a time.
+journeys; ``--jobs`` divides by the tasks run at a time; ``--like random_map=loop`` forecasts
+a kind that was not measured from one that was.
 
     python benchmarks/benchmark_duration.py benchmarks/suites/lookahead_quick.toml \
         runs/lookahead_quick --target benchmarks/suites/lookahead.toml --jobs 2
@@ -59,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", type=Path, help="its benchmark directory")
     parser.add_argument("--target", type=Path, default=None, help="a suite to forecast")
     parser.add_argument("--jobs", type=int, default=1, help="tasks at a time in the forecast")
+    parser.add_argument("--like", action="append", default=[], metavar="KIND=MEASURED",
+                        help="forecast scenario kind KIND from the measured kind MEASURED")
     args = parser.parse_args(argv)
     suite = benchmark.load_suite(args.suite)
     found = measured(suite, args.out)
@@ -74,11 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     target = benchmark.load_suite(args.target)
     by_kind = {(m["kind"], planner): m for (_, planner), m in found.items()
                if m["seconds"] is not None}
+    like = dict(item.split("=", 1) for item in args.like)
     forecast, missing = 0.0, set()
     for cell in target.cells:
-        m = by_kind.get((cell.config.scenario.kind, cell.planner))
+        kind = cell.config.scenario.kind
+        m = by_kind.get((like.get(kind, kind), cell.planner))
         if m is None:
-            missing.add((cell.config.scenario.kind, cell.planner))
+            missing.add((kind, cell.planner))
             continue
         forecast += m["seconds"] * work(cell.config) / m["work"] * target.trials
     hours = forecast / max(args.jobs, 1) / 3600.0

@@ -220,6 +220,9 @@ def plot_cost(board: Mapping[str, Any], path: str | Path) -> Path:
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, columns, squeeze=False).ravel()
     level = f"{100 * board['confidence']:.0f}%"
+    names = list(dict.fromkeys(row.get("family", row["name"]) for scenario in scenarios
+                               for row in scenario["planners"]))
+    colours = {name: f"C{i % 10}" for i, name in enumerate(names)}  # one per family everywhere
     for ax, scenario in zip(axes, scenarios, strict=False):
         families: dict[str, list[tuple[float, Mapping[str, Any], str]]] = {}
         for row in scenario["planners"]:
@@ -234,11 +237,11 @@ def plot_cost(board: Mapping[str, Any], path: str | Path) -> Path:
             xs = [x for x, _, _ in points]
             ys = [e["mean"] for _, e, _ in points]
             errs = list(zip(*(_bounds(e) for _, e, _ in points), strict=True))
-            line = ax.errorbar(xs, ys, yerr=[list(errs[0]), list(errs[1])], fmt="o-",
-                               capsize=3, label=family)
+            ax.errorbar(xs, ys, yerr=[list(errs[0]), list(errs[1])], fmt="o-", capsize=3,
+                        label=family, color=colours[family])
             for x, y, (_, _, name) in zip(xs, ys, points, strict=True):
                 ax.annotate(name, (x, y), textcoords="offset points", xytext=(4, 4),
-                            fontsize=7, color=line[0].get_color())
+                            fontsize=7, color=colours[family])
         ax.set_xscale("log")
         ax.set_xlabel("seconds per plan (wall time, log scale)")
         ax.set_ylabel(f"final squared error (mean, {level} interval)")

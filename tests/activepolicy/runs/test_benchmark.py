@@ -436,9 +436,10 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     watched = out / "map" / "bo" / records.EVALUATIONS_FILE  # the second cell's log
     kill_when([sys.executable, "-m", "activepolicy", "benchmark", str(suite_path), "--out",
                str(out), "--no-progress"], watched, 2, "benchmark", cwd=tmp_path, timeout=120)
-    # One pool of tasks: the first cell's trials were done, no cell's summary is written yet.
-    assert sorted(p.name for p in (out / "map" / "rs" / "trials").glob("trial_*.npz")) == [
-        f"trial_{k:03d}.npz" for k in range(KILL_SUITE["suite"]["trials"])]
+    # One pool of tasks, map by map: the first cell's first map was done, and no cell's summary
+    # is written before every task is.
+    assert (out / "map" / "rs" / "trials" / "trial_000.npz").exists()
+    assert not (out / "map" / "rs" / records.SUMMARY_FILE).exists()
     assert not (out / "map" / "bo" / records.SUMMARY_FILE).exists()
     assert not (out / benchmark.LEADERBOARD_JSON).exists()
 

@@ -311,3 +311,19 @@ def test_budget_families_and_the_figures(small, tmp_path):
     written = leaderboard_view.write_leaderboard(tmp_path)
     assert tmp_path / benchmark.SWEEP_PNG in written
     assert (tmp_path / benchmark.SWEEP_PNG).stat().st_size > 0
+
+
+def test_the_shipped_lookahead_suites_resolve():
+    suites = ROOT / "benchmarks" / "suites"
+    full = benchmark.load_suite(suites / "lookahead.toml")
+    assert (full.trials, full.real_runs) == (30, 4)
+    assert full.planners[0] == "olfc3"
+    assert full.cell("loop", "olfc3").config.optimizer.start == ("previous", "greedy")
+    assert {"greedy", "random", "olc1"} <= set(full.baselines)
+    quick = benchmark.load_suite(suites / "lookahead_quick.toml")
+    assert quick.planners == full.planners[:1] + ("olfc3_b6",) + full.planners[2:]
+    sweep = benchmark.load_suite(suites / "lookahead_sweep.toml")
+    assert {s["key"] for s in sweep.sweeps} >= {"scenario.map_prior_std", "scenario.gap",
+                                                 "scenario.sensor.max_range",
+                                                 "controller.total_steps"}
+    assert sweep.cell("loop.max_range-4", "olfc3").config.scenario.sensor.max_range == 4.0
