@@ -49,7 +49,8 @@ limits) before anything runs, and an error names the key: ``planners[1].baseline
 (on this machine, or on a Dask or Ray cluster), each cell's run directory resumed from what it
 holds, so a killed benchmark continues where it stopped; then each cell's summary, and
 ``DIR/leaderboard.json`` (:func:`leaderboard`) and, through
-:mod:`activepolicy.views.leaderboard`, ``DIR/leaderboard.md`` and ``DIR/leaderboard.png``.
+:mod:`activepolicy.views.leaderboard`, ``DIR/leaderboard.md``, ``DIR/leaderboard.png``,
+``DIR/cost_vs_error.png`` and (with sweeps) ``DIR/sweep.png``.
 ``DIR/suite.toml`` holds the resolved suite (every cell's config): a directory of another suite
 is refused, as a run directory of another config is.
 
@@ -162,6 +163,12 @@ class Suite:
         Per scenario, the cost weights (``position_weight``, ``heading_weight``,
         ``landmark_weight``) of the final squared error the leaderboard reports.
     cells : tuple of Cell
+        Every (scenario, planner, journey), journeys of a planner after its journey 0.
+    real_runs : int
+        R, the journeys of the real robot through each trial's map.
+    sweeps : tuple of dict
+        The ``[[sweep]]`` tables resolved: ``key``, ``base`` (the scenario varied), ``values``
+        and ``scenarios`` (the generated names, one per value).
     """
 
     name: str

@@ -59,7 +59,11 @@ def test_empty_config_resolves_to_every_default():
     assert cfg["scenario"]["sensor"] == defaults_of(SensorSettings)
     assert cfg["scenario"]["filter"] == defaults_of(FilterSettings)
     assert cfg["optimizer"] == defaults_of(OptimizerSettings)
-    assert cfg["controller"] == defaults_of(ControllerSettings)
+    # controller.real_run = 0 is not written: a trial's first journey reads as it always did
+    assert cfg["controller"] == {k: v for k, v in defaults_of(ControllerSettings).items()
+                                 if k != "real_run"}
+    again = config.resolve({"controller": {"real_run": 2}}).to_dict()["controller"]
+    assert again == {**cfg["controller"], "real_run": 2}
 
 
 def test_random_map_defaults_to_the_relative_policy():
