@@ -6,10 +6,11 @@ map and the cost measure behind it: the cost evaluations per plan times the jour
 (``optimizer.n_calls`` x ``cost.n_samples``, plus the final stage; one evaluation for a
 baseline that searches nothing). With ``--target SUITE`` it forecasts the target suite: each of
 its cells at the seconds of the measured cell of the same scenario *kind* and planner name,
-scaled by the ratio of the cost measures (the search's own overhead, the GP, grows faster
-than that with the budget, so the forecast is a lower bound), times the target's maps and
-journeys; ``--jobs`` divides by the tasks run at a time; ``--like random_map=loop`` forecasts
-a kind that was not measured from one that was.
+scaled by the ratio of the cost measures (a rough forecast: the simulation scales so, but the
+search's own overhead, the GP, grows with the evaluations and not with their journeys, and a
+baseline's planning time not at all), times the target's maps and journeys; ``--jobs``
+divides by the tasks run at a time; ``--like random_map=loop`` forecasts a kind that was not
+measured from one that was.
 
     python benchmarks/benchmark_duration.py benchmarks/suites/lookahead_quick.toml \
         runs/lookahead_quick --target benchmarks/suites/lookahead.toml --jobs 2
