@@ -20,6 +20,7 @@ __all__ = [
     "STREAM_TRUTH",
     "STREAM_FINAL",
     "STREAM_HELD_OUT",
+    "STREAM_REAL_RUN",
 ]
 
 
@@ -42,3 +43,6 @@ STREAM_VALIDATION = 4
 STREAM_TRUTH = 5
 STREAM_FINAL = 6
 STREAM_HELD_OUT = 7
+#: Journey r > 0 of the real robot through trial k's map: derive_seed(seed, k, STREAM_REAL_RUN, r)
+#: is the seed of every stream of that journey (activepolicy.planning.controllers.real_run_seed).
+STREAM_REAL_RUN = 8

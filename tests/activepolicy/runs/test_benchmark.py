@@ -217,14 +217,15 @@ def test_interval_is_scipys_t_interval():
     assert (same["low"], same["high"]) == (2.0, 2.0)
 
 
-def test_paired_difference_pairs_by_trial_and_tests_two_standard_errors():
+def test_paired_difference_pairs_by_trial_and_tests_the_t_critical_value():
     a = {0: 1.0, 1: 2.0, 2: 4.0, 5: 0.0}
     b = {1: 1.0, 2: 1.0, 3: 9.0, 5: 1.0}
     got = benchmark.paired_difference(a, b)
     d = np.array([1.0, 3.0, -1.0])  # trials 1, 2, 5
     assert got["trials"] == [1, 2, 5] and got["n"] == 3
     assert got["mean"] == pytest.approx(d.mean())
-    assert got["significant"] is bool(abs(d.mean()) > 2 * scipy.stats.sem(d))
+    critical = scipy.stats.t.ppf(0.975, d.size - 1)
+    assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
     big = benchmark.paired_difference({k: 10.0 + 0.1 * k for k in range(5)},
                                       {k: 0.2 * k for k in range(5)})
     assert big["significant"] is True
@@ -294,7 +295,8 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                     low, high = scipy.stats.t.interval(0.95, d.size - 1, loc=d.mean(), scale=sem)
                     assert (got["low"], got["high"]) == (pytest.approx(low, rel=1e-9),
                                                          pytest.approx(high, rel=1e-9))
-                assert got["significant"] is bool(abs(d.mean()) > 2 * sem)
+                critical = scipy.stats.t.ppf(0.975, d.size - 1)
+                assert got["significant"] is bool(abs(d.mean()) > critical * sem)
 
         # The suite's first planner against every other, pairwise, in the suite's order.
         each = scenario["first_against_each"]
@@ -306,7 +308,8 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                           zip(direct[first], direct[pair["against"]], strict=True)])
             got = pair["final_squared_error"]
             assert got["mean"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
-            assert got["significant"] is bool(abs(d.mean()) > 2 * scipy.stats.sem(d))
+            critical = scipy.stats.t.ppf(0.975, d.size - 1)
+            assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
     table = (out / benchmark.LEADERBOARD_MD).read_text()
     assert f"{suite.planners[0]} against each planner" in table
 
@@ -433,7 +436,10 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     watched = out / "map" / "bo" / records.EVALUATIONS_FILE  # the second cell's log
     kill_when([sys.executable, "-m", "activepolicy", "benchmark", str(suite_path), "--out",
                str(out), "--no-progress"], watched, 2, "benchmark", cwd=tmp_path, timeout=120)
-    assert (out / "map" / "rs" / records.SUMMARY_FILE).exists()  # the first cell was done
+    # One pool of tasks, map by map: the first cell's first map was done, and no cell's summary
+    # is written before every task is.
+    assert (out / "map" / "rs" / "trials" / "trial_000.npz").exists()
+    assert not (out / "map" / "rs" / records.SUMMARY_FILE).exists()
     assert not (out / "map" / "bo" / records.SUMMARY_FILE).exists()
     assert not (out / benchmark.LEADERBOARD_JSON).exists()
 
