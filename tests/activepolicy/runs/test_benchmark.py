@@ -535,12 +535,18 @@ def test_the_leaderboard_counts_and_charges_the_crashes_of_its_cells(tmp_path):
     for planner, trials in cells.items():
         for k, (error, step) in enumerate(trials):
             records.write_trial(tmp_path / "walls" / planner, _synthetic_trial(k, error, step))
+    configs = {p: config.resolve({"name": p})
+               for p in cells}
+
+    def cell(scenario, planner, real_run=0):
+        return SimpleNamespace(path=Path(scenario) / planner, config=configs[planner])
+
     suite = SimpleNamespace(
         name="crashes", seed=0, trials=3, scenarios=["walls"], planners=list(cells),
-        baselines=["careful"],
+        baselines=["careful"], real_runs=1, sweeps=[],
         weights={"walls": {"position_weight": 1.0, "heading_weight": 0.0,
                            "landmark_weight": 0.0}},
-        cell=lambda scenario, planner: SimpleNamespace(path=Path(scenario) / planner))
+        cell=cell, journeys=lambda scenario, planner: [cell(scenario, planner)])
     board = benchmark.leaderboard(suite, tmp_path)
     rows = {r["name"]: r for r in board["scenarios"][0]["planners"]}
     # its own errors (mean 2.37) would put reckless first; charged (4, 6.5, 5) it is last
