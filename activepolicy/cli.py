@@ -18,9 +18,12 @@ that names the problem, without a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 from activepolicy.exceptions import CLIError, MissingExtraError
 from activepolicy.runs import records
@@ -299,9 +302,17 @@ def _check_run_dir(path: Path) -> None:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     _check_run_dir(args.run_dir)
+    from activepolicy.runs import rundir
     from activepolicy.views import figures
 
-    for path in figures.make_figures(args.run_dir):
+    # The run's lock: a live run may be writing these files, and its records are not complete.
+    with rundir.locked(args.run_dir, hint=rundir.BUSY_HINT):
+        rundir.claim(args.run_dir, rundir.FIGURE_FILES, "plot", create=False)
+        missing = rundir.missing_log(args.run_dir, "the figures are drawn")
+        if missing:
+            print(f"activepolicy: warning: {missing}", file=sys.stderr)
+        drawn = figures.make_figures(args.run_dir)
+    for path in drawn:
         print(path)
     return 0
 
@@ -346,10 +357,44 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     config = sys.modules.get("activepolicy.runs.config")
     if config is not None:
         errors.append(config.ConfigError)
-    experiment = sys.modules.get("activepolicy.runs.experiment")
-    if experiment is not None:
-        errors.append(experiment.RunDirectoryError)
+    rundir = sys.modules.get("activepolicy.runs.rundir")
+    if rundir is not None:
+        errors.append(rundir.RunDirectoryError)
     return tuple(errors)
+
+
+def _end_workers() -> None:
+    """Kill the worker processes of joblib's loky pool, if this process started one.
+
+    An interrupted run's workers would otherwise finish the cost evaluation they are in (minutes,
+    for a large one) before they notice. Only the pool already made is shut down: asking loky
+    for one would start it.
+    """
+    reusable = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(reusable, "_executor", None) if reusable is not None else None
+    if executor is not None:
+        executor.shutdown(wait=False, kill_workers=True)
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises KeyboardInterrupt, as SIGINT does, so that a run ends through the same path.
+
+    Python's default for SIGTERM ends the process at once, without its clean-up: the pool's
+    workers were left running.
+    """
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave the signal alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -357,8 +402,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        with _terminate_as_interrupt():
+            return COMMANDS[args.command](args)
     except KeyboardInterrupt:
+        _end_workers()
         print("activepolicy: interrupted; continue with --resume", file=sys.stderr)
         return 130
     except Exception as err:

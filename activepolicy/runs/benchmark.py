@@ -34,7 +34,13 @@ what is there, so a killed benchmark continues where it stopped; then it writes
 ``DIR/leaderboard.json`` (:func:`leaderboard`) and, through
 :mod:`activepolicy.views.leaderboard`, ``DIR/leaderboard.md`` and ``DIR/leaderboard.png``.
 ``DIR/suite.toml`` holds the resolved suite (every cell's config): a directory of another suite
-is refused, as a run directory of another config is.
+is refused, as a run directory of another config is. The benchmark directory follows the run
+directory's rules (:mod:`activepolicy.runs.rundir`): ``DIR/manifest.json`` lists the files of
+its own that it wrote, a ``leaderboard.md`` or ``suite.toml`` it did not write is refused before
+anything runs, and ``--force`` deletes only what the manifest lists. A file the suite reads (the
+suite itself, a scenario's config, a map) is never written over: a suite kept where the
+benchmark would write is refused. Every path of a suite (a scenario's ``config``, an inline
+``scenario.landmarks_file``) is relative to the suite file's folder, wherever the command runs.
 
 The leaderboard's measures, per trial, from the trial records of the real run: the final true
 squared error e_T^T W e_T (W the diagonal of the *scenario's* cost weights, the same for every
@@ -52,7 +58,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -86,6 +92,8 @@ SUITE_FILE = "suite.toml"
 LEADERBOARD_JSON = "leaderboard.json"
 LEADERBOARD_MD = "leaderboard.md"
 LEADERBOARD_PNG = "leaderboard.png"
+#: The files of the benchmark directory itself (the cells are run directories of their own).
+BENCHMARK_FILES = (SUITE_FILE, LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG)
 #: The level of every interval of the leaderboard.
 CONFIDENCE = 0.95
 
@@ -139,6 +147,8 @@ class Suite:
     baselines: tuple[str, ...]
     weights: Mapping[str, Mapping[str, float]]
     cells: tuple[Cell, ...]
+    #: The files the suite was read from (suite, scenario configs, maps): never written over.
+    sources: tuple[Path, ...] = ()
 
     def cell(self, scenario: str, planner: str) -> Cell:
         """The cell of ``planner`` on ``scenario``."""
@@ -222,11 +232,19 @@ def _dotted(table: Mapping[str, Any], prefix: str = "") -> set[str]:
     return keys
 
 
-def _scenario_raw(i: int, entry: Mapping[str, Any], base: Path) -> dict[str, Any]:
-    """A scenario's config: its file (if any) with its other keys merged in."""
+def _scenario_raw(i: int, entry: Mapping[str, Any], base: Path,
+                  sources: list[Path] | None = None) -> dict[str, Any]:
+    """A scenario's config: its file (if any) with its other keys merged in.
+
+    A path among the suite's keys (``scenario.landmarks_file``) is relative to ``base``, the
+    suite file's folder, as a config's own paths are relative to the config's folder; the
+    files read are appended to ``sources``.
+    """
     where = f"scenarios[{i}]"
     overrides = {k: v for k, v in entry.items() if k not in ("name", "config")}
     _refuse_suite_keys(where, overrides)
+    overrides = config_module._merge({}, overrides)  # a copy: anchored without touching raw
+    config_module._anchor_files(overrides, base)
     raw: dict[str, Any] = {}
     if "config" in entry:
         path_text = entry["config"]
@@ -238,10 +256,17 @@ def _scenario_raw(i: int, entry: Mapping[str, Any], base: Path) -> dict[str, Any
             raw = config_module.read_toml(path)
         except ConfigError as err:
             raise ConfigError(f"{where}.config: {err}") from None
+        if sources is not None:
+            sources.append(path)
         if "variants" in raw:
             raise ConfigError(f"{where}.config: {path} lists [[variants]]; a scenario is one "
                               "config (make each variant a planner or a scenario)")
-    return config_module._merge(raw, overrides)
+    merged = config_module._merge(raw, overrides)
+    scenario = merged.get("scenario")
+    landmarks_file = scenario.get("landmarks_file") if isinstance(scenario, Mapping) else None
+    if sources is not None and isinstance(landmarks_file, str) and landmarks_file:
+        sources.append(Path(landmarks_file))
+    return merged
 
 
 def _cell_error(cell: str, err: ConfigError, sources: Sequence[tuple[str, Mapping]]) -> ConfigError:
@@ -304,6 +329,11 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
     planner_entries = _entries(raw, "planners")
     scenario_names = _names(scenario_entries, "scenarios")
     planner_names = _names(planner_entries, "planners")
+    # A scenario is a folder of the benchmark directory, beside the benchmark's own files.
+    for i, scenario in enumerate(scenario_names):
+        if scenario in (*BENCHMARK_FILES, rundir.MANIFEST_FILE):
+            raise ConfigError(f"scenarios[{i}].name: {scenario!r} is a file the benchmark "
+                              "writes in its directory; choose another name")
 
     planners: list[dict[str, Any]] = []
     for i, entry in enumerate(planner_entries):
@@ -331,8 +361,9 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
 
     cells: list[Cell] = []
     weights: dict[str, dict[str, float]] = {}
+    sources: list[Path] = []
     for i, (scenario, entry) in enumerate(zip(scenario_names, scenario_entries, strict=True)):
-        scenario_raw = _scenario_raw(i, entry, base)
+        scenario_raw = _scenario_raw(i, entry, base, sources)
         where = f"scenarios[{i}]"
         scenario_overrides = {k: v for k, v in entry.items() if k not in ("name", "config")}
         try:
@@ -361,7 +392,7 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
             cells.append(Cell(scenario, planner, cfg))
     return Suite(name=name, seed=seed, trials=trials, scenarios=tuple(scenario_names),
                  planners=tuple(planner_names), baselines=baselines, weights=weights,
-                 cells=tuple(cells))
+                 cells=tuple(cells), sources=tuple(dict.fromkeys(sources)))
 
 
 def load_suite(path: str | Path, seed: int | None = None, trials: int | None = None) -> Suite:
@@ -375,7 +406,8 @@ def load_suite(path: str | Path, seed: int | None = None, trials: int | None = N
     if isinstance(head, Mapping):
         changes = {k: v for k, v in (("seed", seed), ("trials", trials)) if v is not None}
         raw = {**raw, "suite": {**head, **changes}}
-    return resolve_suite(raw, base=path.parent, default_name=path.stem)
+    suite = resolve_suite(raw, base=path.parent, default_name=path.stem)
+    return replace(suite, sources=(path, *suite.sources))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -567,10 +599,48 @@ def _old_cells(path: Path) -> list[Path]:
     return found
 
 
+def _check_sources(out: Path, suite: Suite) -> None:
+    """Refuse a suite that reads a file the benchmark would write (the suite kept in --out)."""
+    root = out.resolve()
+    written = {root / name for name in (*BENCHMARK_FILES, rundir.MANIFEST_FILE)}
+    for cell in suite.cells:
+        written.update(root / cell.path / name
+                       for name in (*rundir.run_files(cell.config.trials), rundir.MANIFEST_FILE))
+    for source in suite.sources:
+        if source.resolve() in written:
+            raise rundir.RunDirectoryError(
+                f"{source}: the benchmark in {out} would write over it (it reads it as its "
+                "suite, a scenario's config or a map); keep it outside --out, or choose "
+                "another --out")
+
+
+def _check_cells(out: Path, suite: Suite) -> None:
+    """Refuse, before any cell runs, a cell directory that holds files the cell did not write."""
+    for scenario in suite.scenarios:
+        folder = out / scenario
+        if folder.exists() and not folder.is_dir():
+            raise rundir.RunDirectoryError(f"{folder}: exists and is not a directory (the "
+                                           f"folder of scenario {scenario!r}); move it away or "
+                                           "choose another --out")
+    for cell in suite.cells:
+        folder = out / cell.path
+        if not folder.exists():
+            continue
+        rundir.check_out(folder)
+        rundir.check_free(folder, rundir.run_files(cell.config.trials),
+                          rundir.read_manifest(folder))
+
+
 def _prepare(out: Path, suite: Suite, resume: bool, force: bool) -> None:
     """Refuse another suite's directory, or a finished one without --resume; --force clears."""
     path = out / SUITE_FILE
     text = suite.text()
+    rundir.remove_temporaries(out)
+    listed = rundir.read_manifest(out)
+    # Before anything else: a file of the benchmark's that the tool did not write.
+    rundir.check_free(out, BENCHMARK_FILES, listed, "benchmark")
+    _check_sources(out, suite)
+    _check_cells(out, suite)
     if path.exists() and not force:
         old = path.read_bytes().decode("utf-8", "replace")
         if old != text:
@@ -596,8 +666,11 @@ def _prepare(out: Path, suite: Suite, resume: bool, force: bool) -> None:
                     empty.rmdir()
                 except OSError:
                     break
-        for name in (LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG):
-            (out / name).unlink(missing_ok=True)
+    if force and listed is not None:
+        rundir.remove_run_files(out, first=SUITE_FILE)
+        listed = None
+    # Each file is listed before it is first written (rundir.claim).
+    rundir.write_manifest(out, {*(listed or ()), SUITE_FILE})
     records.atomic_write_text(path, text)
 
 
@@ -644,6 +717,7 @@ def run_benchmark(suite: Suite, out: str | Path, jobs: int = 1, resume: bool = F
             experiment.run(cell.config, out=out / cell.path, jobs=jobs, resume=not force,
                            force=force, progress=progress)
         board = leaderboard(suite, out)
+        rundir.claim(out, [LEADERBOARD_JSON, LEADERBOARD_MD, LEADERBOARD_PNG], "benchmark")
         records.write_json(out / LEADERBOARD_JSON, board)
         # The one way in from the run layer to the views, as for a run's figures.
         from activepolicy.views import leaderboard as leaderboard_view

@@ -282,11 +282,15 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
     scenario = build_scenario(cfg, trial)
     policy = build_policy(cfg, scenario)
     log = records.EvaluationLog(Path(out) / records.EVALUATIONS_FILE) if out else None
+    claimed = [False]
 
     def on_evaluation(evaluation: Evaluation) -> None:
         row = evaluation.to_record()
         rundir.end_if_orphaned(owner)
         if log is not None:
+            if not claimed[0]:  # listed in the manifest before the log is first made
+                rundir.claim(out, [records.EVALUATIONS_FILE])
+                claimed[0] = True
             log.append(row)
         if progress is not None:
             progress(row)
@@ -313,6 +317,8 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
     wall = time.perf_counter() - start
     if out is not None:
         rundir.end_if_orphaned(owner)
+        rundir.claim(out, [f"{records.TRIALS_DIR}/trial_{trial:03d}.npz",
+                           f"{records.TRIALS_DIR}/timing_{trial:03d}.json"])
         records.write_trial(out, _identified(_to_record(result, scenario), cfg, result))
         records.write_json(Path(out) / records.TRIALS_DIR / f"timing_{trial:03d}.json",
                            {"trial": trial, "seconds": wall,
@@ -468,11 +474,15 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
 # ----------------------------------------------------------------------------------------------
 
 
-def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -> None:
+def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1,
+             names: list[str] | None = None) -> None:
     config_path = out / records.CONFIG_FILE
     if out.exists() and not out.is_dir():
         raise RunDirectoryError(f"{out}: exists and is not a directory")
     rundir.remove_temporaries(out)
+    listed = rundir.read_manifest(out) if out.is_dir() else None
+    # Before anything else: a file this run would write that the tool did not write.
+    rundir.check_free(out, rundir.run_files(trials) if names is None else names, listed)
     has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()
     if has_results and not force and not config_path.exists():
         raise RunDirectoryError(
@@ -491,13 +501,13 @@ def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -
                 f"{out}: already holds results of this config; pass --resume to continue "
                 "them, or --force to start again"
             )
-    listed = rundir.read_manifest(out) if out.is_dir() else None
     if force and (has_results or listed is not None):
         rundir.remove_run_files(out)
         listed = None
     out.mkdir(parents=True, exist_ok=True)
-    # The manifest before any file it lists, so that a later --force may always remove them.
-    rundir.write_manifest(out, {*(listed or ()), *rundir.run_files(trials)})
+    # The manifest lists each file before it is first written (rundir.claim), so that a later
+    # --force may always remove them, and never a file the run did not write.
+    rundir.write_manifest(out, {*(listed or ()), records.CONFIG_FILE})
     records.atomic_write_text(config_path, text)
 
 
@@ -608,8 +618,10 @@ def run(
     out_path = Path(out) if out is not None else None
     text = config_module.dumps(cfg)
     evaluations: list[dict] = []
+    draw = cfg.output.figures if figures is None else figures
     if out_path is not None:
-        _prepare(out_path, text, resume, force, cfg.trials)
+        _prepare(out_path, text, resume, force, cfg.trials,
+                 rundir.run_files(cfg.trials, figures=draw, replay=cfg.output.replay))
         if resume:
             evaluations = records.read_evaluations(out_path / records.EVALUATIONS_FILE,
                                                    repair=True, check=True)
@@ -680,12 +692,15 @@ def run(
     trials = records.list_trials(out_path)
     all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE, check=True)
     summary = summarise(cfg, trials, all_evals)
+    rundir.claim(out_path, [records.SUMMARY_FILE, records.TIMING_FILE,
+                            *(rundir.FIGURE_FILES if draw else ()),
+                            *((rundir.RECORDING_FILE,) if cfg.output.replay else ()),
+                            provenance.PROVENANCE_FILE])
     records.write_json(out_path / records.SUMMARY_FILE, summary)
     _write_timing(out_path, all_evals)
     from activepolicy import views  # the one way in from the run layer: views read the records
 
-    drawn = views.draw_run(out_path, figures=cfg.output.figures if figures is None else figures,
-                           replay=cfg.output.replay)
+    drawn = views.draw_run(out_path, figures=draw, replay=cfg.output.replay)
     seconds = time.perf_counter() - clock
     _write_provenance(out_path, started, seconds, resume)
     files = (out_path / rundir.MANIFEST_FILE, out_path / records.CONFIG_FILE,
@@ -747,9 +762,25 @@ def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,
     """
     from activepolicy import views
 
-    out = Path(out)
-    results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
-    views.draw_comparison([out / name for name, _ in variants], out / "comparison")
+    out = rundir.check_out(out)
+    written = ("comparison.md", "comparison.png")
+    for i, (name, _) in enumerate(variants):  # a variant is a folder beside the comparison
+        if name in (*written, rundir.MANIFEST_FILE):
+            raise config_module.ConfigError(f"variants[{i}].name: {name!r} is a file written "
+                                            "beside the variants; choose another name")
+    with rundir.locked(out):
+        # The variants folder follows the run directory's rules: before anything runs, no
+        # comparison of somebody else's, no variant's folder holding files its run did not write.
+        rundir.check_free(out, written, rundir.read_manifest(out) if out.is_dir() else None,
+                          "comparison")
+        for name, cfg in variants:
+            folder = rundir.check_out(out / name)
+            if folder.is_dir():
+                rundir.check_free(folder, rundir.run_files(cfg.trials),
+                                  rundir.read_manifest(folder))
+        results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
+        rundir.claim(out, written, "comparison")
+        views.draw_comparison([out / name for name, _ in variants], out / "comparison")
     return results
 
 

@@ -5,12 +5,19 @@ directory until it has written its last file, so two runs never write into one d
 second is refused with the process id of the first. The kernel drops the lock when its holder
 dies, however it dies, so a killed run never leaves a stale lock behind.
 
-``DIR/manifest.json`` lists every file the tool may write in the directory. ``--force`` deletes
-only the files it lists, and refuses a directory with results but no manifest: it cannot tell
-the tool's files from anybody else's. It deletes ``config.toml`` first, so that a kill inside
-the clean-up leaves either a directory that ``--resume`` refuses (a log without its config) or
-one whose remaining trial files carry another run's identity and are ignored
+``DIR/manifest.json`` lists the files the tool has written in the directory: a name is added
+(:func:`claim`) before its file is first created, so that a kill at any moment leaves a manifest
+that lists every file of the tool present, and nothing the tool never wrote. A directory that
+holds a file the run would write (``summary.json``, ``cost.png``, a trial...) which its manifest
+does not list, or holds one and has no manifest at all, is refused before anything is written
+(:func:`check_free`): that file is somebody else's. ``--force`` deletes only the files the
+manifest lists. It deletes ``config.toml`` first, so that a kill inside the clean-up leaves
+either a directory that ``--resume`` refuses (a log without its config) or one whose remaining
+trial files carry another run's identity and are ignored
 (:func:`activepolicy.runs.records.list_trials`).
+
+The same rules hold for a benchmark directory (its ``suite.toml`` and leaderboard) and for the
+folder of a config's variants (its comparison), through the same functions.
 """
 
 from __future__ import annotations
@@ -34,6 +41,8 @@ __all__ = [
     "RunDirectoryError",
     "RunDirectoryBusyError",
     "check_out",
+    "check_free",
+    "claim",
     "locked",
     "exclusive",
     "read_manifest",
@@ -42,12 +51,17 @@ __all__ = [
     "remove_run_files",
     "remove_temporaries",
     "end_if_orphaned",
+    "missing_log",
     "watch_owner",
 ]
 
 LOCK_FILE = ".lock"
 MANIFEST_FILE = "manifest.json"
 TOOL = "activepolicy"
+
+#: The figures of :func:`activepolicy.views.figures.make_figures` and the recording.
+FIGURE_FILES = ("cost.png", "world.png", "uncertainty.png")
+RECORDING_FILE = "replay.rrd"
 
 #: The files a run may write besides its trials (figures of :mod:`activepolicy.views.figures`).
 FIXED_FILES = (
@@ -63,6 +77,10 @@ FIXED_FILES = (
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+#: What a command that redraws a run's files (``plot``, ``replay --rebuild``) says while a live
+#: run holds the directory.
+BUSY_HINT = "wait for it to end, then run this command again"
 
 
 class RunDirectoryError(ValueError):
@@ -97,8 +115,11 @@ def _holder(fd: int) -> str:
 
 
 @contextlib.contextmanager
-def locked(out: str | os.PathLike) -> Iterator[Path]:
+def locked(out: str | os.PathLike,
+           hint: str = "wait for it to end, or choose another --out") -> Iterator[Path]:
     """Hold the exclusive lock of run directory ``out`` (made if missing) for the block.
+
+    ``hint`` ends the refusal: what the user may do instead.
 
     Raises
     ------
@@ -115,8 +136,7 @@ def locked(out: str | os.PathLike) -> Iterator[Path]:
             if err.errno not in (errno.EWOULDBLOCK, errno.EACCES, errno.EAGAIN):
                 raise
             raise RunDirectoryBusyError(
-                f"{out}: in use by another run ({_holder(fd)}); wait for it to end, "
-                "or choose another --out"
+                f"{out}: in use by another run ({_holder(fd)}); {hint}"
             ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
@@ -185,9 +205,14 @@ def watch_owner(owner: int, interval: float = 0.5) -> None:
 # ----------------------------------------------------------------------------------------------
 # The manifest
 # ----------------------------------------------------------------------------------------------
-def run_files(trials: int) -> list[str]:
-    """Every file (relative to the run directory) a run of ``trials`` trials may write."""
-    names = list(FIXED_FILES)
+def run_files(trials: int, figures: bool = True, replay: bool = True) -> list[str]:
+    """Every file (relative to the run directory) a run of ``trials`` trials may write.
+
+    Without ``figures`` (or ``replay``) the figures (or the recording) are left out: such a run
+    does not write them, so a file of that name beside it is left alone.
+    """
+    skip = {*(() if figures else FIGURE_FILES), *(() if replay else (RECORDING_FILE,))}
+    names = [name for name in FIXED_FILES if name not in skip]
     for k in range(trials):
         names.append(f"{records.TRIALS_DIR}/trial_{k:03d}.npz")
         names.append(f"{records.TRIALS_DIR}/timing_{k:03d}.json")
@@ -224,13 +249,93 @@ def read_manifest(out: str | os.PathLike) -> list[str] | None:
 
 
 def write_manifest(out: str | os.PathLike, files: Iterable[str]) -> None:
-    """Write ``DIR/manifest.json`` listing ``files`` (and the manifest and lock themselves)."""
+    """Write ``DIR/manifest.json`` listing ``files`` (and the manifest and lock themselves).
+
+    It replaces the manifest whole: to add names to it, use :func:`claim`.
+    """
     names = sorted({*files, MANIFEST_FILE, LOCK_FILE})
-    records.write_json(Path(out) / MANIFEST_FILE, {"tool": TOOL, "format": 1, "files": names})
+    records.write_json(Path(out) / MANIFEST_FILE, {"tool": TOOL, "format": 2, "files": names})
 
 
-def remove_run_files(out: str | os.PathLike) -> None:
-    """Delete the files the manifest lists, config first, the manifest itself last.
+def _present(path: Path) -> bool:
+    return path.exists() or path.is_symlink()
+
+
+def check_free(out: str | os.PathLike, names: Iterable[str], listed: Iterable[str] | None,
+               what: str = "run") -> None:
+    """Refuse ``out`` if it holds one of ``names`` that the manifest (``listed``) does not list.
+
+    ``names`` are the files (relative to ``out``) that the ``what`` would write; ``listed`` is
+    :func:`read_manifest` of ``out`` (None: there is no manifest). A file of one of those names
+    that the tool is not known to have written is somebody else's: writing would replace it and
+    ``--force`` could not tell it from the tool's, so nothing is done.
+
+    Raises
+    ------
+    RunDirectoryError
+        Naming the first such file, and what to do.
+    """
+    out = Path(out)
+    known = set(listed or ())
+    for name in names:
+        if name in known or not _present(out / name):
+            continue
+        if listed is None:
+            why = f"and it has no {MANIFEST_FILE} of {TOOL} that says {TOOL} wrote it"
+        else:
+            why = f"which its {MANIFEST_FILE} does not list ({TOOL} did not write it)"
+        advice = ("move it away or choose another --out (--force removes only the files a "
+                  "manifest lists)" if what in ("run", "benchmark", "comparison") else
+                  "move it away first")
+        raise RunDirectoryError(f"{out}: holds {name}, a file this {what} writes, {why}; "
+                                f"{advice}")
+
+
+@contextlib.contextmanager
+def _manifest_lock(out: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on the directory itself while the manifest is rewritten.
+
+    A run's workers claim their trial files from other processes; the run's own lock
+    (``DIR/.lock``) is held by the run's process, so the manifest has a lock of its own.
+    """
+    fd = os.open(out, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def claim(out: str | os.PathLike, names: Iterable[str], what: str = "run",
+          create: bool = True) -> None:
+    """Add ``names`` to ``DIR/manifest.json`` before their files are first written.
+
+    The manifest is made durable (an atomic, synced write) before this returns, so a kill
+    between the claim and the file leaves a name listed without its file (harmless: ``--force``
+    deletes what exists), never a file of the tool that the manifest does not list. A manifest
+    is made if the directory has none (unless ``create`` is False: a command that redraws the
+    files of a directory it did not make leaves it without one).
+
+    Raises
+    ------
+    RunDirectoryError
+        If one of ``names`` is already a file that the manifest does not list (somebody else's).
+    """
+    out = Path(out)
+    names = list(names)
+    with _manifest_lock(out):
+        listed = read_manifest(out)
+        check_free(out, names, listed, what)
+        have = set(listed or ())
+        if (listed is None and not create) or (listed is not None and have.issuperset(names)):
+            return
+        write_manifest(out, {*have, *names})
+
+
+def remove_run_files(out: str | os.PathLike, first: str = records.CONFIG_FILE) -> None:
+    """Delete the files the manifest lists, ``first`` (the config) first.
+
+    The manifest itself and the lock are kept: the caller writes the next manifest.
 
     Raises
     ------
@@ -246,7 +351,7 @@ def remove_run_files(out: str | os.PathLike) -> None:
         )
     # config.toml first: without it the directory is no longer taken for a run of any config,
     # and the trials left by a kill carry an identity no config.toml matches.
-    order = [records.CONFIG_FILE, *(n for n in listed if n != records.CONFIG_FILE)]
+    order = [first, *(n for n in listed if n != first)] if first in listed else listed
     for name in order:
         if name in (MANIFEST_FILE, LOCK_FILE):
             continue
@@ -255,6 +360,18 @@ def remove_run_files(out: str | os.PathLike) -> None:
             path.unlink()
     with contextlib.suppress(OSError):
         (out / records.TRIALS_DIR).rmdir()  # only if empty: other files there are not ours
+
+
+def missing_log(out: str | os.PathLike, drawn: str) -> str | None:
+    """The warning for a view of ``out`` made without its evaluation log, or None if it is there.
+
+    ``drawn`` says what is made ("the figures are drawn"); the message says from what.
+    """
+    log = Path(out) / records.EVALUATIONS_FILE
+    if log.exists():
+        return None
+    return (f"{log}: missing; {drawn} from {records.CONFIG_FILE} and the trial records alone "
+            "(no cost evaluations: no cost curve, no candidate paths)")
 
 
 _TEMPORARY = re.compile(r"\..+\.[0-9a-f]{12}\.tmp")

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from activepolicy.exceptions import CLIError
-from activepolicy.runs import records
+from activepolicy.runs import records, rundir
 from activepolicy.views.replay import RECORDING_FILE, check_recording, write_recording
 
 __all__ = ["WEB_PORT", "web_url", "rerun_command", "main"]
@@ -204,7 +204,13 @@ def main(args: argparse.Namespace) -> int:
     if port is not None and not 0 <= port <= 65535:
         raise CLIError(f"--port must lie in 0..65535, got {port}")
     if getattr(args, "rebuild", False):
-        write_recording(run_dir)
+        # The run's lock: a live run may be writing the recording, and its records are partial.
+        with rundir.locked(run_dir, hint=rundir.BUSY_HINT):
+            rundir.claim(run_dir, [RECORDING_FILE], "replay --rebuild", create=False)
+            missing = rundir.missing_log(run_dir, "the recording is made")
+            if missing:
+                print(f"activepolicy: warning: {missing}", file=sys.stderr)
+            write_recording(run_dir)
     elif not path.exists():
         raise CLIError(f"{path}: no recording; write it with: activepolicy replay {run_dir} "
                        "--rebuild")

@@ -603,3 +603,113 @@ def test_compare_labels_runs_of_one_name_and_one_folder_name_apart(finished_run,
         shutil.copytree(finished_run["out"], d)
     labels = compare._labels([a, b, a], ["quickstart"] * 3)
     assert len(set(labels)) == 3 and str(a) in labels[0] and str(b) in labels[1]
+
+
+# --------------------------------------------------------------------------------------------
+# Commands that write into a run directory: its lock, its manifest, a missing log
+# --------------------------------------------------------------------------------------------
+def test_compare_of_a_damaged_summary_is_one_line_and_writes_nothing(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    summary = json.loads((run / records.SUMMARY_FILE).read_text(encoding="utf-8"))
+    summary["aggregate"]["final_squared_error"] = {"mean": 1.0}  # no std, no median
+    (run / records.SUMMARY_FILE).write_text(json.dumps(summary), encoding="utf-8")
+    proc = activepolicy("compare", finished_run["out"], run, "--out", tmp_path / "cmp",
+                        cwd=tmp_path)
+    assert_one_line_error(proc, str(run / records.SUMMARY_FILE), "damaged")
+    assert not list(tmp_path.glob("cmp*"))
+
+
+def test_compare_of_a_damaged_timing_file_is_one_line(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    (run / records.TIMING_FILE).write_text("[1, 2]\n", encoding="utf-8")
+    proc = activepolicy("compare", run, "--out", tmp_path / "cmp", cwd=tmp_path)
+    assert_one_line_error(proc, str(run / records.TIMING_FILE), "damaged")
+
+
+def test_compare_of_a_damaged_trial_leaves_the_old_comparison_whole(finished_run, tmp_path):
+    good = activepolicy("compare", finished_run["out"], "--out", tmp_path / "cmp", cwd=tmp_path)
+    assert good.returncode == 0, good.stderr
+    before = {p.name: p.read_bytes() for p in tmp_path.glob("cmp.*")}
+    assert set(before) == {"cmp.md", "cmp.png"}
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    trial = run / "trials" / "trial_000.npz"
+    trial.write_bytes(trial.read_bytes()[:1000])
+    proc = activepolicy("compare", finished_run["out"], run, "--out", tmp_path / "cmp",
+                        cwd=tmp_path)
+    assert_one_line_error(proc, "trial_000.npz")
+    assert {p.name: p.read_bytes() for p in tmp_path.glob("cmp.*")} == before
+
+
+def test_a_variant_named_as_the_comparison_is_refused_before_anything_runs(tmp_path):
+    raw = small_raw(variants=[{"name": "comparison.md"}, {"name": "b", "seed": 2}])
+    path = tmp_path / "v.toml"
+    path.write_text(toml_text(raw), encoding="utf-8")
+    proc = activepolicy("run", path, "--out", tmp_path / "out", cwd=tmp_path)
+    assert_one_line_error(proc, "variants[0].name", "comparison.md")
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_users_comparison_beside_the_variants_is_refused(tmp_path):
+    raw = small_raw(variants=[{"name": "a"}, {"name": "b", "seed": 2}])
+    path = tmp_path / "v.toml"
+    path.write_text(toml_text(raw), encoding="utf-8")
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "comparison.md").write_text("mine\n", encoding="utf-8")
+    proc = activepolicy("run", path, "--out", tmp_path / "out", cwd=tmp_path)
+    assert_one_line_error(proc, "comparison.md", "move it away")
+    assert (tmp_path / "out" / "comparison.md").read_text(encoding="utf-8") == "mine\n"
+    assert not (tmp_path / "out" / "a").exists()
+
+
+@pytest.mark.parametrize("command", [("plot",), ("replay", "--rebuild", "--save", "copy.rrd")])
+def test_plot_and_rebuild_refuse_a_directory_a_live_run_holds(finished_run, tmp_path, command):
+    from activepolicy.runs import rundir
+
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    before = {name: (run / name).read_bytes() for name in FIGURES}
+    with rundir.locked(run):
+        proc = activepolicy(command[0], run, *command[1:], cwd=tmp_path)
+    assert_one_line_error(proc, str(run), f"process {os.getpid()}", "wait for it to end")
+    assert {name: (run / name).read_bytes() for name in FIGURES} == before
+    assert not (run / "replay.rrd").exists()
+
+
+def test_plot_warns_on_one_line_when_the_log_is_gone(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    (run / records.EVALUATIONS_FILE).unlink()
+    proc = activepolicy("plot", run, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("activepolicy: warning: "), proc.stderr
+    assert str(run / records.EVALUATIONS_FILE) in lines[0] and "trial records" in lines[0]
+    assert proc.stdout.split() == [str(run / name) for name in FIGURES]
+
+
+def test_rebuild_warns_on_one_line_when_the_log_is_gone(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    (run / records.EVALUATIONS_FILE).unlink()
+    proc = activepolicy("replay", run, "--rebuild", "--save", tmp_path / "copy.rrd", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    warnings = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(warnings) == 1 and warnings[0].startswith("activepolicy: warning: "), proc.stderr
+    assert str(run / records.EVALUATIONS_FILE) in warnings[0]
+    assert (run / "replay.rrd").exists() and (tmp_path / "copy.rrd").exists()
+
+
+def test_plot_does_not_overwrite_a_figure_the_run_did_not_write(finished_run, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(finished_run["out"], run)
+    from activepolicy.runs import rundir
+
+    listed = [n for n in rundir.read_manifest(run) if n != "world.png"]
+    rundir.write_manifest(run, listed)  # as a run without figures leaves it
+    (run / "world.png").write_bytes(b"my picture")
+    proc = activepolicy("plot", run, cwd=tmp_path)
+    assert_one_line_error(proc, "world.png", "does not list")
+    assert (run / "world.png").read_bytes() == b"my picture"

@@ -17,7 +17,7 @@ import tomli_w
 from killing import kill_when
 
 from activepolicy import cli
-from activepolicy.runs import benchmark, config, experiment, records
+from activepolicy.runs import benchmark, config, experiment, records, rundir
 from activepolicy.views import leaderboard as leaderboard_view
 
 ROOT = Path(__file__).parents[3]
@@ -455,3 +455,110 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     assert cli.main(["benchmark", str(suite_path), "--out", str(out), "--resume"]) == 2
     _one_line_error_text(capsys.readouterr().err, "holds the results of a different suite",
                          "--force")
+
+
+# ----------------------------------------------------------------------------------------------
+# The benchmark directory: its manifest, its inputs, its paths, its names
+# ----------------------------------------------------------------------------------------------
+ONE_CELL = {
+    "suite": {"name": "one", "seed": 1, "trials": 1},
+    "scenarios": [{**copy.deepcopy(MAP), "controller": {"total_steps": 4},
+                   "optimizer": {"n_calls": 3, "n_init": 2, "final_candidates": 1}}],
+    "planners": [{"name": "rs", "optimizer": {"method": "random"}},
+                 {"name": "rs1", "optimizer": {"method": "random"}, "baseline": True}],
+}
+
+
+@pytest.mark.parametrize("extra", [(), ("--force",), ("--resume",)])
+def test_a_users_leaderboard_in_out_is_refused_before_anything_runs(tmp_path, extra):
+    suite_path = tmp_path / "one.toml"
+    suite_path.write_text(tomli_w.dumps(ONE_CELL), encoding="utf-8")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / benchmark.LEADERBOARD_MD).write_text("my notes\n", encoding="utf-8")
+    proc = _command("benchmark", suite_path, "--out", out, "--no-progress", *extra, cwd=tmp_path)
+    _one_line_error(proc, str(out), benchmark.LEADERBOARD_MD, "manifest.json", "move it away")
+    assert (out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8") == "my notes\n"
+    assert not (out / "map").exists()
+
+
+def test_a_suite_kept_inside_its_own_out_is_never_written_over(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    suite_path = out / benchmark.SUITE_FILE
+    text = tomli_w.dumps(ONE_CELL)
+    suite_path.write_text(text, encoding="utf-8")
+    for extra in ((), ("--force",)):
+        proc = _command("benchmark", suite_path, "--out", out, "--no-progress", *extra,
+                        cwd=tmp_path)
+        _one_line_error(proc, benchmark.SUITE_FILE, "move it away")
+        assert suite_path.read_text(encoding="utf-8") == text
+
+
+def test_a_config_a_cell_would_write_is_refused_as_a_scenarios_config(tmp_path):
+    out = tmp_path / "out"
+    benchmark.run_benchmark(benchmark.resolve_suite(copy.deepcopy(ONE_CELL)), out)
+    cell_config = out / "map" / "rs" / records.CONFIG_FILE
+    text = cell_config.read_text(encoding="utf-8")
+    raw = copy.deepcopy(ONE_CELL)
+    raw["scenarios"][0]["config"] = str(cell_config)
+    suite_path = tmp_path / "again.toml"
+    suite_path.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    proc = _command("benchmark", suite_path, "--out", out, "--force", "--no-progress",
+                    cwd=tmp_path)
+    _one_line_error(proc, str(cell_config), "would write over it")
+    assert cell_config.read_text(encoding="utf-8") == text
+
+
+def test_force_deletes_only_the_benchmark_files_its_manifest_lists(tmp_path):
+    out = tmp_path / "out"
+    suite = benchmark.resolve_suite(copy.deepcopy(ONE_CELL))
+    benchmark.run_benchmark(suite, out)
+    listed = set(rundir.read_manifest(out))
+    assert {benchmark.SUITE_FILE, benchmark.LEADERBOARD_JSON, benchmark.LEADERBOARD_MD,
+            benchmark.LEADERBOARD_PNG} <= listed
+    assert all((out / name).is_file() for name in listed)
+    (out / "notes.md").write_text("mine\n", encoding="utf-8")
+    other = copy.deepcopy(ONE_CELL)
+    other["suite"]["seed"] = 2
+    benchmark.run_benchmark(benchmark.resolve_suite(other), out, force=True)
+    assert (out / "notes.md").read_text(encoding="utf-8") == "mine\n"
+    assert "seed = 2" in (out / benchmark.SUITE_FILE).read_text(encoding="utf-8")
+
+
+OFFICE = {"landmarks": [[2.0, 1.0], [4.0, -1.0], [6.0, 1.0]], "start": [0.0, 0.0, 0.0],
+          "goal": [8.0, 0.0]}
+
+
+def test_an_inline_landmarks_file_is_read_from_the_suites_folder(tmp_path, monkeypatch):
+    walled = {**OFFICE, "walls": [[[3.0, 2.0], [5.0, 2.0], [5.0, 3.0], [3.0, 3.0]]]}
+    (tmp_path / "suites" / "maps").mkdir(parents=True)
+    (tmp_path / "suites" / "maps" / "office.json").write_text(json.dumps(walled))
+    (tmp_path / "maps").mkdir()  # another office.json, where the command is run from
+    (tmp_path / "maps" / "office.json").write_text(json.dumps(OFFICE))
+    raw = copy.deepcopy(ONE_CELL)
+    raw["scenarios"][0] = {
+        "name": "office", "config": str(CONFIGS / "quickstart.toml"),
+        "scenario": {"kind": "map", "landmarks_file": "maps/office.json"},
+        "cost": {"n_samples": 2}, "optimizer": {"n_calls": 3, "n_init": 2}}
+    suite_path = tmp_path / "suites" / "office.toml"
+    suite_path.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    suite = benchmark.load_suite(Path("suites") / "office.toml")
+    for cell in suite.cells:
+        assert [list(map(list, w)) for w in cell.config.scenario.walls] == walled["walls"]
+    assert (Path("suites") / "maps" / "office.json") in suite.sources
+
+
+@pytest.mark.parametrize("name", [benchmark.SUITE_FILE, benchmark.LEADERBOARD_MD,
+                                  benchmark.LEADERBOARD_JSON, "manifest.json"])
+def test_a_scenario_named_as_a_file_of_the_benchmark_is_refused(name, tmp_path):
+    raw = copy.deepcopy(ONE_CELL)
+    raw["scenarios"][0]["name"] = name
+    with pytest.raises(config.ConfigError, match=rf"scenarios\[0\]\.name: '{name}' is a file"):
+        benchmark.resolve_suite(raw)
+    suite_path = tmp_path / "s.toml"
+    suite_path.write_text(tomli_w.dumps(raw), encoding="utf-8")
+    proc = _command("benchmark", suite_path, "--out", tmp_path / "out", cwd=tmp_path)
+    _one_line_error(proc, "scenarios[0].name", name)
+    assert not (tmp_path / "out").exists()

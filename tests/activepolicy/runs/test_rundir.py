@@ -351,3 +351,122 @@ def test_workers_stop_writing_when_their_run_is_killed(tmp_path):
     size = log.stat().st_size
     time.sleep(1.0)
     assert log.stat().st_size == size
+
+
+# ----------------------------------------------------------------------------------------------
+# The manifest lists what was written, and a file of the run's names it did not write is refused
+# ----------------------------------------------------------------------------------------------
+def _listed(out: Path) -> set[str]:
+    return set(rundir.read_manifest(out) or ())
+
+
+def _files(out: Path) -> set[str]:
+    return {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("extra", [(), ("--force",), ("--resume",)])
+def test_files_named_as_the_run_writes_without_a_manifest_are_refused(configs, tmp_path, extra):
+    out = tmp_path / "mine"
+    mine = {"summary.json": b'{"mine": 1}', "trials/trial_000.npz": b"npz", "cost.png": b"png"}
+    for name, data in mine.items():
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        (out / name).write_bytes(data)
+    before = _snapshot(out)
+    proc = _cli("run", configs["a"], "--out", out, *extra)
+    _assert_one_line_error(proc, str(out), "summary.json", rundir.MANIFEST_FILE, "move it away")
+    after = _snapshot(out)
+    after.pop(rundir.LOCK_FILE, None)
+    assert after == before
+
+
+def test_the_manifest_lists_exactly_the_files_written(configs, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out, jobs=2)  # workers claim their trials
+    assert _listed(out) == _files(out)
+    assert not {"cost.png", "world.png", "replay.rrd"} & _listed(out)  # figures = false
+
+
+def test_force_keeps_a_file_the_run_never_wrote(configs, references, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)  # no figures: cost.png is not its own
+    (out / "cost.png").write_bytes(b"my figure")
+    proc = _cli("run", configs["b"], "--out", out, "--force", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "cost.png").read_bytes() == b"my figure"
+    assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
+    assert "cost.png" not in _listed(out)
+
+
+def test_a_file_added_to_a_run_directory_is_not_overwritten_by_a_resume(configs, tmp_path):
+    out = tmp_path / "run"
+    experiment.run(config.load(configs["a"]), out=out)
+    (out / "world.png").write_bytes(b"my picture")
+    (out / records.SUMMARY_FILE).unlink()
+    with pytest.raises(rundir.RunDirectoryError, match=r"world\.png.*does not list"):
+        experiment.run(config.load(configs["a"]), out=out, resume=True, figures=True)
+    assert (out / "world.png").read_bytes() == b"my picture"
+
+
+_KILL_AT_WRITE = """
+import os, signal, sys
+from activepolicy.runs import records
+count = [0]
+write = records.atomic_write_bytes
+def dying_write(path, data):
+    if count[0] == int(sys.argv[1]):
+        os.kill(os.getpid(), signal.SIGKILL)
+    count[0] += 1
+    return write(path, data)
+records.atomic_write_bytes = dying_write
+from activepolicy import cli
+sys.exit(cli.main(sys.argv[2:]))
+"""
+
+
+def test_a_sigkill_at_any_write_leaves_every_file_of_the_run_listed(configs, references,
+                                                                      tmp_path):
+    """Real SIGKILLs at seeded writes (manifest, config, trials, summary...), then --resume."""
+    rng = np.random.default_rng(20261218)
+    for kill_at in sorted(rng.choice(np.arange(1, 14), size=3, replace=False)):
+        out = tmp_path / f"run_{kill_at}"
+        killed = subprocess.run(
+            [sys.executable, "-c", _KILL_AT_WRITE, str(kill_at), "run", str(configs["a"]),
+             "--out", str(out), "--quiet"], capture_output=True, timeout=120)
+        assert killed.returncode == -signal.SIGKILL, killed.stderr
+        rundir.remove_temporaries(out)
+        assert _files(out) <= _listed(out), kill_at
+        resumed = _cli("run", configs["a"], "--out", out, "--resume", "--quiet")
+        assert resumed.returncode == 0, resumed.stderr
+        assert (out / records.SUMMARY_FILE).read_bytes() == references["a"]
+        assert _listed(out) == _files(out)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_a_sigterm_ends_the_run_and_its_workers_at_once(tmp_path):
+    """SIGTERM in the middle of long cost evaluations: no worker outlives the run by a second."""
+    slow = tmp_path / "slow.toml"
+    # Each evaluation takes seconds, so a worker that only noticed at its next record would live.
+    slow.write_text(TINY.format(seed=5, trials=4).replace("n_samples = 2", "n_samples = 3000")
+                    .replace("total_steps = 8", "total_steps = 40"), encoding="utf-8")
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "activepolicy", "run", str(slow), "--out",
+                             str(out), "--jobs", "2", "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
+            workers = {p for child in _children(proc.pid) for p in (child, *_children(child))}
+            time.sleep(0.05)
+        time.sleep(1.0)  # inside their first evaluations
+        workers = {p for child in _children(proc.pid) for p in (child, *_children(child))}
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert workers, "no worker processes were seen"
+    assert not (out / records.SUMMARY_FILE).exists(), "the run ended before it was stopped"
+    assert "--resume" in proc.stderr.read()
+    time.sleep(1.0)
+    assert not any(_alive(p) for p in workers)
