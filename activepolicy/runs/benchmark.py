@@ -361,9 +361,9 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
 
     cells: list[Cell] = []
     weights: dict[str, dict[str, float]] = {}
-    sources: list[Path] = []
+    read_files: list[Path] = []
     for i, (scenario, entry) in enumerate(zip(scenario_names, scenario_entries, strict=True)):
-        scenario_raw = _scenario_raw(i, entry, base, sources)
+        scenario_raw = _scenario_raw(i, entry, base, read_files)
         where = f"scenarios[{i}]"
         scenario_overrides = {k: v for k, v in entry.items() if k not in ("name", "config")}
         try:
@@ -392,7 +392,7 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
             cells.append(Cell(scenario, planner, cfg))
     return Suite(name=name, seed=seed, trials=trials, scenarios=tuple(scenario_names),
                  planners=tuple(planner_names), baselines=baselines, weights=weights,
-                 cells=tuple(cells), sources=tuple(dict.fromkeys(sources)))
+                 cells=tuple(cells), sources=tuple(dict.fromkeys(read_files)))
 
 
 def load_suite(path: str | Path, seed: int | None = None, trials: int | None = None) -> Suite:

@@ -100,6 +100,9 @@ def check_out(out: str | os.PathLike) -> Path:
         raise RunDirectoryError(f"--out: must not contain a NUL character, got {str(out)!r}")
     if path.exists() and not path.is_dir():
         raise RunDirectoryError(f"{path}: exists and is not a directory")
+    if path.is_symlink() and not path.exists():
+        raise RunDirectoryError(f"{path}: a symbolic link to {os.readlink(path)}, which does not "
+                                "exist; make the directory it names, or choose another --out")
     return path
 
 

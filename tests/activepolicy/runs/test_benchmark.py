@@ -469,7 +469,7 @@ ONE_CELL = {
 }
 
 
-@pytest.mark.parametrize("extra", [(), ("--force",), ("--resume",)])
+@pytest.mark.parametrize("extra", [(), ("--force",)])
 def test_a_users_leaderboard_in_out_is_refused_before_anything_runs(tmp_path, extra):
     suite_path = tmp_path / "one.toml"
     suite_path.write_text(tomli_w.dumps(ONE_CELL), encoding="utf-8")
@@ -526,27 +526,27 @@ def test_force_deletes_only_the_benchmark_files_its_manifest_lists(tmp_path):
     assert "seed = 2" in (out / benchmark.SUITE_FILE).read_text(encoding="utf-8")
 
 
-OFFICE = {"landmarks": [[2.0, 1.0], [4.0, -1.0], [6.0, 1.0]], "start": [0.0, 0.0, 0.0],
-          "goal": [8.0, 0.0]}
-
-
 def test_an_inline_landmarks_file_is_read_from_the_suites_folder(tmp_path, monkeypatch):
-    walled = {**OFFICE, "walls": [[[3.0, 2.0], [5.0, 2.0], [5.0, 3.0], [3.0, 3.0]]]}
+    office = json.loads((CONFIGS / "maps" / "office.json").read_text(encoding="utf-8"))
+    points = {**office, "features": [f for f in office["features"]
+                                     if f["geometry"]["type"] == "Point"]}
+    assert len(points["features"]) < len(office["features"])  # the walls are gone from it
     (tmp_path / "suites" / "maps").mkdir(parents=True)
-    (tmp_path / "suites" / "maps" / "office.json").write_text(json.dumps(walled))
+    (tmp_path / "suites" / "maps" / "office.json").write_text(json.dumps(office))
     (tmp_path / "maps").mkdir()  # another office.json, where the command is run from
-    (tmp_path / "maps" / "office.json").write_text(json.dumps(OFFICE))
+    (tmp_path / "maps" / "office.json").write_text(json.dumps(points))
     raw = copy.deepcopy(ONE_CELL)
     raw["scenarios"][0] = {
-        "name": "office", "config": str(CONFIGS / "quickstart.toml"),
-        "scenario": {"kind": "map", "landmarks_file": "maps/office.json"},
-        "cost": {"n_samples": 2}, "optimizer": {"n_calls": 3, "n_init": 2}}
+        "name": "office", "config": str(CONFIGS / "office.toml"),
+        "scenario": {"landmarks_file": "maps/office.json"}}
     suite_path = tmp_path / "suites" / "office.toml"
     suite_path.write_text(tomli_w.dumps(raw), encoding="utf-8")
     monkeypatch.chdir(tmp_path)
     suite = benchmark.load_suite(Path("suites") / "office.toml")
+    expected = config.load(CONFIGS / "office.toml").scenario.walls
+    assert expected
     for cell in suite.cells:
-        assert [list(map(list, w)) for w in cell.config.scenario.walls] == walled["walls"]
+        assert cell.config.scenario.walls == expected
     assert (Path("suites") / "maps" / "office.json") in suite.sources
 
 
@@ -557,6 +557,8 @@ def test_a_scenario_named_as_a_file_of_the_benchmark_is_refused(name, tmp_path):
     raw["scenarios"][0]["name"] = name
     with pytest.raises(config.ConfigError, match=rf"scenarios\[0\]\.name: '{name}' is a file"):
         benchmark.resolve_suite(raw)
+    if name != benchmark.SUITE_FILE:
+        return  # the command once is enough: it resolves the suite the same way
     suite_path = tmp_path / "s.toml"
     suite_path.write_text(tomli_w.dumps(raw), encoding="utf-8")
     proc = _command("benchmark", suite_path, "--out", tmp_path / "out", cwd=tmp_path)

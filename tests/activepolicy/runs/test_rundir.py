@@ -470,3 +470,11 @@ def test_a_sigterm_ends_the_run_and_its_workers_at_once(tmp_path):
     assert "--resume" in proc.stderr.read()
     time.sleep(1.0)
     assert not any(_alive(p) for p in workers)
+
+
+def test_an_out_that_is_a_dangling_symbolic_link_is_refused_saying_so(configs, tmp_path):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(rundir.RunDirectoryError, match="symbolic link to .*nowhere"):
+        experiment.run(config.load(configs["a"]), out=link)
+    assert link.is_symlink() and not (tmp_path / "nowhere").exists()
