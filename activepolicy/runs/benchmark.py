@@ -331,7 +331,8 @@ def resolve_suite(raw: Mapping[str, Any], base: str | Path = ".",
     planner_names = _names(planner_entries, "planners")
     # A scenario is a folder of the benchmark directory, beside the benchmark's own files.
     for i, scenario in enumerate(scenario_names):
-        if scenario in (*BENCHMARK_FILES, rundir.MANIFEST_FILE):
+        # Compared without case: on macOS and Windows "Suite.toml" is the same file.
+        if scenario.lower() in (*BENCHMARK_FILES, rundir.MANIFEST_FILE):
             raise ConfigError(f"scenarios[{i}].name: {scenario!r} is a file the benchmark "
                               "writes in its directory; choose another name")
 

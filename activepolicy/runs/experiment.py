@@ -765,7 +765,7 @@ def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,
     out = rundir.check_out(out)
     written = ("comparison.md", "comparison.png")
     for i, (name, _) in enumerate(variants):  # a variant is a folder beside the comparison
-        if name in (*written, rundir.MANIFEST_FILE):
+        if name.lower() in (*written, rundir.MANIFEST_FILE):  # "Comparison.md" on macOS too
             raise config_module.ConfigError(f"variants[{i}].name: {name!r} is a file written "
                                             "beside the variants; choose another name")
     with rundir.locked(out):
