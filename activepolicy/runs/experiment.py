@@ -775,8 +775,9 @@ def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,
                           "comparison")
         for name, cfg in variants:
             folder = rundir.check_out(out / name)
+            draw = cfg.output.figures if kwargs.get("figures") is None else kwargs["figures"]
             if folder.is_dir():
-                rundir.check_free(folder, rundir.run_files(cfg.trials),
+                rundir.check_free(folder, rundir.run_files(cfg.trials, draw, cfg.output.replay),
                                   rundir.read_manifest(folder))
         results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
         rundir.claim(out, written, "comparison")

@@ -107,9 +107,8 @@ def write_comparison(run_dirs: Sequence[str | Path], prefix: str | Path) -> tupl
     for d, label in zip(run_dirs, labels, strict=True):
         with _reading(Path(d) / records.TRIALS_DIR):
             curves[label] = plots.run_curves(d)
-    with _reading(figure):
-        drawn = plots.uncertainty_figure(curves)
     table.parent.mkdir(parents=True, exist_ok=True)
-    plots.save(drawn, figure)
+    with _reading(figure):
+        plots.plot_uncertainty(curves, figure)  # drawn whole, then written atomically
     records.atomic_write_text(table, text)
     return table, figure
