@@ -467,9 +467,9 @@ def test_a_sigterm_ends_the_run_and_its_workers_at_once(tmp_path):
             proc.kill()
     assert workers, "no worker processes were seen"
     assert not (out / records.SUMMARY_FILE).exists(), "the run ended before it was stopped"
-    assert "--resume" in proc.stderr.read()
     time.sleep(1.0)
-    assert not any(_alive(p) for p in workers)
+    assert not [p for p in workers if _alive(p)]
+    assert "continue with --resume" in proc.stderr.read()  # it ended through its clean-up
 
 
 def test_an_out_that_is_a_dangling_symbolic_link_is_refused_saying_so(configs, tmp_path):
