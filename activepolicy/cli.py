@@ -309,9 +309,9 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     with rundir.locked(args.run_dir, hint=rundir.BUSY_HINT):
         rundir.claim(args.run_dir, rundir.FIGURE_FILES, "plot", create=False)
         missing = rundir.missing_log(args.run_dir, "the figures are drawn")
-        if missing:
-            print(f"activepolicy: warning: {missing}", file=sys.stderr)
         drawn = figures.make_figures(args.run_dir)
+    if missing:  # once they are drawn: an error would be the one line otherwise
+        print(f"activepolicy: warning: {missing}", file=sys.stderr)
     for path in drawn:
         print(path)
     return 0

@@ -481,6 +481,11 @@ def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1,
         raise RunDirectoryError(f"{out}: exists and is not a directory")
     rundir.remove_temporaries(out)
     listed = rundir.read_manifest(out) if out.is_dir() else None
+    if listed is None and resume and config_path.is_file() and \
+            config_path.read_bytes() == text.encode("utf-8"):
+        # A run of this very config without a manifest (an older version's, or one put together
+        # from its files): its config and log, checked record by record, are taken as the run's.
+        listed = [records.CONFIG_FILE, records.EVALUATIONS_FILE]
     # Before anything else: a file this run would write that the tool did not write.
     rundir.check_free(out, rundir.run_files(trials) if names is None else names, listed)
     has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()

@@ -208,9 +208,9 @@ def main(args: argparse.Namespace) -> int:
         with rundir.locked(run_dir, hint=rundir.BUSY_HINT):
             rundir.claim(run_dir, [RECORDING_FILE], "replay --rebuild", create=False)
             missing = rundir.missing_log(run_dir, "the recording is made")
-            if missing:
-                print(f"activepolicy: warning: {missing}", file=sys.stderr)
             write_recording(run_dir)
+        if missing:  # once it is made: an error would be the one line otherwise
+            print(f"activepolicy: warning: {missing}", file=sys.stderr)
     elif not path.exists():
         raise CLIError(f"{path}: no recording; write it with: activepolicy replay {run_dir} "
                        "--rebuild")
