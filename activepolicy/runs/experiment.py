@@ -296,11 +296,15 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
     scenario = build_scenario(cfg, trial)
     policy = build_policy(cfg, scenario)
     log = records.EvaluationLog(Path(out) / records.EVALUATIONS_FILE) if out else None
+    claimed = [False]
 
     def on_evaluation(evaluation: Evaluation) -> None:
         row = evaluation.to_record()
         rundir.end_if_orphaned(owner)
         if log is not None:
+            if not claimed[0]:  # listed in the manifest before the log is first made
+                rundir.claim(out, [records.EVALUATIONS_FILE])
+                claimed[0] = True
             log.append(row)
         if progress is not None:
             progress(row)
@@ -327,6 +331,8 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
     wall = time.perf_counter() - start
     if out is not None:
         rundir.end_if_orphaned(owner)
+        rundir.claim(out, [f"{records.TRIALS_DIR}/trial_{trial:03d}.npz",
+                           f"{records.TRIALS_DIR}/timing_{trial:03d}.json"])
         records.write_trial(out, _identified(_to_record(result, scenario), cfg, result))
         records.write_json(Path(out) / records.TRIALS_DIR / f"timing_{trial:03d}.json",
                            {"trial": trial, "seconds": wall,
@@ -523,11 +529,20 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
 # ----------------------------------------------------------------------------------------------
 
 
-def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -> None:
+def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1,
+             names: list[str] | None = None) -> None:
     config_path = out / records.CONFIG_FILE
     if out.exists() and not out.is_dir():
         raise RunDirectoryError(f"{out}: exists and is not a directory")
     rundir.remove_temporaries(out)
+    listed = rundir.read_manifest(out) if out.is_dir() else None
+    if listed is None and resume and config_path.is_file() and \
+            config_path.read_bytes() == text.encode("utf-8"):
+        # A run of this very config without a manifest (an older version's, or one put together
+        # from its files): its config and log, checked record by record, are taken as the run's.
+        listed = [records.CONFIG_FILE, records.EVALUATIONS_FILE]
+    # Before anything else: a file this run would write that the tool did not write.
+    rundir.check_free(out, rundir.run_files(trials) if names is None else names, listed)
     has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()
     if has_results and not force and not config_path.exists():
         raise RunDirectoryError(
@@ -546,13 +561,13 @@ def _prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1) -
                 f"{out}: already holds results of this config; pass --resume to continue "
                 "them, or --force to start again"
             )
-    listed = rundir.read_manifest(out) if out.is_dir() else None
     if force and (has_results or listed is not None):
         rundir.remove_run_files(out)
         listed = None
     out.mkdir(parents=True, exist_ok=True)
-    # The manifest before any file it lists, so that a later --force may always remove them.
-    rundir.write_manifest(out, {*(listed or ()), *rundir.run_files(trials)})
+    # The manifest lists each file before it is first written (rundir.claim), so that a later
+    # --force may always remove them, and never a file the run did not write.
+    rundir.write_manifest(out, {*(listed or ()), records.CONFIG_FILE})
     records.atomic_write_text(config_path, text)
 
 
@@ -671,7 +686,7 @@ def run(
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     out_path = Path(out) if out is not None else None
-    cache, pending = open_run(cfg, out_path, resume, force)
+    cache, pending = open_run(cfg, out_path, resume, force, figures)
     in_memory: dict[int, TrialResult] = {}
 
     mode = "auto" if progress is True else "quiet" if progress is False else progress
@@ -726,9 +741,12 @@ def run(
     return close_run(cfg, out_path, started, clock, resume, figures)
 
 
-def open_run(cfg: RunConfig, out: Path | None, resume: bool,
-             force: bool) -> tuple[dict[int, dict], list[int]]:
+def open_run(cfg: RunConfig, out: Path | None, resume: bool, force: bool,
+             figures: bool | None = None) -> tuple[dict[int, dict], list[int]]:
     """Prepare run directory ``out`` (the caller holds its lock) and say what is left to run.
+
+    ``figures`` (default: the config's ``output.figures``) says whether the figures will be
+    drawn, so that a file of theirs the run did not write is refused before anything runs.
 
     Returns
     -------
@@ -740,7 +758,9 @@ def open_run(cfg: RunConfig, out: Path | None, resume: bool,
     text = config_module.dumps(cfg)
     evaluations: list[dict] = []
     if out is not None:
-        _prepare(out, text, resume, force, cfg.trials)
+        draw = cfg.output.figures if figures is None else figures
+        _prepare(out, text, resume, force, cfg.trials,
+                 rundir.run_files(cfg.trials, figures=draw, replay=cfg.output.replay))
         if resume:
             evaluations = records.read_evaluations(out / records.EVALUATIONS_FILE,
                                                    repair=True, check=True)
@@ -768,12 +788,16 @@ def close_run(cfg: RunConfig, out_path: Path, started: str, clock: float, resume
     trials = records.list_trials(out_path)
     all_evals = records.read_evaluations(out_path / records.EVALUATIONS_FILE, check=True)
     summary = summarise(cfg, trials, all_evals)
+    draw = cfg.output.figures if figures is None else figures
+    rundir.claim(out_path, [records.SUMMARY_FILE, records.TIMING_FILE,
+                            *(rundir.FIGURE_FILES if draw else ()),
+                            *((rundir.RECORDING_FILE,) if cfg.output.replay else ()),
+                            provenance.PROVENANCE_FILE])
     records.write_json(out_path / records.SUMMARY_FILE, summary)
     _write_timing(out_path, all_evals)
     from activepolicy import views  # the one way in from the run layer: views read the records
 
-    drawn = views.draw_run(out_path, figures=cfg.output.figures if figures is None else figures,
-                           replay=cfg.output.replay)
+    drawn = views.draw_run(out_path, figures=draw, replay=cfg.output.replay)
     seconds = time.perf_counter() - clock
     _write_provenance(out_path, started, seconds, resume)
     files = (out_path / rundir.MANIFEST_FILE, out_path / records.CONFIG_FILE,
@@ -835,9 +859,26 @@ def run_variants(variants: list[tuple[str, RunConfig]], out: str | Path,
     """
     from activepolicy import views
 
-    out = Path(out)
-    results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
-    views.draw_comparison([out / name for name, _ in variants], out / "comparison")
+    out = rundir.check_out(out)
+    written = ("comparison.md", "comparison.png")
+    for i, (name, _) in enumerate(variants):  # a variant is a folder beside the comparison
+        if name.lower() in (*written, rundir.MANIFEST_FILE):  # "Comparison.md" on macOS too
+            raise config_module.ConfigError(f"variants[{i}].name: {name!r} is a file written "
+                                            "beside the variants; choose another name")
+    with rundir.locked(out):
+        # The variants folder follows the run directory's rules: before anything runs, no
+        # comparison of somebody else's, no variant's folder holding files its run did not write.
+        rundir.check_free(out, written, rundir.read_manifest(out) if out.is_dir() else None,
+                          "comparison")
+        for name, cfg in variants:
+            folder = rundir.check_out(out / name)
+            draw = cfg.output.figures if kwargs.get("figures") is None else kwargs["figures"]
+            if folder.is_dir():
+                rundir.check_free(folder, rundir.run_files(cfg.trials, draw, cfg.output.replay),
+                                  rundir.read_manifest(folder))
+        results = [run(cfg, out=out / name, **kwargs) for name, cfg in variants]
+        rundir.claim(out, written, "comparison")
+        views.draw_comparison([out / name for name, _ in variants], out / "comparison")
     return results
 
 
