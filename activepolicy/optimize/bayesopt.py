@@ -47,9 +47,11 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
+from scipy.stats import qmc
 from threadpoolctl import ThreadpoolController
 
 from activepolicy.exceptions import NonFiniteCostWarning
+from activepolicy.optimize import _compiled
 from activepolicy.optimize.acquisition import (
     _log_h_scalar,
     _log_ndtr_scalar,
@@ -59,16 +61,20 @@ from activepolicy.optimize.acquisition import (
 )
 from activepolicy.optimize.design import (
     STREAM_GP,
+    STREAM_INFILL,
+    STREAM_NOISY,
     initial_design,
     seed_sequence,
     uniform_points,
 )
-from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.optimize.gp import GaussianProcess, cholesky_with_jitter
 from activepolicy.optimize.transforms import TRANSFORMS, OutputTransform, make_transform
 
 __all__ = [
     "FULL_FIT_EVERY",
     "INCUMBENTS",
+    "INFILLS",
+    "REFIT_TOL",
     "NUGGET_NEGLIGIBLE",
     "SINGLE_THREAD_MAX_N",
     "BayesianOptimizer",
@@ -78,7 +84,12 @@ __all__ = [
 
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
-INCUMBENTS = ("observed", "posterior_mean", "auto")
+INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
+INFILLS = ("sobol", "direct", "mix")
+# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter).
+REFIT_TOL = 0.5
+# Base samples and observed points of the noisy incumbent.
+NOISY_SAMPLES, NOISY_POINTS = 64, 16
 # A nugget (noise variance relative to the variance of the standardised costs) above this is a
 # noise term worth the name: a noise standard deviation above 1% of the costs' spread.
 NUGGET_NEGLIGIBLE = 1e-4
@@ -182,7 +193,11 @@ def _validate_tell(
     """Points of shape (k, d) and costs (k,) of a tell, or ValueError naming the bad input."""
     d = bounds.shape[0]
     X_arr = np.asarray(x, dtype=float)
-    y_arr = np.asarray(y, dtype=float)
+    y_raw = y if isinstance(y, np.ndarray) else np.asarray(y, dtype=object)
+    if y_raw.dtype.kind not in "iuf":
+        for value in y_raw.ravel():
+            real_cost(value)  # raises, naming the first value that is not a real number
+    y_arr = np.asarray(y_raw, dtype=float)
     if X_arr.ndim == 1:
         if X_arr.shape != (d,) or y_arr.ndim != 0:
             raise ValueError(
@@ -253,9 +268,11 @@ class BayesianOptimizer:
     liar : {"min", "mean", "max"}
         The constant lie of ``ask(n_points)``: the minimum, mean or maximum (transformed) cost.
     direct_maxfun : int or None
-        Budget of acquisition evaluations of DIRECT; default 200 d.
+        Budget of acquisition evaluations of DIRECT (``infill="direct"``; half of it with
+        ``"mix"``); default 100 d + 2 n, n the number of points in the model.
     polish : bool
-        Polish DIRECT's best point with L-BFGS-B.
+        Polish DIRECT's best point with L-BFGS-B (``infill="direct"``; the other infills
+        always run L-BFGS-B).
     output_transform : {"none", "log", "yeo-johnson", "auto"}
         Monotone transform of the costs before the surrogate is fitted, refitted to the finite
         costs at every fit (:mod:`activepolicy.optimize.transforms`). EI, PI and LCB are
@@ -266,12 +283,29 @@ class BayesianOptimizer:
         takes the posterior mean when the model's nugget exceeds ``NUGGET_NEGLIGIBLE`` (1e-4,
         relative to the variance of the standardised costs) and is identified: more than d + 1
         costs are finite and a fitted nugget is below its upper bound (a fit at the bound
-        calls every difference noise); else the observed minimum.
+        calls every difference noise); else the observed minimum. "noisy": the incumbent is
+        the posterior of the best value at the evaluated points, min_j f(x_j), sampled jointly
+        at the ``NOISY_POINTS`` (16) points of lowest posterior mean with ``NOISY_SAMPLES``
+        (64) fixed base samples (seeded by ``seed`` and the number of costs told), and EI or PI
+        is averaged over the samples, as qLogNEI (Ament et al., 2023) does, with f(x) taken
+        independent of the incumbent (which keeps EI analytic per sample).
     full_fit_every : int
         Period of the full hyper-parameter fit in the loop. The first fit once the design is
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
+    infill : {"sobol", "direct", "mix"}
+        How the criterion is maximised: multi-start L-BFGS-B from the best of a scrambled
+        Sobol candidate set; DIRECT (``scipy.optimize.direct``) then an L-BFGS-B polish; or
+        DIRECT with half the budget plus the Sobol starts. Budgets: :meth:`infill_budget`.
+    refit_tol : float
+        Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
+        the posterior is only extended by the new points (a rank-k Cholesky update) when the
+        gradient of the fit's criterion (log marginal likelihood plus length-scale prior) at
+        those hyper-parameters, on the new data and projected on their box, is at most
+        ``refit_tol`` in every coordinate (nats per unit of log length scale or log nugget:
+        a 10% change of one length scale would gain at most about 0.05 nat at 0.5); else
+        the warm-started fit runs. 0 always refits.
     """
 
     def __init__(
@@ -290,6 +324,8 @@ class BayesianOptimizer:
         output_transform: str = "none",
         incumbent: str = "auto",
         full_fit_every: int = FULL_FIT_EVERY,
+        infill: str = "sobol",
+        refit_tol: float = REFIT_TOL,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
         d = self.bounds.shape[0]
@@ -310,7 +346,7 @@ class BayesianOptimizer:
             raise ValueError(f"liar must be one of {_LIARS}, got {liar!r}")
         self.liar = liar
         self.direct_maxfun = (
-            200 * d if direct_maxfun is None else _positive_int(direct_maxfun, "direct_maxfun")
+            None if direct_maxfun is None else _positive_int(direct_maxfun, "direct_maxfun")
         )
         self.polish = bool(polish)
         if output_transform not in TRANSFORMS:
@@ -322,6 +358,14 @@ class BayesianOptimizer:
             raise ValueError(f"incumbent must be one of {INCUMBENTS}, got {incumbent!r}")
         self.incumbent = incumbent
         self.full_fit_every = _positive_int(full_fit_every, "full_fit_every")
+        if infill not in INFILLS:
+            raise ValueError(f"infill must be one of {INFILLS}, got {infill!r}")
+        self.infill = infill
+        if isinstance(refit_tol, bool) or not (
+            isinstance(refit_tol, int | float) and np.isfinite(refit_tol) and refit_tol >= 0.0
+        ):
+            raise ValueError(f"refit_tol must be a finite float >= 0, got {refit_tol!r}")
+        self.refit_tol = float(refit_tol)
 
         self._design = initial_design(self.bounds, self.n_init, self.seed)
         self._X_all: list[NDArray[np.float64]] = []  # every point told, in order
@@ -428,6 +472,10 @@ class BayesianOptimizer:
         params = {**self._gp_params, "bounds": self.bounds, "random_state": random_state}
         theta0 = None
         if not full and params["optimize"]:
+            with _blas_threads(X.shape[0]):
+                held = self._kept(previous.model, X, z)
+            if held is not None:
+                return _Fit(n, held, transform, X, z, finite, False)
             # Warm start (DESIGN section 6): the previous optimum plus one random restart.
             params["n_restarts"] = min(1, int(params["n_restarts"]))
             theta0 = previous.model.theta_
@@ -435,18 +483,45 @@ class BayesianOptimizer:
             model = GaussianProcess(**params).fit(X, z, theta0=theta0)
         return _Fit(n, model, transform, X, z, finite, full)
 
+    def _kept(
+        self, previous: GaussianProcess, X: NDArray[np.float64], z: NDArray[np.float64]
+    ) -> GaussianProcess | None:
+        """``previous`` conditioned on (X, z) if its hyper-parameters pass the refit rule.
+
+        The rule of ``refit_tol``: every coordinate of the gradient of the fit's criterion at
+        the kept hyper-parameters, projected on their box (a coordinate at a bound that the
+        gradient pushes further out counts 0, as in L-BFGS-B's stopping test), is at most
+        ``refit_tol``. None when the refit must run.
+        """
+        if self.refit_tol <= 0.0:
+            return None
+        held = previous.condition(X, z)
+        try:
+            _, grad = held.log_marginal_likelihood(eval_gradient=True, with_prior=True)
+        except Exception:  # noqa: BLE001 - an infeasible point: refit
+            return None
+        box = held._theta_bounds()
+        theta = held.theta_
+        grad = np.where((theta <= box[:, 0]) & (grad < 0.0), 0.0, grad)
+        grad = np.where((theta >= box[:, 1]) & (grad > 0.0), 0.0, grad)
+        if np.all(np.isfinite(grad)) and np.max(np.abs(grad), initial=0.0) <= self.refit_tol:
+            return held
+        return None
+
     def _refit_held(
         self, model: GaussianProcess, X: NDArray[np.float64], z: NDArray[np.float64]
     ) -> GaussianProcess:
-        """The model re-conditioned on (X, z) with its hyper-parameters held (constant liar)."""
-        params = {**self._gp_params, "bounds": self.bounds, "random_state": 0, "optimize": False,
-                  "length_scale": model.length_scale_, "nugget": model.nugget_}  # fmt: skip
-        return GaussianProcess(**params).fit(X, z)
+        """The model re-conditioned on (X, z) with its hyper-parameters held (constant liar):
+        the Cholesky factor extended by the lied points."""
+        return model.condition(X, z)
 
-    def _incumbent(self, fit: _Fit) -> float:
-        """C_min on the model's (transformed) scale, as the ``incumbent`` setting says."""
+    def _incumbent(self, fit: _Fit) -> float | NDArray[np.float64]:
+        """C_min on the model's (transformed) scale, as the ``incumbent`` setting says: a float,
+        or for "noisy" the samples (NOISY_SAMPLES,) of the best latent value observed."""
         assert fit.model is not None
         mode = self.incumbent
+        if mode == "noisy":
+            return self._noisy_incumbent(fit)
         if mode == "auto":
             # With n <= d + 1 costs an ARD fit has as many hyper-parameters as data, and a
             # fitted nugget at its upper bound is a degenerate fit (every difference called
@@ -460,6 +535,20 @@ class BayesianOptimizer:
         if mode == "observed":
             return float(np.min(fit.z[fit.finite]))
         return float(np.min(fit.model.predict(fit.X[fit.finite])))
+
+    def _noisy_incumbent(self, fit: _Fit) -> NDArray[np.float64]:
+        """Samples of min_j f(x_j) over the joint posterior at the best evaluated points."""
+        assert fit.model is not None
+        X = fit.X[fit.finite]
+        mean = fit.model.predict(X)
+        order = np.argsort(mean, kind="stable")[:NOISY_POINTS]
+        m, cov = fit.model.predict_joint(X[order])
+        (L, _), _ = cholesky_with_jitter(cov, max_tries=8, warn=False)
+        L = np.tril(L)
+        rng = np.random.default_rng(seed_sequence(self.seed, STREAM_NOISY, self.n_told))
+        base = rng.standard_normal((NOISY_SAMPLES, order.size))
+        samples = m[None, :] + base @ L.T
+        return samples.min(axis=1)
 
     def _xi_scaled(self, fit: _Fit) -> float:
         """``xi`` converted from cost units to the transformed scale."""
@@ -512,7 +601,7 @@ class BayesianOptimizer:
                     X_all = np.vstack([fit.X, np.array(fake)])
                     z_all = np.append(fit.z, np.full(len(fake), lie))
                     model = self._refit_held(fit.model, X_all, z_all)
-                chosen.append(self._maximise(model, best, xi))
+                chosen.append(self._maximise(model, best, xi, stream=len(chosen)))
         return chosen
 
     def _criterion(
@@ -556,6 +645,9 @@ class BayesianOptimizer:
         if not isinstance(model, GaussianProcess):
             vector = self._criterion(model, best, xi)
             return lambda u: float(vector(u[None, :])[0])
+        if model._backend == "numba":
+            batch = self._compiled_criterion(model, best, xi)
+            return lambda u: float(batch(np.asarray(u, dtype=float)[None, :])[0])
         xi = self.xi if xi is None else xi
         threshold = (best - model.y_mean_) / model.y_std_ - xi / model.y_std_
         L_inv = solve_triangular(model.L_, np.eye(model.L_.shape[0]), lower=True,
@@ -605,18 +697,132 @@ class BayesianOptimizer:
 
         return scalar
 
-    def _maximise(
-        self, model: GaussianProcess, best: float, xi: float | None = None
-    ) -> NDArray[np.float64]:
-        scalar = self._scalar_criterion(model, best, xi)
+    def _compiled_criterion(
+        self, model: GaussianProcess, best: float | NDArray[np.float64], xi: float | None = None
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        """:meth:`_criterion` by the compiled kernel, reading :meth:`posterior_state`.
 
-        unit = [(0.0, 1.0)] * self.dim
-        res = scipy.optimize.direct(scalar, unit, maxfun=self.direct_maxfun, locally_biased=True)
-        u_best, f_best = np.clip(res.x, 0.0, 1.0), float(res.fun)
-        if self.polish:
-            pol = scipy.optimize.minimize(scalar, u_best, method="L-BFGS-B", bounds=unit)
-            if np.isfinite(pol.fun) and pol.fun < f_best:
-                u_best = np.clip(pol.x, 0.0, 1.0)
+        ``best`` may be an array of incumbents (the samples of the noisy incumbent): EI and PI
+        are then averaged over them before the log is taken.
+        """
+        xi = self.xi if xi is None else xi
+        st = model.posterior_state()
+        thresholds = np.ascontiguousarray(
+            (np.atleast_1d(np.asarray(best, dtype=float)) - st.y_mean) / st.y_std - xi / st.y_std
+        )
+        code, kappa = _compiled.acquisition_code(self.acquisition), float(self.kappa)
+        args = (st.X_scaled, st.inv_length_scale, st.nu, st.L, st.alpha, st.mu, st.K_inv_one,
+                st.denom, st.sigma2, st.nig, thresholds, code, kappa)  # fmt: skip
+
+        def batch(U: np.ndarray) -> np.ndarray:
+            return _compiled.criterion(np.ascontiguousarray(U, dtype=float), *args)
+
+        return batch
+
+    def _vector_criterion(
+        self, model: Any, best: float | NDArray[np.float64], xi: float | None
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        """The criterion on a batch of unit-box points by the fastest path for ``model``."""
+        if isinstance(model, GaussianProcess) and model._backend == "numba":
+            return self._compiled_criterion(model, best, xi)
+        if np.ndim(best) == 0:
+            return self._criterion(model, float(best), xi)
+        # Several incumbents without the compiled path: EI (PI) averaged over them, in logs.
+        parts = [self._criterion(model, float(b), xi) for b in np.asarray(best).ravel()]
+
+        def averaged(U: np.ndarray) -> np.ndarray:
+            if self.acquisition == "lcb":
+                return parts[0](U)
+            logs = -np.array([part(U) for part in parts])
+            top = logs.max(axis=0)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                value = -(top + np.log(np.mean(np.exp(logs - top), axis=0)))
+            return np.minimum(np.nan_to_num(value, nan=_WORST), _WORST)
+
+        return averaged
+
+    def infill_budget(self, n: int) -> tuple[int, int, int]:
+        """Budget of the infill search with n points in the model.
+
+        Returns
+        -------
+        n_candidates : int
+            Scrambled Sobol points where the criterion is evaluated: 2^ceil(log2(64 d)) (the
+            criterion's basins shrink with d; a power of two keeps the Sobol set balanced).
+        n_starts : int
+            L-BFGS-B starts from the best candidates, at most one per tenth of the box's
+            diagonal: 2 + ceil(d / 3) + floor(log2(1 + n / 25)) (each datum can split a basin
+            of EI; the number of basins met grows slowly with n).
+        direct_maxfun : int
+            DIRECT's evaluations (``infill="direct"`` and ``"mix"``): ``direct_maxfun`` when
+            given, else 100 d + 2 n.
+        """
+        d = self.dim
+        n_candidates = 2 ** math.ceil(math.log2(64 * d))
+        n_starts = 2 + math.ceil(d / 3) + int(math.log2(1.0 + n / 25.0))
+        maxfun = self.direct_maxfun if self.direct_maxfun is not None else 100 * d + 2 * n
+        return n_candidates, n_starts, maxfun
+
+    def _maximise(
+        self,
+        model: Any,
+        best: float | NDArray[np.float64],
+        xi: float | None = None,
+        stream: int = 0,
+    ) -> NDArray[np.float64]:
+        """The box point that maximises the criterion (``infill``), for the ``stream``-th
+        point of the batch asked after the current tells."""
+        vector = self._vector_criterion(model, best, xi)
+
+        def scalar(u: np.ndarray) -> float:
+            return float(vector(np.asarray(u, dtype=float)[None, :])[0])
+
+        d = self.dim
+        unit = [(0.0, 1.0)] * d
+        n = int(getattr(model, "y_train_", np.empty(0)).size)
+        n_candidates, n_starts, maxfun = self.infill_budget(n)
+        starts: list[NDArray[np.float64]] = []
+        u_best, f_best = np.full(d, 0.5), np.inf
+        if self.infill in ("direct", "mix"):
+            budget = maxfun if self.infill == "direct" else max(maxfun // 2, 10 * d)
+            res = scipy.optimize.direct(scalar, unit, maxfun=budget, locally_biased=True)
+            u_best, f_best = np.clip(res.x, 0.0, 1.0), float(res.fun)
+            starts.append(u_best)
+        if self.infill in ("sobol", "mix"):
+            rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told,
+                                                      stream))  # fmt: skip
+            U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
+            values = vector(U)
+            order = np.argsort(values, kind="stable")
+            k = n_starts if self.infill == "sobol" else max(n_starts - 1, 1)
+            # The best candidates, one per neighbourhood: a candidate closer than a tenth of
+            # the box's diagonal to a start already taken is most likely in its basin.
+            radius2 = 0.01 * d
+            taken: list[NDArray[np.float64]] = []
+            for i in order:
+                if len(taken) == k:
+                    break
+                if all(np.sum((U[i] - t) ** 2) > radius2 for t in taken):
+                    taken.append(U[i])
+            starts += taken
+            if values[order[0]] < f_best:
+                u_best, f_best = U[order[0]], float(values[order[0]])
+        if self.polish or self.infill != "direct":
+            h = 1e-7
+
+            def value_and_gradient(u: np.ndarray) -> tuple[float, np.ndarray]:
+                # Forward differences in one batch call: d + 1 criterion values at once.
+                step = np.where(u + h <= 1.0, h, -h)
+                P = np.repeat(u[None, :], d + 1, axis=0)
+                P[np.arange(1, d + 1), np.arange(d)] += step
+                f = vector(P)
+                return float(f[0]), (f[1:] - f[0]) / step
+
+            for start in starts:
+                pol = scipy.optimize.minimize(value_and_gradient, start, jac=True,
+                                              method="L-BFGS-B", bounds=unit)  # fmt: skip
+                if np.isfinite(pol.fun) and pol.fun < f_best:
+                    u_best, f_best = np.clip(pol.x, 0.0, 1.0), float(pol.fun)
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
         return np.clip(lo + u_best * (hi - lo), lo, hi)
 
@@ -695,6 +901,29 @@ def search_result(search: Any, nit: int, **more: Any) -> OptimizeResult:
     return OptimizeResult(x=X[i_best].copy(), fun=float(y[i_best]), x_iters=X, func_vals=y,
                           nit=nit, nfev=search.n_told, x_skipped=X_skip,
                           func_vals_skipped=y_skip, **more)
+
+
+def real_cost(value: Any, x: ArrayLike | None = None) -> float:
+    """A cost as a float, or TypeError / ValueError naming what was returned.
+
+    Accepted: a real number (int, float, numpy integer or floating, NaN and infinities
+    included: the failed-cost handling of ``skip_nonfinite`` takes them) or a real array of one
+    element. Refused: bool, str, complex, None, other objects, and arrays of another size.
+    """
+    where = "" if x is None else f" at x = {np.asarray(x).tolist()}"
+    arr = value if isinstance(value, np.ndarray) else None
+    if arr is None and isinstance(value, bool | np.bool_):
+        raise TypeError(f"the cost{where} is {value!r} (a bool), not a real number")
+    if arr is None and isinstance(value, int | float | np.integer | np.floating):
+        return float(value)
+    if arr is not None and arr.dtype.kind in "iuf":
+        if arr.size != 1:
+            raise ValueError(f"the cost{where} is an array of shape {arr.shape}, not one "
+                             "real number")  # fmt: skip
+        return float(arr.reshape(()))
+    raise TypeError(
+        f"the cost{where} is {value!r} (a {type(value).__name__}), not a real number"
+    )
 
 
 def _serial(fun: Callable[[np.ndarray], float], points: Sequence[np.ndarray]) -> list[float]:
@@ -825,13 +1054,18 @@ def minimize(
     evaluate = _serial if batch_evaluator is None else batch_evaluator
 
     def evaluate_batch(points: NDArray[np.float64]) -> NDArray[np.float64]:
-        costs = np.asarray(evaluate(fun, list(points)), dtype=float)
-        if costs.shape != (len(points),):
+        # Each point is a copy: a cost that writes into its argument cannot change the record.
+        returned = evaluate(fun, [p.copy() for p in points])
+        try:
+            n_returned = len(returned)
+        except TypeError:
+            n_returned = None
+        if n_returned != len(points):
             raise ValueError(
                 f"the evaluator must return {len(points)} scalar costs for {len(points)} "
-                f"points, got shape {costs.shape}"
+                f"points, got {returned!r}"
             )
-        return costs
+        return np.array([real_cost(c, p) for c, p in zip(returned, points, strict=True)])
 
     def stop() -> bool:
         if callback is None or optimizer.y.size == 0:

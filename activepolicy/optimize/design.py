@@ -13,11 +13,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import qmc
 
-__all__ = ["STREAM_DESIGN", "STREAM_GP", "STREAM_RANDOM", "initial_design", "seed_sequence",
-           "uniform_points"]  # fmt: skip
+__all__ = ["STREAM_DESIGN", "STREAM_GP", "STREAM_INFILL", "STREAM_NOISY", "STREAM_RANDOM",
+           "initial_design", "seed_sequence", "uniform_points"]  # fmt: skip
 
 # Spawn keys of the independent random streams (SeedSequence(seed, spawn_key=(stream, n))).
 STREAM_DESIGN, STREAM_GP, STREAM_RANDOM = 0, 1, 2
+# The infill's Sobol candidates and the base samples of the noisy incumbent.
+STREAM_INFILL, STREAM_NOISY = 3, 4
 
 
 def seed_sequence(seed: int, *key: int) -> np.random.SeedSequence:

@@ -25,6 +25,7 @@ model scikit-learn's ``GaussianProcessRegressor`` fits, used to cross-check this
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,8 +36,10 @@ from scipy.special import gammaln
 from sklearn.gaussian_process.kernels import Matern
 
 from activepolicy.exceptions import CholeskyError, FitWarning, JitterWarning
+from activepolicy.optimize import _compiled
+from activepolicy.optimize._compiled import resolve_backend
 
-__all__ = ["GaussianProcess"]
+__all__ = ["GaussianProcess", "PosteriorState"]
 
 _NUS = (0.5, 1.5, 2.5)
 _MEANS = ("nig", "zero")
@@ -121,6 +124,47 @@ def _check_pair(value: Any, name: str) -> tuple[float, float]:
     return low, high
 
 
+@dataclass(frozen=True)
+class PosteriorState:
+    """A fitted posterior as plain arrays (standardised outputs, unit-box inputs).
+
+    Attributes
+    ----------
+    X_scaled : ndarray of shape (n, d)
+        Training inputs in the unit box divided by the length scales.
+    inv_length_scale : ndarray of shape (d,)
+    nu : float
+    L : ndarray of shape (n, n)
+        Lower Cholesky factor of K (upper triangle not meaningful).
+    alpha : ndarray of shape (n,)
+        K^-1 (C - 1 mu_hat).
+    mu, denom, sigma2 : float
+        mu_hat (5.1), 1' K^-1 1 + delta^-2, sigma2_hat (5.2); denom 1 for the zero mean.
+    K_inv_one : ndarray of shape (n,)
+        K^-1 1 (zeros for the zero mean).
+    nig : bool
+    lower, scale : ndarray of shape (d,)
+        Input box, x = lower + scale * u.
+    y_mean, y_std : float
+        Standardisation of the outputs.
+    """
+
+    X_scaled: NDArray[np.float64]
+    inv_length_scale: NDArray[np.float64]
+    nu: float
+    L: NDArray[np.float64]
+    alpha: NDArray[np.float64]
+    mu: float
+    K_inv_one: NDArray[np.float64]
+    denom: float
+    sigma2: float
+    nig: bool
+    lower: NDArray[np.float64]
+    scale: NDArray[np.float64]
+    y_mean: float
+    y_std: float
+
+
 class GaussianProcess:
     """Matérn Gaussian process with a normal-inverse-gamma prior on its constant mean.
 
@@ -164,6 +208,11 @@ class GaussianProcess:
         Normal-inverse-gamma prior on the constant mean, or a mean fixed at zero.
     max_jitter_tries : int
         Jitter retries of the Cholesky factorisation before :class:`CholeskyError`.
+    backend : {"auto", "numpy", "numba"}
+        Where the marginal likelihood and its gradient are computed during the fit: the
+        numpy / scikit-learn reference, or the compiled kernels of
+        :mod:`activepolicy.optimize._compiled` (equal to it to 1e-10, several times faster);
+        "auto" takes numba when it can be imported.
 
     Attributes
     ----------
@@ -212,6 +261,7 @@ class GaussianProcess:
         random_state: int | np.random.Generator | None = None,
         mean: str = "nig",
         max_jitter_tries: int = 5,
+        backend: str = "auto",
     ) -> None:
         self.nu = nu
         self.ard = ard
@@ -229,12 +279,13 @@ class GaussianProcess:
         self.random_state = random_state
         self.mean = mean
         self.max_jitter_tries = max_jitter_tries
+        self.backend = backend
 
     # ------------------------------------------------------------------ parameters
     _PARAM_NAMES = (
         "nu", "ard", "nugget", "length_scale", "length_scale_bounds", "nugget_bounds",
         "length_scale_prior", "delta2", "a", "b", "n_restarts", "optimize", "bounds",
-        "random_state", "mean", "max_jitter_tries",
+        "random_state", "mean", "max_jitter_tries", "backend",
     )  # fmt: skip
 
     def get_params(self) -> dict[str, Any]:
@@ -283,6 +334,7 @@ class GaussianProcess:
                 f"got {self.length_scale!r}"
             )
         self._ls0 = ls
+        self._backend = resolve_backend(self.backend)
 
     def _check_prior(self) -> tuple[float, float]:
         prior = self.length_scale_prior
@@ -345,6 +397,8 @@ class GaussianProcess:
         self, theta: NDArray[np.float64], eval_gradient: bool, jitter_tries: int
     ) -> tuple[float, NDArray[np.float64]]:
         """Log marginal likelihood (5.5) at ``theta`` on the training data, with its gradient."""
+        if self._backend == "numba":
+            return self._lml_compiled(theta, eval_gradient, jitter_tries)
         U, C = self.X_train_, self.y_train_
         n = C.size
         ls, nugget = self._split_theta(theta)
@@ -404,6 +458,30 @@ class GaussianProcess:
         quad = np.einsum("i,ijk,j->k", beta, dK, beta)
         trace = np.einsum("ij,jik->k", Sigma_inv, dK)
         return float(lml), 0.5 * (w * quad - trace)
+
+    def _lml_compiled(
+        self, theta: NDArray[np.float64], eval_gradient: bool, jitter_tries: int
+    ) -> tuple[float, NDArray[np.float64]]:
+        """:meth:`_lml` by :func:`_compiled.lml_and_gradient`, with the same jitter schedule."""
+        ls, nugget = self._split_theta(theta)
+        args = (self.X_train_, np.ascontiguousarray(ls, dtype=float))
+        rest = (nugget, self.nugget is None, float(self.nu), self.y_train_, float(self.a),
+                float(self.b), float(self.delta2), self.mean == "nig", eval_gradient)  # fmt: skip
+        ok, value, grad = _compiled.lml_and_gradient(*args, nugget, *rest)
+        if ok:
+            return value, grad
+        # The jitter of cholesky_with_jitter, relative to the mean diagonal 1 + nugget.
+        jitter = _JITTER_START * (1.0 + nugget)
+        for _ in range(jitter_tries):
+            ok, value, grad = _compiled.lml_and_gradient(*args, nugget + jitter, *rest)
+            if ok:
+                return value, grad
+            jitter *= _JITTER_GROWTH
+        raise CholeskyError(
+            f"covariance matrix of shape {(self.y_train_.size,) * 2} is not positive definite "
+            f"even with jitter {jitter / _JITTER_GROWTH:.3g} on its diagonal "
+            f"({jitter_tries} retries)"
+        )
 
     def log_marginal_likelihood(
         self,
@@ -484,12 +562,7 @@ class GaussianProcess:
             raise ValueError(f"y must be finite, got y[{i}] = {y_arr[i]} at X[{i}] = {X_arr[i]}")
         d = X_arr.shape[1]
         self._validate_params(d)
-        self.lower_, self.scale_ = self._input_box(X_arr)
-        self.X_train_ = (X_arr - self.lower_) / self.scale_
-        self.y_mean_ = float(np.mean(y_arr))
-        std = float(np.std(y_arr))
-        self.y_std_ = std if std > 0.0 else 1.0  # a constant cost standardises to zeros
-        self.y_train_ = (y_arr - self.y_mean_) / self.y_std_
+        self._store_data(X_arr, y_arr)
 
         ls_b = self._ls_bounds
         theta_start = np.log(np.clip(self._ls0, ls_b[0], ls_b[1]))
@@ -509,6 +582,14 @@ class GaussianProcess:
             self.theta_ = self._optimize_theta(theta_start)
         self._set_posterior()
         return self
+
+    def _store_data(self, X_arr: NDArray[np.float64], y_arr: NDArray[np.float64]) -> None:
+        self.lower_, self.scale_ = self._input_box(X_arr)
+        self.X_train_ = (X_arr - self.lower_) / self.scale_
+        self.y_mean_ = float(np.mean(y_arr))
+        std = float(np.std(y_arr))
+        self.y_std_ = std if std > 0.0 else 1.0  # a constant cost standardises to zeros
+        self.y_train_ = (y_arr - self.y_mean_) / self.y_std_
 
     def _optimize_theta(self, theta0: NDArray[np.float64]) -> NDArray[np.float64]:
         rng = np.random.default_rng(self.random_state)
@@ -531,15 +612,17 @@ class GaussianProcess:
             )
         return best_theta
 
-    def _set_posterior(self) -> None:
+    def _set_posterior(self, previous: GaussianProcess | None = None) -> None:
         U, C = self.X_train_, self.y_train_
         n = C.size
         ls, nugget = self._split_theta(self.theta_)
         self.kernel_ = self._kernel(ls)
         self.length_scale_ = ls
-        K = self.kernel_(U) + nugget * np.eye(n)
-        factor, self.jitter_ = cholesky_with_jitter(K, self.max_jitter_tries, warn=True)
-        self.nugget_ = nugget + self.jitter_
+        factor = self._extended_factor(previous) if previous is not None else None
+        if factor is None:
+            K = self.kernel_(U) + nugget * np.eye(n)
+            factor, self.jitter_ = cholesky_with_jitter(K, self.max_jitter_tries, warn=True)
+            self.nugget_ = nugget + self.jitter_
         self._factor = factor
         self.L_ = factor[0]
         ones = np.ones(n)
@@ -556,6 +639,126 @@ class GaussianProcess:
         q = max(float(C @ self.alpha_), 0.0)
         self.sigma2_ = (float(self.b) + q) / (n + float(self.a) + 2.0)  # (5.2)
         self._lml_value: float | None = None  # computed when first asked for
+
+    def _extended_factor(
+        self, previous: GaussianProcess
+    ) -> tuple[NDArray[np.float64], bool] | None:
+        """The Cholesky factor of K by extending ``previous``'s by the new rows, or None.
+
+        With L the factor of the first n points' K, the k new points' cross-correlations K12
+        (n, k) and their own K22 (k, k): L21 = (L^-1 K12)', L22 = chol(K22 - L21 L21'), an
+        O(n^2 k) update (Golub & Van Loan, 4.2.9). The same diagonal (nugget plus the jitter
+        ``previous`` needed) is used for the new points; None when the Schur complement is not
+        positive definite (a repeated point with a tiny nugget): the caller refactorises.
+        """
+        n_old = previous.y_train_.size
+        U = self.X_train_
+        U_old, U_new = U[:n_old], U[n_old:]
+        diag = previous.nugget_
+        K12 = self.kernel_(U_old, U_new)
+        K22 = self.kernel_(U_new) + diag * np.eye(U_new.shape[0])
+        L21 = solve_triangular(previous.L_, K12, lower=True, check_finite=False).T
+        try:
+            L22 = np.linalg.cholesky(K22 - L21 @ L21.T)
+        except np.linalg.LinAlgError:
+            return None
+        n = U.shape[0]
+        L = np.zeros((n, n))
+        L[:n_old, :n_old] = np.tril(previous.L_)
+        L[n_old:, :n_old] = L21
+        L[n_old:, n_old:] = L22
+        self.jitter_ = previous.jitter_
+        self.nugget_ = diag
+        return L, True
+
+    def condition(self, X: ArrayLike, y: ArrayLike) -> GaussianProcess:
+        """The posterior given (X, y) with this model's hyper-parameters kept: a new model.
+
+        When the input box is fixed (``bounds`` given) and X begins with this model's training
+        inputs, the Cholesky factor of K is extended by the new rows in O(n^2 k) operations
+        instead of refactorised in O(n^3) (:meth:`_extended_factor`); the result equals a fit
+        with ``optimize=False`` at these hyper-parameters to rounding. The outputs may all
+        change (they are standardised again): K does not depend on them.
+
+        Parameters
+        ----------
+        X : array-like of shape (n + k, d)
+            Inputs in the original box.
+        y : array-like of shape (n + k,)
+            Costs, finite.
+
+        Returns
+        -------
+        GaussianProcess
+            Fitted, with ``theta_`` equal to this model's.
+        """
+        self._check_fitted()
+        X_arr = _as_2d(X, "X", d=self.X_train_.shape[1])
+        y_arr = np.asarray(y, dtype=float)
+        if y_arr.shape != (X_arr.shape[0],) or not np.all(np.isfinite(y_arr)):
+            raise ValueError(f"y must be finite with shape ({X_arr.shape[0]},), got {y_arr!r}")
+        new = GaussianProcess(**self.get_params())
+        new._validate_params(X_arr.shape[1])
+        new._store_data(X_arr, y_arr)
+        new.theta_ = self.theta_.copy()
+        n_old = self.y_train_.size
+        extend = (
+            self.bounds is not None
+            and X_arr.shape[0] > n_old
+            and np.array_equal(new.X_train_[:n_old], self.X_train_)
+        )
+        new._set_posterior(previous=self if extend else None)
+        return new
+
+    def posterior_state(self) -> PosteriorState:
+        """The fitted posterior as plain arrays, as the compiled infill reads it.
+
+        Returns
+        -------
+        PosteriorState
+        """
+        self._check_fitted()
+        d = self.X_train_.shape[1]
+        inv_ls = np.broadcast_to(1.0 / np.asarray(self.length_scale_, dtype=float), (d,))
+        n = self.y_train_.size
+        nig = self.mean == "nig"
+        return PosteriorState(
+            X_scaled=np.ascontiguousarray(self.X_train_ * inv_ls),
+            inv_length_scale=np.ascontiguousarray(inv_ls),
+            nu=float(self.nu),
+            L=np.ascontiguousarray(self.L_),
+            alpha=np.ascontiguousarray(self.alpha_),
+            mu=float(self.mu_),
+            K_inv_one=np.ascontiguousarray(self.K_inv_one_) if nig else np.zeros(n),
+            denom=float(self.denom_) if nig else 1.0,
+            sigma2=float(self.sigma2_),
+            nig=nig,
+            lower=self.lower_.copy(),
+            scale=self.scale_.copy(),
+            y_mean=self.y_mean_,
+            y_std=self.y_std_,
+        )
+
+    def predict_joint(
+        self, X: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint posterior of the latent cost at X: mean (m,) and covariance (m, m).
+
+        The covariance of (5.4): sigma2_hat [k(X, X) - k' K^-1 k + r r' / (1' K^-1 1 +
+        delta^-2)], r = 1 - k' K^-1 1, in the units of the training costs.
+        """
+        self._check_fitted()
+        X_arr = _as_2d(X, "X", d=self.X_train_.shape[1])
+        U = (X_arr - self.lower_) / self.scale_
+        Ks = self.kernel_(U, self.X_train_)
+        mean = self.mu_ + Ks @ self.alpha_
+        V = solve_triangular(self.L_, Ks.T, lower=True, check_finite=False)
+        cov = self.kernel_(U) - V.T @ V
+        if self.mean == "nig":
+            r = 1.0 - Ks @ self.K_inv_one_
+            cov += np.outer(r, r) / self.denom_
+        cov *= self.sigma2_ * self.y_std_**2
+        return self.y_mean_ + self.y_std_ * mean, 0.5 * (cov + cov.T)
 
     @property
     def log_marginal_likelihood_value_(self) -> float | None:

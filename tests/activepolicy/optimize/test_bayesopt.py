@@ -40,13 +40,14 @@ class _FixedSurface:
         return mean, np.full(len(U), self.std)
 
 
+@pytest.mark.parametrize("infill", ["sobol", "direct", "mix"])
 @pytest.mark.parametrize("acquisition", ["ei", "pi", "lcb"])
-def test_direct_and_polish_find_the_known_maximiser(acquisition):
+def test_infill_finds_the_known_maximiser(acquisition, infill):
     # Three wells of a posterior mean with constant std: every criterion is monotone in the
     # mean, so its maximiser is the deepest well's centre, which lies off DIRECT's grid.
     centres = np.array([[0.2, 0.8], [0.7137, 0.3071], [0.5, 0.5]])
     surface = _FixedSurface(centres, depths=np.array([1.0, 1.3, 0.9]))
-    opt = BayesianOptimizer(BOX, acquisition=acquisition, seed=0)
+    opt = BayesianOptimizer(BOX, acquisition=acquisition, seed=0, infill=infill)
     x = opt._maximise(surface, best=0.0)
     lo, hi = np.array(BOX).T
     np.testing.assert_allclose((x - lo) / (hi - lo), centres[1], atol=1e-5)

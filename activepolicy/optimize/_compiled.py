@@ -1,0 +1,504 @@
+"""Compiled kernels of the GP fit and of the infill: marginal likelihood, posterior, log-EI.
+
+The numpy / scikit-learn code of :mod:`activepolicy.optimize.gp` and
+:mod:`activepolicy.optimize.acquisition` is the reference; these functions compute the same
+formulas with scalar loops compiled by numba (``@njit(cache=True)``, as the simulator's kernels),
+and are tested equal to it to 1e-10. They exist for speed: a hyper-parameter fit evaluates the
+likelihood and its gradient some sixty times, and an infill evaluates the criterion thousands of
+times one point at a time, where array overhead costs more than the arithmetic.
+
+- :func:`lml_and_gradient`: the log marginal likelihood (5.5) of DESIGN section 5 and its gradient
+  with respect to the log length scales and the log nugget, for the Matérn kernels
+  (nu = 1/2, 3/2, 5/2, ARD or isotropic) with the normal-inverse-gamma or the zero mean;
+- :func:`posterior`: the posterior mean (5.3) and variance (5.4) at a batch of points;
+- :func:`criterion`: the infill criterion of DESIGN section 6 at a batch of points: -log EI,
+  -log PI or LCB, EI and PI averaged over several improvement thresholds (the noisy incumbent).
+
+Every function reads the GP's state as plain arrays (:meth:`GaussianProcess.posterior_state`).
+Without numba (:func:`available` False) the callers use the reference path; ``backend="numba"``
+then raises ImportError.
+
+Hand-written here, because numba offers no failure flag for them: the Cholesky factorisation
+(numba's ``np.linalg.cholesky`` raises, and an infeasible likelihood point must return a flag for
+the jitter retry) and the triangular inverse; and ``erfcx``, which numba's ``math`` lacks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:  # numba is a dependency, but the optimiser must run without it (the numpy path)
+    import numba
+
+    AVAILABLE = True
+except ImportError:  # pragma: no cover - exercised by monkeypatching AVAILABLE
+    numba = None
+    AVAILABLE = False
+
+__all__ = ["AVAILABLE", "BACKENDS", "available", "resolve_backend"]
+
+#: The values of the ``backend`` keyword of :class:`GaussianProcess`.
+BACKENDS = ("auto", "numpy", "numba")
+
+_ACQ_CODES = {"ei": 0, "pi": 1, "lcb": 2}
+_WORST = 1e300
+_SQRT2 = math.sqrt(2.0)
+_SQRT3, _SQRT5 = math.sqrt(3.0), math.sqrt(5.0)
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_INV_SQRT_PI = 1.0 / math.sqrt(math.pi)
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+_LOG_SQRT_PI_OVER_2 = 0.5 * math.log(math.pi / 2.0)
+_LOG_2 = math.log(2.0)
+_ASYMPTOTIC_U = -1.0 / math.sqrt(float(np.finfo(float).eps))
+_ERFCX_SERIES_FROM = 8.0  # exp(x^2) erfc(x) is accurate to 1e-14 below, the series above
+
+
+def available() -> bool:
+    """Whether numba could be imported."""
+    return AVAILABLE
+
+
+def resolve_backend(backend: str) -> str:
+    """``"numpy"`` or ``"numba"`` for a ``backend`` of :data:`BACKENDS` ("auto": numba if any).
+
+    Raises
+    ------
+    ValueError
+        For a value outside :data:`BACKENDS`.
+    ImportError
+        For ``"numba"`` when numba cannot be imported.
+    """
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        return "numba" if available() else "numpy"
+    if backend == "numba" and not available():
+        raise ImportError("backend='numba' needs numba, which cannot be imported: install "
+                          "numba or use backend='numpy'")  # fmt: skip
+    return backend
+
+
+def acquisition_code(name: str) -> int:
+    """The integer that :func:`criterion` takes for ``"ei"``, ``"pi"`` or ``"lcb"``."""
+    return _ACQ_CODES[name]
+
+
+def _jit(fun):  # noqa: ANN001, ANN202 - a decorator
+    return numba.njit(cache=True, fastmath=False)(fun) if AVAILABLE else fun
+
+
+# ---------------------------------------------------------------------------- special functions
+@_jit
+def _erfcx(x: float) -> float:
+    """exp(x^2) erfc(x) for x >= 0.5 (the only range the log-EI tail uses)."""
+    if x < _ERFCX_SERIES_FROM:
+        return math.exp(x * x) * math.erfc(x)
+    # Asymptotic series (Abramowitz & Stegun 7.1.23): 1/(x sqrt(pi)) sum (-1)^k (2k-1)!!/(2x^2)^k;
+    # at x >= 8 its 30th term is below 1e-22.
+    t = 1.0 / (2.0 * x * x)
+    term, total = 1.0, 1.0
+    for k in range(1, 31):
+        term *= -(2.0 * k - 1.0) * t
+        total += term
+    return total * _INV_SQRT_PI / x
+
+
+@_jit
+def _ndtr(u: float) -> float:
+    return 0.5 * math.erfc(-u * _INV_SQRT2)
+
+
+@_jit
+def _log1mexp(x: float) -> float:
+    if x > -_LOG_2:
+        return math.log(-math.expm1(x))
+    return math.log1p(-math.exp(x))
+
+
+@_jit
+def log_h(u: float) -> float:
+    """log(phi(u) + u Phi(u)): the branches of ``acquisition._log_h`` (Ament et al., eq. 9)."""
+    if u > -1.0:
+        return math.log(math.exp(-0.5 * u * u - _LOG_SQRT_2PI) + u * _ndtr(u))
+    log_phi = -0.5 * (u * u) - _LOG_SQRT_2PI
+    if u > _ASYMPTOTIC_U:
+        z = math.log(_erfcx(-u * _INV_SQRT2) * abs(u)) + _LOG_SQRT_PI_OVER_2
+        return log_phi + _log1mexp(z)
+    return log_phi - 2.0 * math.log(abs(u))
+
+
+@_jit
+def log_ndtr(u: float) -> float:
+    """log Phi(u), accurate in both tails."""
+    if u > 5.0:
+        return math.log1p(-0.5 * math.erfc(u * _INV_SQRT2))
+    if u > -1.0:
+        return math.log(_ndtr(u))
+    # Phi(u) = erfcx(x) exp(-x^2) / 2 with x = -u / sqrt(2).
+    x = -u * _INV_SQRT2
+    return math.log(0.5 * _erfcx(x)) - x * x
+
+
+# ---------------------------------------------------------------------------- linear algebra
+@_jit
+def _cholesky(K: np.ndarray, L: np.ndarray) -> bool:
+    """Lower Cholesky factor of K into L (Cholesky-Banachiewicz); False if K is not PD."""
+    n = K.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            s = K[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if not (s > 0.0):
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+        for j in range(i + 1, n):
+            L[i, j] = 0.0
+    return True
+
+
+@_jit
+def _forward(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Solve L out = b for lower-triangular L."""
+    n = L.shape[0]
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+
+
+@_jit
+def _backward(L: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Solve L' out = b for lower-triangular L."""
+    n = L.shape[0]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@_jit
+def _cho_solve(L: np.ndarray, b: np.ndarray) -> np.ndarray:
+    tmp = np.empty_like(b)
+    out = np.empty_like(b)
+    _forward(L, b, tmp)
+    _backward(L, tmp, out)
+    return out
+
+
+@_jit
+def _matern(r: float, nu: float) -> float:
+    # sklearn.gaussian_process.kernels.Matern.__call__, term by term.
+    if nu == 0.5:
+        return math.exp(-r)
+    if nu == 1.5:
+        s = r * _SQRT3
+        return (1.0 + s) * math.exp(-s)
+    s = r * _SQRT5
+    return (1.0 + s + s * s / 3.0) * math.exp(-s)
+
+
+@_jit
+def _matern_dr2(r: float, nu: float) -> float:
+    """dk / d(r^2) times -2: the factor f with dk/d log l_k = f * D_k, D_k = (Δ_k / l_k)^2."""
+    if nu == 0.5:
+        return math.exp(-r) / r if r > 0.0 else 0.0  # sklearn sets the 0/0 at r = 0 to 0
+    if nu == 1.5:
+        return 3.0 * math.exp(-r * _SQRT3)
+    s = r * _SQRT5
+    return 5.0 / 3.0 * (1.0 + s) * math.exp(-s)
+
+
+# ---------------------------------------------------------------------------- likelihood
+@_jit
+def lml_and_gradient(
+    U: np.ndarray,
+    length_scale: np.ndarray,
+    diagonal: float,
+    nugget: float,
+    fit_nugget: bool,
+    nu: float,
+    C: np.ndarray,
+    a: float,
+    b: float,
+    delta2: float,
+    nig: bool,
+    want_gradient: bool,
+) -> tuple[bool, float, np.ndarray]:
+    """Log marginal likelihood (5.5) and its gradient with respect to theta.
+
+    Parameters
+    ----------
+    U : ndarray of shape (n, d)
+        Training inputs in the unit box.
+    length_scale : ndarray of shape (d,) or (1,)
+        ARD length scales, or the one isotropic length scale.
+    diagonal : float
+        The term added to the diagonal of the correlation matrix (nugget plus any jitter).
+    nugget : float
+        The nugget whose log is differentiated (the gradient's last entry when ``fit_nugget``).
+    fit_nugget : bool
+        Whether theta holds the log nugget after the log length scales.
+    nu : float
+        Matérn smoothness, 0.5, 1.5 or 2.5.
+    C : ndarray of shape (n,)
+        Standardised costs.
+    a, b, delta2 : float
+        The prior of DESIGN section 5 (``delta2`` may be inf: the flat prior on the mean).
+    nig : bool
+        Normal-inverse-gamma mean (True) or zero mean.
+    want_gradient : bool
+        Compute the gradient (else it is returned empty).
+
+    Returns
+    -------
+    ok : bool
+        False when K is not positive definite (value and gradient are then meaningless).
+    value : float
+    gradient : ndarray of shape (n_theta,)
+    """
+    n, d = U.shape
+    n_ls = length_scale.shape[0]
+    ard = n_ls > 1 or d == 1
+    n_theta = n_ls + (1 if fit_nugget else 0)
+    Us = np.empty((n, d))
+    for i in range(n):
+        for k in range(d):
+            Us[i, k] = U[i, k] / (length_scale[k] if ard else length_scale[0])
+    K = np.empty((n, n))
+    for i in range(n):
+        K[i, i] = 1.0 + diagonal
+        for j in range(i):
+            s = 0.0
+            for k in range(d):
+                t = Us[i, k] - Us[j, k]
+                s += t * t
+            K[i, j] = K[j, i] = _matern(math.sqrt(s), nu)
+    L = np.empty((n, n))
+    grad = np.zeros(n_theta if want_gradient else 0)
+    if not _cholesky(K, L):
+        return False, 0.0, grad
+    log_det_K = 0.0
+    for i in range(n):
+        log_det_K += 2.0 * math.log(L[i, i])
+    K_inv_C = _cho_solve(L, C)
+    n_eff = float(n)
+    if nig:
+        u = _cho_solve(L, np.ones(n))
+        s_one = 0.0
+        uc = 0.0
+        for i in range(n):
+            s_one += u[i]
+            uc += u[i] * C[i]
+        denom = s_one + 1.0 / delta2
+        mu = uc / denom  # (5.1)
+        beta = K_inv_C - u * mu  # Sherman-Morrison: Sigma^-1 C
+        if math.isinf(delta2):
+            log_det = log_det_K + math.log(denom)
+            n_eff = n - 1.0
+        else:
+            log_det = log_det_K + math.log1p(delta2 * s_one)
+    else:
+        u = np.zeros(n)
+        denom = 1.0
+        beta = K_inv_C
+        log_det = log_det_K
+    q = 0.0
+    for i in range(n):
+        q += C[i] * beta[i]
+    q = max(q, 0.0)
+    value = (
+        math.lgamma((a + n_eff) / 2.0)
+        - math.lgamma(a / 2.0)
+        - 0.5 * n_eff * math.log(math.pi)
+        + 0.5 * a * math.log(b)
+        - 0.5 * log_det
+        - 0.5 * (a + n_eff) * math.log(b + q)
+    )  # (5.5)
+    if not want_gradient:
+        return True, value, grad
+    # Sigma^-1 = K^-1 - u u' / denom, K^-1 = L^-T L^-1 (L^-1 by forward substitution).
+    L_inv = np.zeros((n, n))
+    e = np.zeros(n)
+    col = np.empty(n)
+    for j in range(n):
+        e[j] = 1.0
+        _forward(L, e, col)
+        e[j] = 0.0
+        for i in range(n):
+            L_inv[i, j] = col[i]
+    S = L_inv.T @ L_inv
+    if nig:
+        for i in range(n):
+            for j in range(n):
+                S[i, j] -= u[i] * u[j] / denom
+    # d(5.5)/d theta_k = (w beta' dK_k beta - tr(Sigma^-1 dK_k)) / 2, w = (a + n) / (b + q);
+    # dK_k is symmetric with a zero diagonal for the length scales: sum over i > j, twice.
+    w = (a + n_eff) / (b + q)
+    for i in range(n):
+        for j in range(i):
+            s = 0.0
+            for k in range(d):
+                t = Us[i, k] - Us[j, k]
+                s += t * t
+            f = _matern_dr2(math.sqrt(s), nu) * 2.0 * (w * beta[i] * beta[j] - S[i, j])
+            if ard:
+                for k in range(d):
+                    t = Us[i, k] - Us[j, k]
+                    grad[k] += f * t * t
+            else:
+                grad[0] += f * s
+    if fit_nugget:
+        g = 0.0
+        for i in range(n):
+            g += w * beta[i] * beta[i] - S[i, i]
+        grad[n_ls] = g * nugget
+    for k in range(n_theta):
+        grad[k] *= 0.5
+    return True, value, grad
+
+
+# ---------------------------------------------------------------------------- posterior
+@_jit
+def _posterior_one(
+    x: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    k: np.ndarray,
+    v: np.ndarray,
+) -> tuple[float, float]:
+    """Standardised posterior mean (5.3) and variance (5.4) at one unit-box point x."""
+    n, d = X_scaled.shape
+    mean = mu
+    r = 1.0
+    for i in range(n):
+        s = 0.0
+        for j in range(d):
+            t = X_scaled[i, j] - x[j] * inv_length_scale[j]
+            s += t * t
+        k[i] = _matern(math.sqrt(s), nu)
+        mean += k[i] * alpha[i]
+        r -= k[i] * one[i]
+    _forward(L, k, v)
+    var = 1.0
+    for i in range(n):
+        var -= v[i] * v[i]
+    if nig:
+        var += r * r / denom
+    return mean, sigma2 * max(var, 0.0)
+
+
+@_jit
+def posterior(
+    X: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean (5.3) and variance (5.4), standardised, at unit-box points X (m, d).
+
+    ``X_scaled`` is the training inputs divided by the length scales (n, d),
+    ``inv_length_scale`` their inverse (d,), ``one`` = K^-1 1 (zeros for the zero mean).
+    """
+    m = X.shape[0]
+    n = X_scaled.shape[0]
+    mean = np.empty(m)
+    var = np.empty(m)
+    k = np.empty(n)
+    v = np.empty(n)
+    for p in range(m):
+        mean[p], var[p] = _posterior_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu,
+                                         one, denom, sigma2, nig, k, v)  # fmt: skip
+    return mean, var
+
+
+@_jit
+def _criterion_one(
+    mean: float, var: float, thresholds: np.ndarray, acquisition: int, kappa: float
+) -> float:
+    if not math.isfinite(mean):
+        return _WORST
+    std = math.sqrt(var)
+    if acquisition == 2:
+        return mean - kappa * std
+    S = thresholds.shape[0]
+    logs = np.empty(S)
+    top = -math.inf
+    for s in range(S):
+        if std > 0.0:
+            z = (thresholds[s] - mean) / std
+            la = log_h(z) + math.log(std) if acquisition == 0 else log_ndtr(z)
+        else:
+            gap = thresholds[s] - mean  # a point mass: EI = max(gap, 0), PI = 1 or 0
+            if gap <= 0.0:
+                la = -math.inf
+            else:
+                la = math.log(gap) if acquisition == 0 else 0.0
+        logs[s] = la
+        top = max(top, la)
+    if top == -math.inf:
+        return _WORST
+    if S == 1:
+        return min(-top, _WORST)
+    total = 0.0
+    for s in range(S):
+        total += math.exp(logs[s] - top)
+    # log of the mean over the thresholds, by log-sum-exp.
+    return min(-(top + math.log(total / S)), _WORST)
+
+
+@_jit
+def criterion(
+    X: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+) -> np.ndarray:
+    """Infill criterion to minimise at unit-box points X (m, d), standardised units.
+
+    -log of EI (``acquisition`` 0) or PI (1) averaged over the improvement ``thresholds``
+    (C_min - xi, standardised; one for the usual criterion, several for the noisy incumbent),
+    or LCB mean - kappa std (2). Capped at 1e300 where the criterion is -log 0.
+    """
+    m = X.shape[0]
+    n = X_scaled.shape[0]
+    out = np.empty(m)
+    k = np.empty(n)
+    v = np.empty(n)
+    for p in range(m):
+        mean, var = _posterior_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu, one,
+                                   denom, sigma2, nig, k, v)  # fmt: skip
+        out[p] = _criterion_one(mean, var, thresholds, acquisition, kappa)
+    return out
