@@ -1,35 +1,46 @@
-"""Quality and speed of ``activepolicy.optimize.bayesopt.minimize`` against random search and skopt.
+"""Speed and regret of the Bayesian optimiser against its previous code, skopt and random search.
 
-Run from the repository root::
+Run from the repository root (the ``bench`` extra installs scikit-optimize)::
 
-    python benchmarks/bench_bayesopt.py            # 10 seeds, as recorded in BENCHMARKS.md
-    python benchmarks/bench_bayesopt.py --seeds 3  # a quicker look
-    python benchmarks/bench_bayesopt.py --sections speed,warm
+    python benchmarks/bench_bayesopt.py --baseline /tmp/opt-old          # everything, 10 seeds
+    python benchmarks/bench_bayesopt.py --sections speed,planning --seeds 3
 
-Sections, all printed as Markdown tables:
+``--baseline DIR`` names a checkout of the code to compare with (e.g. ``git archive b24784b |
+tar -x -C /tmp/opt-old``): its rows run in a subprocess with ``PYTHONPATH=DIR``, in the same run,
+on the same seeds and points. Every table is Markdown; times are wall-clock on whatever machine
+runs it, so compare them as the ratios printed beside them (measured in the same run).
 
-- ``quality``: median (and quartiles of) regret, best value found minus the global minimum, over
-  the seeds, on Branin (2-D, 30 calls) and Hartmann-6 (6-D, 60 calls), for this optimiser (its
-  defaults, and with a full hyper-parameter fit at every iteration), ``RandomSearch`` with the same
-  budget, and scikit-optimize's ``gp_minimize`` with its defaults when it is installed (the
-  ``bench`` extra);
-- ``speed``: time of one iteration (GP fit + infill maximisation) with 100 points in 6-D, for both
-  optimisers on the same points, as a ratio; ours both as in the loop (a warm-started fit after a
-  previous iteration) and as a first, full fit;
-- ``warm``: during the loops of the quality section (first seeds), each warm-started fit against a
-  full multi-start fit on the same data: the ratio of fit times and the log marginal likelihood
-  (with the length-scale prior: the criterion maximised) lost, in nats;
-- ``transforms``: regret of each output transform on two heavy-tailed versions of Branin,
-  exp(Branin / 50) (regret of the best point) and Branin times lognormal noise exp(0.5 e),
-  e ~ N(0, 1) (true regret of the point of lowest posterior mean, ``x_mean``).
+Sections:
+
+- ``speed``: time of one ``ask`` (GP fit + infill) with n = 25 and 100 points in 6-D
+  (Hartmann-6 values at uniform points), in the loop (the previous ask was made, one more cost
+  told) and cold (all n told at once to a new optimiser), against scikit-optimize's ``Optimizer``
+  in the loop (``tell`` with its fit and acquisition search) and a cold ``gp_minimize`` of one
+  call after the n points given as ``x0, y0``;
+- ``quality``: regret (best value found minus the minimum), median and quartiles over the seeds,
+  on Branin (30 calls) and Hartmann-6 (60 calls): the defaults, each ``infill``, full fits at
+  every iteration, the baseline, ``gp_minimize`` and random search, with ms per call;
+- ``noisy``: Hartmann-3 plus N(0, 0.1^2) noise, 40 calls: the true regret of the reported answer
+  (``x_mean``, the evaluated point of lowest posterior mean; skopt's ``x``) and of the best point
+  evaluated, for each ``incumbent``, the baseline and skopt;
+- ``planning``: one trial (trial 0) of ``configs/exploration_olfc3.toml`` and
+  ``configs/fixed_horizon.toml``: wall time, the time inside the optimiser (``ask``, ``tell``,
+  ``result`` and the ``model`` the planner ranks by) and its share;
+- ``warm``: each warm-started fit of a loop against a full multi-start fit on the same data;
+- ``transforms``: the output transforms on two heavy-tailed versions of Branin.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -83,55 +94,162 @@ PROBLEMS = [
 ]
 
 
-def run_activepolicy(fun, bounds, n_calls, seed, **options) -> float:
-    return float(minimize(fun, bounds, n_calls=n_calls, seed=seed, **options).fun)
+HARTMANN3_MIN = -3.86278214782076
+_H3_ALPHA = np.array([1.0, 1.2, 3.0, 3.2])
+_H3_A = np.array([[3.0, 10, 30], [0.1, 10, 35], [3.0, 10, 30], [0.1, 10, 35]])
+_H3_P = 1e-4 * np.array([[3689, 1170, 2673], [4699, 4387, 7470], [1091, 8732, 5547],
+                         [381, 5743, 8828]])  # fmt: skip
+NOISE_STD = 0.1
+SKIP_SKOPT_NOISY = os.environ.get("BENCH_SKIP_SKOPT_NOISY") == "1"  # a quicker run
 
 
-def run_full_fits(fun, bounds, n_calls, seed) -> float:
-    return run_activepolicy(fun, bounds, n_calls, seed, full_fit_every=1)
+def hartmann3(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(-np.sum(_H3_ALPHA * np.exp(-np.sum(_H3_A * (x - _H3_P) ** 2, axis=1))))
 
 
-def run_random(fun, bounds, n_calls, seed) -> float:
-    search = RandomSearch(bounds, seed=seed)
-    for _ in range(n_calls):
-        x = search.ask()
-        search.tell(x, fun(x))
-    return float(search.result().fun)
+FUNCTIONS = {"branin": branin, "hartmann6": hartmann6, "hartmann3": hartmann3}
+# name, function name, bounds, minimum, calls
+PROBLEMS = [
+    ("Branin", "branin", BRANIN_BOUNDS, BRANIN_MIN, 30),
+    ("Hartmann-6", "hartmann6", [(0.0, 1.0)] * 6, HARTMANN6_MIN, 60),
+]
+NOISY = ("Hartmann-3 + N(0, 0.1^2)", "hartmann3", [(0.0, 1.0)] * 3, HARTMANN3_MIN, 40)
 
 
-def run_skopt(fun, bounds, n_calls, seed) -> float:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # skopt's own convergence chatter
-        return float(gp_minimize(fun, bounds, n_calls=n_calls, random_state=seed).fun)
+def _noisy(fun: Callable, seed: int) -> Callable:
+    noise = np.random.default_rng(1000 + seed)
+    return lambda x: fun(x) + NOISE_STD * float(noise.standard_normal())
+
+
+# ---------------------------------------------------------------------------- one run
+def run_method(method: str, problem: str, seed: int, noisy: bool = False,
+               options: dict | None = None) -> dict:
+    """One run: regret of the reported answer and of the best point evaluated, ms per call."""
+    fun = FUNCTIONS[problem]
+    bounds = {"branin": BRANIN_BOUNDS}.get(problem, [(0.0, 1.0)] * (6 if problem == "hartmann6"
+                                                                  else 3))  # fmt: skip
+    f_min = {"branin": BRANIN_MIN, "hartmann6": HARTMANN6_MIN, "hartmann3": HARTMANN3_MIN}[problem]
+    n_calls = {"branin": 30, "hartmann6": 60, "hartmann3": 40}[problem]
+    objective = _noisy(fun, seed) if noisy else fun
+    start = time.perf_counter()
+    if method == "activepolicy":
+        res = minimize(objective, bounds, n_calls=n_calls, seed=seed, **(options or {}))
+        answer = res.x_mean if noisy else res.x
+        X = res.x_iters
+    elif method == "skopt":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = gp_minimize(lambda x: objective(np.asarray(x)), bounds, n_calls=n_calls,
+                              random_state=seed)  # fmt: skip
+        answer, X = np.asarray(res.x), np.asarray(res.x_iters)
+    else:
+        search = RandomSearch(bounds, seed=seed)
+        for _ in range(n_calls):
+            x = search.ask()
+            search.tell(x, objective(x))
+        res = search.result()
+        answer, X = res.x, res.x_iters
+    ms = 1e3 * (time.perf_counter() - start) / n_calls
+    return {"answer": fun(answer) - f_min, "best": min(fun(x) for x in X) - f_min, "ms": ms}
+
+
+def _baseline(directory: str | None, task: dict) -> dict | list | None:
+    """Run ``task`` (see :func:`worker`) on the code in ``directory``, in a subprocess."""
+    if directory is None:
+        return None
+    env = {**os.environ, "PYTHONPATH": str(Path(directory).resolve())}
+    out = subprocess.run([sys.executable, __file__, "--worker", json.dumps(task)], env=env,
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def worker(task: dict) -> dict | list:
+    """A task run on whichever code is on the path (this checkout or the baseline's)."""
+    import activepolicy
+
+    assert task.get("expect") is None or task["expect"] in activepolicy.__file__
+    kind = task["kind"]
+    if kind == "runs":
+        return [run_method("activepolicy", task["problem"], s, task["noisy"], task["options"])
+                for s in range(task["seeds"])]  # fmt: skip
+    if kind == "ask":
+        return ask_times(task["n"], task["repeats"])
+    if kind == "planning":
+        return planning_share(task["config"])
+    raise ValueError(f"unknown task {kind!r}")
+
+
+def _summary(rows: list[dict], key: str) -> tuple[float, float, float]:
+    q1, med, q3 = np.percentile([r[key] for r in rows], [25, 50, 75])
+    return med, q1, q3
 
 
 def _row(*cells) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
-def quality(seeds: int) -> list[str]:
-    methods: list[tuple[str, Callable]] = [
-        ("activepolicy", run_activepolicy),
-        ("activepolicy, full fit every iteration", run_full_fits),
-    ]
-    if skopt is not None:
-        methods.append((f"skopt {skopt.__version__} gp_minimize", run_skopt))
-    methods.append(("random search (RandomSearch)", run_random))
-    print(_row("problem", "method", "median regret", "quartiles", "ms per call (whole run)"))
-    print(_row(*["---"] * 5))
-    rows = []
-    for name, fun, bounds, f_min, n_calls in PROBLEMS:
-        for label, method in methods:
-            start = time.perf_counter()
-            regret = np.array([method(fun, bounds, n_calls, s) - f_min for s in range(seeds)])
-            seconds = (time.perf_counter() - start) / (seeds * n_calls)
-            q1, med, q3 = np.percentile(regret, [25, 50, 75])
-            rows.append(_row(f"{name} ({n_calls} calls)", label, f"{med:.3g}",
-                             f"{q1:.3g} – {q3:.3g}", f"{seconds * 1e3:.0f}"))  # fmt: skip
-            print(rows[-1], flush=True)
-    return rows
+def _print(line: str) -> str:
+    print(line, flush=True)
+    return line
 
 
+# ---------------------------------------------------------------------------- quality
+def quality(seeds: int, baseline: str | None) -> None:
+    _print(_row("problem", "method", "median regret", "quartiles", "ms per call (whole run)"))
+    _print(_row(*["---"] * 5))
+    variants = [("activepolicy (defaults: infill direct)", {}),
+                ("activepolicy, infill sobol", {"infill": "sobol"}),
+                ("activepolicy, infill mix", {"infill": "mix"}),
+                ("activepolicy, full fit every iteration", {"full_fit_every": 1})]  # fmt: skip
+    for name, problem, _, _, n_calls in PROBLEMS:
+        label = f"{name} ({n_calls} calls)"
+
+        def show(method: str, rows: list[dict], label: str = label) -> None:
+            med, q1, q3 = _summary(rows, "answer")
+            ms = np.median([r["ms"] for r in rows])
+            _print(_row(label, method, f"{med:.3g}", f"{q1:.3g} – {q3:.3g}", f"{ms:.1f}"))
+
+        for v, o in variants:
+            show(v, [run_method("activepolicy", problem, s, options=o) for s in range(seeds)])
+        old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
+                                   "noisy": False, "options": {}})  # fmt: skip
+        if old is not None:
+            show("baseline (previous code, defaults)", old)
+        if skopt is not None and (problem == "branin" or seeds <= 5):
+            show(f"skopt {skopt.__version__} gp_minimize",
+                 [run_method("skopt", problem, s) for s in range(seeds)])
+        show("random search", [run_method("random", problem, s) for s in range(seeds)])
+
+
+def noisy(seeds: int, baseline: str | None) -> None:
+    name, problem, _, _, n_calls = NOISY
+    label = f"{name} ({n_calls} calls)"
+    _print(_row("problem", "method", "answer: median regret", "quartiles",
+                "best evaluated: median regret", "ms per call"))  # fmt: skip
+    _print(_row(*["---"] * 6))
+
+    def show(method: str, rows: list[dict]) -> None:
+        med, q1, q3 = _summary(rows, "answer")
+        best = np.median([r["best"] for r in rows])
+        ms = np.median([r["ms"] for r in rows])
+        _print(_row(label, method, f"{med:.3g}", f"{q1:.3g} – {q3:.3g}", f"{best:.3g}",
+                    f"{ms:.1f}"))  # fmt: skip
+
+    for inc in ("auto", "observed", "posterior_mean", "noisy"):
+        show(f"activepolicy, incumbent {inc}",
+             [run_method("activepolicy", problem, s, True, {"incumbent": inc})
+              for s in range(seeds)])  # fmt: skip
+    old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
+                               "noisy": True, "options": {}})  # fmt: skip
+    if old is not None:
+        show("baseline (previous code, defaults: incumbent auto)", old)
+    if skopt is not None and not SKIP_SKOPT_NOISY:
+        show(f"skopt {skopt.__version__} gp_minimize (answer: its x)",
+             [run_method("skopt", problem, s, True) for s in range(seeds)])
+
+
+# ---------------------------------------------------------------------------- speed
 def _skopt_optimizer(bounds, seed):
     """The optimiser gp_minimize builds, with gp_minimize's default settings."""
     space = normalize_dimensions(bounds)
@@ -151,58 +269,145 @@ def _skopt_optimizer(bounds, seed):
     )
 
 
-def speed(repeats: int) -> list[str]:
-    """One iteration with 100 points in 6-D: ours (in the loop, and a first full fit), skopt."""
+def _points(n: int, r: int) -> tuple[np.ndarray, np.ndarray]:
+    X = np.random.default_rng(100 + r).uniform(size=(n, 6))
+    return X, np.array([hartmann6(x) for x in X])
+
+
+def ask_times(n: int, repeats: int) -> dict:
+    """Seconds per ask of this code's optimiser, in the loop and cold: lists over repeats."""
     bounds = [(0.0, 1.0)] * 6
-    warm, full, theirs = [], [], []
+    warm, cold = [], []
     for r in range(repeats):
-        X = np.random.default_rng(100 + r).uniform(size=(100, 6))
-        y = np.array([hartmann6(x) for x in X])
-        # In the loop: the previous iteration (99 points) was fitted and searched, then one more
-        # cost is told; the next ask warm-starts the fit from the previous optimum.
+        X, y = _points(n, r)
         opt = BayesianOptimizer(bounds, seed=r)
-        opt.tell(X[:-1], y[:-1])
+        opt.tell(X[: n - 2], y[: n - 2])
+        opt.ask()  # the loop's state: the previous iterations were fitted and searched
+        opt.tell(X[n - 2], y[n - 2])
         opt.ask()
-        opt.tell(X[-1], y[-1])
+        opt.tell(X[n - 1], y[n - 1])
         start = time.perf_counter()
         opt.ask()
         warm.append(time.perf_counter() - start)
         first = BayesianOptimizer(bounds, seed=r)
         first.tell(X, y)
         start = time.perf_counter()
-        first.ask()  # a full multi-start fit to the 100 points, then DIRECT + L-BFGS-B on EI
-        full.append(time.perf_counter() - start)
-        if skopt is not None:
-            sk = _skopt_optimizer(bounds, r)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                sk.tell(X[:-1].tolist(), y[:-1].tolist(), fit=False)
-                start = time.perf_counter()
-                sk.tell(X[-1].tolist(), float(y[-1]))  # fits the GP, maximises the acquisition
-                theirs.append(time.perf_counter() - start)
-    theirs_ms = 1e3 * np.median(theirs) if theirs else np.nan
-    print(_row("optimiser", "ms per iteration (median)", "ratio to skopt gp_minimize"))
-    print(_row(*["---"] * 3))
-    rows = []
-    for label, times in [("activepolicy, in the loop (warm-started fit)", warm),
-                         ("activepolicy, first iteration (full fit)", full),
-                         ("skopt gp_minimize", theirs)]:  # fmt: skip
-        if not times:
-            continue
-        ms = 1e3 * np.median(times)
-        rows.append(_row(label, f"{ms:.0f}", f"{ms / theirs_ms:.3f}"))
-        print(rows[-1], flush=True)
-    return rows
+        first.ask()
+        cold.append(time.perf_counter() - start)
+    return {"warm": warm, "cold": cold}
+
+
+def skopt_times(n: int, repeats: int) -> dict:
+    bounds = [(0.0, 1.0)] * 6
+    loop, cold = [], []
+    for r in range(repeats):
+        X, y = _points(n, r)
+        sk = _skopt_optimizer(bounds, r)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sk.tell(X[:-1].tolist(), y[:-1].tolist(), fit=False)
+            start = time.perf_counter()
+            sk.tell(X[-1].tolist(), float(y[-1]))  # fits the GP, searches the acquisition
+            sk.ask()
+            loop.append(time.perf_counter() - start)
+            start = time.perf_counter()
+            gp_minimize(hartmann6, bounds, n_calls=1, x0=X.tolist(), y0=y.tolist(),
+                        n_initial_points=0, random_state=r)  # fmt: skip
+            cold.append(time.perf_counter() - start)
+    return {"warm": loop, "cold": cold}
+
+
+def speed(repeats: int, baseline: str | None) -> None:
+    """One ask with n = 25 and 100 points in 6-D: ours, the baseline's, skopt's."""
+    _print(_row("n (6-D)", "optimiser", "in the loop: ms per ask (median)",
+                "ratio to skopt Optimizer", "cold: ms per ask", "ratio to gp_minimize"))
+    _print(_row(*["---"] * 6))
+    for n in (25, 100):
+        rows = [("activepolicy", ask_times(n, repeats))]
+        old = _baseline(baseline, {"kind": "ask", "n": n, "repeats": repeats})
+        if old is not None:
+            rows.append(("baseline (previous code)", old))
+        theirs = skopt_times(n, repeats) if skopt is not None else None
+        if theirs is not None:
+            rows.append((f"skopt {skopt.__version__} (Optimizer tell + ask; gp_minimize)",
+                         theirs))
+        ref_w = 1e3 * np.median(theirs["warm"]) if theirs else np.nan
+        ref_c = 1e3 * np.median(theirs["cold"]) if theirs else np.nan
+        for label, t in rows:
+            w, c = 1e3 * np.median(t["warm"]), 1e3 * np.median(t["cold"])
+            _print(_row(n, label, f"{w:.1f}", f"{w / ref_w:.4f}", f"{c:.1f}",
+                        f"{c / ref_c:.4f}"))  # fmt: skip
+
+
+# ---------------------------------------------------------------------------- planning
+def planning_share(config: str) -> dict:
+    """Wall time of trial 0 of ``config`` and the time spent inside the optimiser."""
+    from activepolicy.optimize import bayesopt
+    from activepolicy.runs import config as run_config
+    from activepolicy.runs import experiment
+
+    cls = bayesopt.BayesianOptimizer
+    spent = {"ask": 0.0, "other": 0.0, "asks": 0}
+    originals = {name: getattr(cls, name) for name in ("ask", "tell", "result")}
+    model_property = cls.model
+
+    def timed(name):
+        def wrapper(self, *args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return originals[name](self, *args, **kwargs)
+            finally:
+                spent["ask" if name == "ask" else "other"] += time.perf_counter() - start
+                spent["asks"] += name == "ask"
+        return wrapper
+
+    def model(self):
+        start = time.perf_counter()
+        try:
+            return model_property.fget(self)
+        finally:
+            spent["other"] += time.perf_counter() - start
+
+    for name in originals:
+        setattr(cls, name, timed(name))
+    cls.model = property(model)
+    try:
+        cfg = run_config.load(config)
+        start = time.perf_counter()
+        experiment.run_one_trial(cfg, 0, None)
+        wall = time.perf_counter() - start
+    finally:
+        for name, fun in originals.items():
+            setattr(cls, name, fun)
+        cls.model = model_property
+    return {"wall": wall, **spent}
+
+
+def planning(baseline: str | None) -> None:
+    _print(_row("config (trial 0)", "code", "wall s", "ask s", "asks", "tell/result/model s",
+                "optimiser share"))  # fmt: skip
+    _print(_row(*["---"] * 7))
+    for config in ("configs/exploration_olfc3.toml", "configs/fixed_horizon.toml"):
+        runs = [("activepolicy", planning_share(config))]
+        old = _baseline(baseline, {"kind": "planning", "config": config})
+        if old is not None:
+            runs.append(("baseline (previous code)", old))
+        for label, t in runs:
+            share = (t["ask"] + t["other"]) / t["wall"]
+            _print(_row(config, label, f"{t['wall']:.2f}", f"{t['ask']:.2f}", t["asks"],
+                        f"{t['other']:.2f}", f"{share:.0%}"))  # fmt: skip
 
 
 def warm_fits(seeds: int) -> list[str]:
     """Each warm-started fit of a loop against a full fit to the same data: time and nats."""
-    print(_row("problem", "warm fits", "time ratio warm / full", "nats lost: median",
-               "90th percentile", "max"))  # fmt: skip
-    print(_row(*["---"] * 6))
+    print(_row("problem", "warm fits", "kept by the refit rule", "time ratio warm / full",
+               "nats lost: median", "90th percentile", "max"))  # fmt: skip
+    print(_row(*["---"] * 7))
     rows = []
-    for name, fun, bounds, _, n_calls in PROBLEMS:
+    for name, problem, bounds, _, n_calls in PROBLEMS:
+        fun = FUNCTIONS[problem]
         t_warm = t_full = 0.0
+        kept = 0
         lost: list[float] = []
         for seed in range(seeds):
             opt = BayesianOptimizer(bounds, seed=seed)
@@ -214,6 +419,9 @@ def warm_fits(seeds: int) -> list[str]:
                 elapsed = time.perf_counter() - start
                 if fit.model is None or fit.full or opt.n_told == n_calls:
                     continue
+                previous = opt._fits.get(len(opt._ends) - 1)
+                kept += previous is not None and previous.model is not None and bool(
+                    np.array_equal(previous.model.theta_, fit.model.theta_))
                 params = {**opt._gp_params, "bounds": opt.bounds, "random_state": int(
                     seed_sequence(seed, STREAM_GP, fit.n).generate_state(1)[0])}  # fmt: skip
                 start = time.perf_counter()
@@ -224,7 +432,7 @@ def warm_fits(seeds: int) -> list[str]:
                 lost.append(full.log_marginal_likelihood(with_prior=True)
                             - fit.model.log_marginal_likelihood(with_prior=True))  # fmt: skip
         arr = np.array(lost)
-        rows.append(_row(f"{name} ({n_calls} calls, {seeds} seeds)", arr.size,
+        rows.append(_row(f"{name} ({n_calls} calls, {seeds} seeds)", arr.size, kept,
                          f"{t_warm / t_full:.2f}", f"{np.median(arr):.3g}",
                          f"{np.percentile(arr, 90):.3g}", f"{arr.max():.3g}"))  # fmt: skip
         print(rows[-1], flush=True)
@@ -263,38 +471,115 @@ def transforms(seeds: int) -> list[str]:
     return rows
 
 
-SECTIONS = ("quality", "speed", "warm", "transforms")
+# ---------------------------------------------------------------------------- plans
+#: The fixed-horizon plans of BENCHMARKS.md ("Plans under fresh noise", the defaults' row 3),
+#: previous code, seeds 0-9: chosen and straight under 500 fresh journeys. They are reproducible
+#: bit for bit (a seed's run of that row gives the same numbers); a baseline run recomputes them.
+PLANS_BEFORE = {
+    "chosen": [4.57, 2.94, 3.53, 1.87, 2.40, 2.44, 3.47, 4.26, 2.31, 2.86],
+    "straight": [14.40, 14.22, 14.50, 14.74, 14.74, 14.09, 15.38, 15.47, 13.12, 14.66],
+}
+
+
+def _first_plans(seeds: int, jobs: int) -> list[dict]:
+    """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml."""
+    import joblib
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import planning_quality as pq
+
+    from activepolicy.runs import config as run_config
+
+    cfg = run_config.load("configs/fixed_horizon.toml")
+    _, iterations, optimizer = pq.ROWS[pq.DEFAULTS]
+    configs = [pq.variant(cfg, s, iterations, optimizer) for s in range(seeds)]
+    return joblib.Parallel(n_jobs=jobs)(joblib.delayed(pq.first_plan)(c) for c in configs)
+
+
+def plans(seeds: int, jobs: int) -> None:
+    """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
+    from scipy import stats
+
+    after = _first_plans(seeds, jobs)
+    before = {k: np.array(v[:seeds]) for k, v in PLANS_BEFORE.items()}
+    chosen = np.array([r["chosen"] for r in after])
+    straight = np.array([r["straight"] for r in after])
+    _print(_row("seed", "chosen (before)", "chosen (now)", "straight (before)", "straight (now)"))
+    _print(_row(*["---"] * 5))
+    for s in range(seeds):
+        _print(_row(s, f"{before['chosen'][s]:.2f}", f"{chosen[s]:.2f}",
+                    f"{before['straight'][s]:.2f}", f"{straight[s]:.2f}"))  # fmt: skip
+
+    def geometric(log_ratios: np.ndarray) -> str:
+        half = stats.t.ppf(0.975, log_ratios.size - 1) * log_ratios.std(ddof=1) / np.sqrt(
+            log_ratios.size)
+        m = log_ratios.mean()
+        return f"{np.exp(m):.2f} [{np.exp(m - half):.2f}, {np.exp(m + half):.2f}]"
+
+    print()
+    _print(_row("ratio, geometric mean [95% t interval on the logs]", "value"))
+    _print(_row("---", "---"))
+    _print(_row("chosen / straight, before", geometric(np.log(before["chosen"] / before["straight"]))))
+    _print(_row("chosen / straight, now", geometric(np.log(chosen / straight))))
+    _print(_row("chosen now / chosen before (paired: the same journeys)",
+                geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
+    _print(_row("beats straight, now", f"{int(np.sum(chosen < straight))}/{seeds}"))
+
+
+SECTIONS = ("speed", "quality", "noisy", "planning", "plans", "warm", "transforms")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds per method and problem")
     parser.add_argument("--repeats", type=int, default=5, help="repeats of the timing")
-    parser.add_argument("--warm-seeds", type=int, default=4, help="seeds of the warm section")
+    parser.add_argument("--warm-seeds", type=int, default=3, help="seeds of the warm section")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help=f"comma-separated subset of {', '.join(SECTIONS)}")  # fmt: skip
+    parser.add_argument("--baseline", default=None,
+                        help="checkout of the code to compare with, run with PYTHONPATH=DIR")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes of 'plans'")
+    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker is not None:
+        print(json.dumps(worker(json.loads(args.worker))))
+        return
     chosen = [s.strip() for s in args.sections.split(",") if s.strip()]
     unknown = sorted(set(chosen) - set(SECTIONS))
     if unknown:
         parser.error(f"unknown section(s) {unknown}; choose from {SECTIONS}")
+    if args.baseline is not None and not (Path(args.baseline) / "activepolicy").is_dir():
+        parser.error(f"--baseline {args.baseline}: no activepolicy package in that directory")
     if skopt is None:
-        print("scikit-optimize is not installed: comparing with random search only")
+        print("scikit-optimize is not installed: its rows are left out")
+    print(f"bench_bayesopt: sections {', '.join(chosen)}; {args.seeds} seeds; baseline "
+          f"{args.baseline or '(none)'}; {os.cpu_count()} CPUs, load average "
+          f"{os.getloadavg()[0]:.1f} at the start")
+    started = time.perf_counter()
     if "speed" in chosen:
-        print("Time per iteration (fit + infill), 100 points in 6-D, median of repeats:")
-        speed(args.repeats)
-        print()
+        print(f"\nTime per ask (GP fit + infill), 6-D, median of {args.repeats} repeats:")
+        speed(args.repeats, args.baseline)
     if "quality" in chosen:
-        print(f"Regret, {args.seeds} seeds:")
-        quality(args.seeds)
-        print()
+        print(f"\nRegret, {args.seeds} seeds:")
+        quality(args.seeds, args.baseline)
+    if "noisy" in chosen:
+        print(f"\nNoisy Hartmann-3, true regret, {args.seeds} seeds:")
+        noisy(args.seeds, args.baseline)
+    if "planning" in chosen:
+        print("\nThe optimiser's share of planning time, one trial:")
+        planning(args.baseline)
+    if "plans" in chosen:
+        print(f"\nFirst fixed-horizon plan (defaults) under 500 fresh journeys, seeds "
+              f"0-{min(args.seeds, 10) - 1}:")
+        plans(min(args.seeds, 10), args.jobs)
     if "warm" in chosen:
-        print("Warm-started fits against full fits on the same data:")
+        print("\nWarm-started fits against full fits on the same data:")
         warm_fits(args.warm_seeds)
-        print()
     if "transforms" in chosen:
-        print(f"Output transforms on heavy-tailed costs, {args.seeds} seeds:")
+        print(f"\nOutput transforms on heavy-tailed costs, {args.seeds} seeds:")
         transforms(args.seeds)
+    print(f"\n(load average {os.getloadavg()[0]:.1f} at the end; "
+          f"{time.perf_counter() - started:.0f} s in all)")
 
 
 if __name__ == "__main__":

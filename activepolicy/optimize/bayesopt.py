@@ -85,7 +85,7 @@ __all__ = [
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
-INFILLS = ("sobol", "direct", "mix")
+INFILLS = ("direct", "sobol", "mix")
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter).
 REFIT_TOL = 0.5
 # Base samples and observed points of the noisy incumbent.
@@ -294,10 +294,11 @@ class BayesianOptimizer:
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
-    infill : {"sobol", "direct", "mix"}
-        How the criterion is maximised: multi-start L-BFGS-B from the best of a scrambled
-        Sobol candidate set; DIRECT (``scipy.optimize.direct``) then an L-BFGS-B polish; or
-        DIRECT with half the budget plus the Sobol starts. Budgets: :meth:`infill_budget`.
+    infill : {"direct", "sobol", "mix"}
+        How the criterion is maximised: DIRECT (``scipy.optimize.direct``) then an L-BFGS-B
+        polish (the default: the best regret per millisecond of the three in BENCHMARKS.md);
+        multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; or DIRECT with
+        half the budget plus the Sobol starts. Budgets: :meth:`infill_budget`.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
         the posterior is only extended by the new points (a rank-k Cholesky update) when the
@@ -324,7 +325,7 @@ class BayesianOptimizer:
         output_transform: str = "none",
         incumbent: str = "auto",
         full_fit_every: int = FULL_FIT_EVERY,
-        infill: str = "sobol",
+        infill: str = "direct",
         refit_tol: float = REFIT_TOL,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
@@ -921,9 +922,8 @@ def real_cost(value: Any, x: ArrayLike | None = None) -> float:
             raise ValueError(f"the cost{where} is an array of shape {arr.shape}, not one "
                              "real number")  # fmt: skip
         return float(arr.reshape(()))
-    raise TypeError(
-        f"the cost{where} is {value!r} (a {type(value).__name__}), not a real number"
-    )
+    kind = type(value).__name__ if arr is None else f"{type(value).__name__} of {arr.dtype}"
+    raise TypeError(f"the cost{where} is {value!r} (a {kind}), not a real number")
 
 
 def _serial(fun: Callable[[np.ndarray], float], points: Sequence[np.ndarray]) -> list[float]:

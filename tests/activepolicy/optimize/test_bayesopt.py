@@ -556,3 +556,110 @@ def test_ei_on_the_transformed_scale_ranks_as_ei_on_the_transformed_cost(name):
 def test_bounds_whose_width_overflows_are_refused():
     with pytest.raises(ValueError, match="finite width"):
         BayesianOptimizer([(-1e308, 1e308)])
+
+
+# ---------------------------------------------------------------- costs that misbehave
+def test_a_cost_that_writes_into_its_argument_cannot_change_the_record():
+    asked: list[np.ndarray] = []
+
+    def scribbler(x: np.ndarray) -> float:
+        asked.append(x.copy())
+        value = quadratic(x)
+        x[:] = 0.0  # the cost reuses its argument as a buffer
+        return value
+
+    run = minimize(scribbler, BOX, n_calls=8, n_init=4, seed=2)
+    np.testing.assert_array_equal(run.x_iters, np.array(asked))
+    assert any(np.array_equal(run.x, a) for a in asked)
+    assert run.fun == min(quadratic(a) for a in asked)
+
+
+@pytest.mark.parametrize(
+    ("value", "error", "match"),
+    [("1.0", TypeError, r"'1.0' \(a str\)"), (True, TypeError, r"True \(a bool\)"),
+     (np.True_, TypeError, "a bool"), (1 + 0j, TypeError, r"\(1\+0j\) \(a complex\)"),
+     (None, TypeError, r"None \(a NoneType\)"),
+     (np.array([1.0, 2.0]), ValueError, r"array of shape \(2,\)"),
+     (np.array(1 + 2j), TypeError, "complex"), (np.array("2"), TypeError, r"<U1|str_")],
+)  # fmt: skip
+def test_a_cost_that_is_not_a_real_number_is_refused_naming_it(value, error, match):
+    with pytest.raises(error, match=match):
+        minimize(lambda x: value, BOX, n_calls=3, n_init=2, seed=0)
+    opt = BayesianOptimizer(BOX, seed=0)
+    with pytest.raises(error, match=match if error is TypeError else "not one real"):
+        opt.tell(np.array([0.0, 1.0]), value) if error is TypeError else opt.tell(
+            np.array([[0.0, 1.0], [1.0, 1.0]]), [value, 1.0])
+    assert opt.n_told == 0
+
+
+def test_real_costs_of_every_kind_are_accepted_and_non_finite_ones_still_skipped():
+    values = iter([np.float32(3.0), 2, np.array([1.5]), np.array(4.0), np.nan, np.int64(5)])
+    with pytest.warns(NonFiniteCostWarning):
+        run = minimize(lambda x: next(values), BOX, n_calls=6, n_init=6, seed=0,
+                       skip_nonfinite=True)  # fmt: skip
+    np.testing.assert_array_equal(run.func_vals, [3.0, 2.0, 1.5, 4.0, 5.0])
+    assert run.x_skipped.shape == (1, 2)
+
+
+# ---------------------------------------------------------------- refit rule, noisy incumbent
+def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
+    opt = BayesianOptimizer(BOX, n_init=5, seed=3, refit_tol=2.0)
+    never = BayesianOptimizer(BOX, n_init=5, seed=3, refit_tol=0.0)
+    kept = refits = 0
+    for _ in range(14):
+        x = opt.ask()
+        opt.tell(x, branin(x))
+        never.tell(x, branin(x))
+        j = len(opt._ends)
+        fit = opt._fit_at(j)
+        previous = opt._fits.get(j - 1)
+        if fit.full or previous is None or previous.model is None:
+            continue
+        _, grad = fit.model.log_marginal_likelihood(previous.model.theta_, eval_gradient=True,
+                                                    with_prior=True)  # fmt: skip
+        box = fit.model._theta_bounds()
+        theta = previous.model.theta_
+        grad = np.where((theta <= box[:, 0]) & (grad < 0), 0.0, grad)
+        grad = np.where((theta >= box[:, 1]) & (grad > 0), 0.0, grad)
+        if np.array_equal(fit.model.theta_, theta):
+            kept += 1
+            assert np.max(np.abs(grad)) <= 2.0
+            # The kept model is the previous one extended: equal to a held refit.
+            params = {**fit.model.get_params(), "optimize": False, "nugget": fit.model.nugget_,
+                      "length_scale": fit.model.length_scale_}  # fmt: skip
+            held = GaussianProcess(**params).fit(fit.X, fit.z)
+            np.testing.assert_allclose(fit.model.alpha_, held.alpha_, rtol=1e-8, atol=1e-8)
+        else:
+            refits += 1
+            assert np.max(np.abs(grad)) > 2.0
+        assert not np.array_equal(never._fit_at(j).model.theta_, theta)
+    assert kept >= 1 and refits >= 1
+
+
+@pytest.mark.parametrize("incumbent", ["noisy", "auto"])
+def test_asks_with_the_refit_rule_and_the_noisy_incumbent_replay_bit_for_bit(incumbent):
+    rng = np.random.default_rng(0)
+    run = minimize(lambda x: quadratic(x) + rng.normal(), BOX, n_calls=14, n_init=5, seed=7,
+                   incumbent=incumbent)  # fmt: skip
+    opt = BayesianOptimizer(BOX, n_init=5, seed=7, incumbent=incumbent)
+    for x, y in zip(run.x_iters[:12], run.func_vals[:12], strict=True):
+        opt.tell(x, y)
+    assert np.array_equal(opt.ask(), run.x_iters[12])
+
+
+def test_noisy_incumbent_samples_the_expected_best_of_the_joint_posterior():
+    rng = np.random.default_rng(1)
+    opt = BayesianOptimizer(BOX, n_init=6, seed=5, incumbent="noisy")
+    X = np.array(BOX)[:, 0] + rng.uniform(size=(14, 2)) * np.ptp(np.array(BOX), axis=1)
+    opt.tell(X, [quadratic(x) + 3.0 * rng.normal() for x in X])
+    fit = opt._current()
+    samples = opt._incumbent(fit)
+    assert samples.shape == (64,)
+    np.testing.assert_array_equal(samples, opt._incumbent(fit))  # fixed base samples
+    # An independent Monte Carlo estimate of E[min_j f(x_j)] over all the evaluated points.
+    mean, cov = fit.model.predict_joint(fit.X)
+    draws = np.random.default_rng(9).multivariate_normal(mean, cov, size=20_000,
+                                                         method="eigh").min(axis=1)
+    se = draws.std() / np.sqrt(samples.size)
+    assert abs(samples.mean() - draws.mean()) < 4 * se
+    assert samples.mean() < np.min(mean)  # the best of noisy values is below the best mean
