@@ -519,7 +519,8 @@ def plans(seeds: int, jobs: int) -> None:
     print()
     _print(_row("ratio, geometric mean [95% t interval on the logs]", "value"))
     _print(_row("---", "---"))
-    _print(_row("chosen / straight, before", geometric(np.log(before["chosen"] / before["straight"]))))
+    _print(_row("chosen / straight, before",
+                geometric(np.log(before["chosen"] / before["straight"]))))
     _print(_row("chosen / straight, now", geometric(np.log(chosen / straight))))
     _print(_row("chosen now / chosen before (paired: the same journeys)",
                 geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
