@@ -201,7 +201,8 @@ def quality(seeds: int, baseline: str | None) -> None:
     variants = [("activepolicy (defaults: infill direct)", {}),
                 ("activepolicy, infill sobol", {"infill": "sobol"}),
                 ("activepolicy, infill mix", {"infill": "mix"}),
-                ("activepolicy, full fit every iteration", {"full_fit_every": 1})]  # fmt: skip
+                ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
+                ("activepolicy, incumbent auto", {"incumbent": "auto"})]  # fmt: skip
     for name, problem, _, _, n_calls in PROBLEMS:
         label = f"{name} ({n_calls} calls)"
 
