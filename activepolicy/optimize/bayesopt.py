@@ -269,7 +269,7 @@ class BayesianOptimizer:
         The constant lie of ``ask(n_points)``: the minimum, mean or maximum (transformed) cost.
     direct_maxfun : int or None
         Budget of acquisition evaluations of DIRECT (``infill="direct"``; half of it with
-        ``"mix"``); default 100 d + 2 n, n the number of points in the model.
+        ``"mix"``); default 200 d + 2 n, n the number of points in the model.
     polish : bool
         Polish DIRECT's best point with L-BFGS-B (``infill="direct"``; the other infills
         always run L-BFGS-B).
@@ -756,12 +756,13 @@ class BayesianOptimizer:
             of EI; the number of basins met grows slowly with n).
         direct_maxfun : int
             DIRECT's evaluations (``infill="direct"`` and ``"mix"``): ``direct_maxfun`` when
-            given, else 100 d + 2 n.
+            given, else 200 d + 2 n (the fixed 200 d of before, growing with the data: with
+            n points EI has up to about n basins to tell apart).
         """
         d = self.dim
         n_candidates = 2 ** math.ceil(math.log2(64 * d))
         n_starts = 2 + math.ceil(d / 3) + int(math.log2(1.0 + n / 25.0))
-        maxfun = self.direct_maxfun if self.direct_maxfun is not None else 100 * d + 2 * n
+        maxfun = self.direct_maxfun if self.direct_maxfun is not None else 200 * d + 2 * n
         return n_candidates, n_starts, maxfun
 
     def _maximise(
