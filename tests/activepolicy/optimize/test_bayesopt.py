@@ -311,13 +311,13 @@ def test_incumbent_is_the_lowest_posterior_mean_when_the_nugget_is_not_negligibl
         assert opt._incumbent(fit) == pytest.approx(expected, rel=1e-15)
     assert mean_min != pytest.approx(float(opt.y.min()), rel=1e-9)  # the two differ
     # With n <= d + 1 costs the nugget is not identified: "auto" keeps the observed minimum.
-    few = _told(n=3, gp=noisy)
+    few = _told(n=3, gp=noisy, incumbent="auto")
     assert few._incumbent(few._current()) == pytest.approx(float(few.y.min()), rel=1e-15)
     # A fitted nugget at its upper bound is a degenerate fit: "auto" keeps the observed minimum.
     # Long length scales cannot interpolate noise: the nugget goes to its bound.
     gp = GaussianProcess(length_scale_bounds=(1.0, 10.0), nugget_bounds=(1e-6, 1e-3),
                          length_scale=2.0, random_state=0)
-    at_bound = BayesianOptimizer(BOX, n_init=12, seed=2, gp=gp)
+    at_bound = BayesianOptimizer(BOX, n_init=12, seed=2, gp=gp, incumbent="auto")
     X = at_bound._design
     at_bound.tell(X, np.random.default_rng(5).normal(size=len(X)))  # pure noise
     assert at_bound.model.nugget_ == pytest.approx(1e-3)
