@@ -278,10 +278,9 @@ class BayesianOptimizer:
         costs at every fit (:mod:`activepolicy.optimize.transforms`). EI, PI and LCB are
         computed on the transformed scale; :attr:`y` and the result keep the raw costs.
     incumbent : {"observed", "posterior_mean", "auto", "noisy"}
-        The C_min that EI and PI improve on (default "observed": on a noisy Hartmann-3 it gave
-        the lowest true regret of the answer ``x_mean`` of the four, BENCHMARKS.md; the answer,
-        not the incumbent, is what must not chase a lucky draw): the lowest observed
-        (transformed) cost, or the
+        The C_min that EI and PI improve on (on a noisy Hartmann-3 "observed" gave the lowest
+        true regret of the answer ``x_mean``, on Branin "auto" did: BENCHMARKS.md): the lowest
+        observed (transformed) cost, or the
         lowest posterior mean at the evaluated points (robust to a lucky noisy draw); "auto"
         takes the posterior mean when the model's nugget exceeds ``NUGGET_NEGLIGIBLE`` (1e-4,
         relative to the variance of the standardised costs) and is identified: more than d + 1
@@ -326,7 +325,7 @@ class BayesianOptimizer:
         direct_maxfun: int | None = None,
         polish: bool = True,
         output_transform: str = "none",
-        incumbent: str = "observed",
+        incumbent: str = "auto",
         full_fit_every: int = FULL_FIT_EVERY,
         infill: str = "direct",
         refit_tol: float = REFIT_TOL,
