@@ -86,8 +86,10 @@ _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
 INFILLS = ("direct", "sobol", "mix")
-# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter).
-REFIT_TOL = 0.5
+# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
+# refit at every iteration, because keeping the hyper-parameters below 0.5 made Hartmann-6 and
+# the fixed-horizon plans worse (BENCHMARKS.md).
+REFIT_TOL = 0.0
 # Base samples and observed points of the noisy incumbent.
 NOISY_SAMPLES, NOISY_POINTS = 64, 16
 # A nugget (noise variance relative to the variance of the standardised costs) above this is a
@@ -308,7 +310,8 @@ class BayesianOptimizer:
         those hyper-parameters, on the new data and projected on their box, is at most
         ``refit_tol`` in every coordinate (nats per unit of log length scale or log nugget:
         a 10% change of one length scale would gain at most about 0.05 nat at 0.5); else
-        the warm-started fit runs. 0 always refits.
+        the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits: at 0.5
+        asks were about 5x faster but Hartmann-6 and the fixed-horizon plans worse.
     """
 
     def __init__(

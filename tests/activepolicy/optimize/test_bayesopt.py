@@ -640,8 +640,8 @@ def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
 def test_asks_with_the_refit_rule_and_the_noisy_incumbent_replay_bit_for_bit(incumbent):
     rng = np.random.default_rng(0)
     run = minimize(lambda x: quadratic(x) + rng.normal(), BOX, n_calls=14, n_init=5, seed=7,
-                   incumbent=incumbent)  # fmt: skip
-    opt = BayesianOptimizer(BOX, n_init=5, seed=7, incumbent=incumbent)
+                   incumbent=incumbent, refit_tol=0.5)  # fmt: skip
+    opt = BayesianOptimizer(BOX, n_init=5, seed=7, incumbent=incumbent, refit_tol=0.5)
     for x, y in zip(run.x_iters[:12], run.func_vals[:12], strict=True):
         opt.tell(x, y)
     assert np.array_equal(opt.ask(), run.x_iters[12])
