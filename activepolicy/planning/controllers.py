@@ -67,7 +67,8 @@ class ControllerSettings:
     real_run : int >= 0
         Which journey of the real robot through the trial's map this is: 0 (the default) has
         the trial's own streams; r > 0 an independent journey through the same map, every
-        stream of the trial derived from :func:`real_run_seed` (a benchmark's
+        stream of the trial derived from
+        :func:`~activepolicy.planning.controllers.real_run_seed` (a benchmark's
         ``[suite] real_runs``).
 
     Examples
