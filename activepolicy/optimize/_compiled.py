@@ -26,6 +26,8 @@ the jitter retry) and the triangular inverse; and ``erfcx``, which numba's ``mat
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +39,33 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching AVAILABLE
     numba = None
     AVAILABLE = False
 
-__all__ = ["AVAILABLE", "BACKENDS", "available", "resolve_backend"]
+
+def cache_dir() -> Path:
+    """The directory of these kernels' on-disk cache: the simulator's rule.
+
+    ``NUMBA_CACHE_DIR`` when it is set and not empty, else ``$XDG_CACHE_HOME/activepolicy/numba``
+    when ``XDG_CACHE_HOME`` is an absolute path, else ``~/.cache/activepolicy/numba``; never
+    beside the installed sources, where a ``__pycache__`` left by an uninstall would make
+    ``activepolicy`` import as an empty namespace package. The same rule as
+    :func:`sims.compiled.cache_dir`, written again because the optimiser may not import
+    ``sims`` (the layer contract); a test checks that the two agree.
+    """
+    chosen = os.environ.get("NUMBA_CACHE_DIR", "")
+    if chosen:
+        return Path(chosen).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if xdg and os.path.isabs(xdg) else Path.home() / ".cache"
+    return base / "activepolicy" / "numba"
+
+
+if AVAILABLE:
+    # Before any decoration below: numba fixes a function's cache directory when it is
+    # decorated, from numba.config.CACHE_DIR (read from NUMBA_CACHE_DIR when numba is imported,
+    # so both are set: worker processes and numba's configuration reloads then agree).
+    os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+__all__ = ["AVAILABLE", "BACKENDS", "available", "cache_dir", "resolve_backend"]
 
 #: The values of the ``backend`` keyword of :class:`GaussianProcess`.
 BACKENDS = ("auto", "numpy", "numba")

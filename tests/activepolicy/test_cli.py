@@ -82,7 +82,8 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
     """Evaluations a run of a resolved fixed-horizon OLC config logs, by role.
 
     OLC with an approaching horizon plans once and drives the whole plan (planning.run_trial),
-    so each trial has one plan of ``n_calls`` search evaluations; experiment._baselines then
+    so each trial has one plan of ``n_calls`` search evaluations, its final stage and the
+    held-out score of the chosen plan; experiment._baselines then
     scores the straight path once ("baseline") and, with validation samples, re-scores the
     chosen plan, the straight path and the best initial-design point ("validation").
     """
@@ -90,6 +91,7 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
     per_trial = {
         "search": cfg.optimizer.n_calls,
         "final": cfg.optimizer.final_candidates,
+        "held_out": 1 if cfg.optimizer.final_candidates > 0 else 0,
         "baseline": 1,
         "validation": 3 if cfg.cost.validation_samples > 0 else 0,
     }
@@ -143,7 +145,7 @@ def test_one_log_line_per_evaluation(finished_run):
     cfg = load(out / records.CONFIG_FILE)
     lines = (out / records.EVALUATIONS_FILE).read_bytes().splitlines(keepends=True)
     expected = expected_evaluations(cfg)
-    assert len(lines) == sum(expected.values()) == N_CALLS + 3 + 1 + 3
+    assert len(lines) == sum(expected.values()) == N_CALLS + 3 + 1 + 1 + 3
     assert all(line.endswith(b"\n") for line in lines)
     rows = [json.loads(line) for line in lines]
     roles = {role: sum(1 for r in rows if r["role"] == role) for role in expected}
@@ -202,7 +204,7 @@ def test_a_directory_of_another_config_is_refused_unless_forced(finished_run, tm
     assert forced.returncode == 0, forced.stderr
     assert load(out / records.CONFIG_FILE).seed == 4
     lines = (out / records.EVALUATIONS_FILE).read_bytes().splitlines()
-    assert len(lines) == N_CALLS + 3 + 4  # replaced, not appended to
+    assert len(lines) == N_CALLS + 3 + 1 + 4  # replaced, not appended to
 
 
 def test_resume_finishes_an_interrupted_run_with_the_same_summary(finished_run, tmp_path):

@@ -200,14 +200,14 @@ def test_stars_follow_the_t_critical_value_and_holm_across_a_scenario(monkeypatc
            "planners": [{"name": p} for p in "abcde"]}
     suite = benchmark.resolve_suite(raw)
 
-    def constructed(out, cells, weights):
-        planner = cells[0].planner
-        values = numbers[planner]
+    def constructed(run_dir, weights):  # the cell's folder is DIR/SCENARIO/PLANNER
+        values = numbers[run_dir.name]
         return {"final_squared_error": values, "mean_squared_error": values,
                 "final_filter_trace": values, "landmarks_seen": values,
-                "seconds_per_plan": {}, "validation": {"chosen": {}, "straight": {}}}
+                "seconds_per_plan": {}, "validation": {"chosen": {}, "straight": {}},
+                "collided": {k: False for k in values}, "reached_goal": {}}
 
-    monkeypatch.setattr(benchmark, "_journey_numbers", constructed)
+    monkeypatch.setattr(benchmark, "_cell_numbers", constructed)
     board = benchmark.leaderboard(suite, Path("unused"))
     rows = {r["against"]: r["final_squared_error"]
             for r in board["scenarios"][0]["first_against_each"]["rows"]}
