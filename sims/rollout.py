@@ -2,8 +2,9 @@
 
 The stages are separate functions so that other estimators can reuse them:
 
-1. :func:`sample_generators` and :func:`draw_initial_truth` -- per-sample random streams (common
-   random numbers) and the true world x_0 ~ N(m, P) of each sample;
+1. :mod:`sims.noise` -- per-sample random streams (common random numbers), drawn once into a
+   :class:`~sims.noise.SampleNoise`, and the true world x_0 ~ N(m, P) of each sample
+   (:func:`~sims.noise.draw_initial_truth`);
 2. :func:`~sims.robot.advance_waypoints` / :func:`~sims.robot.follower_controls` -- the follower,
    steering on the filter's estimate (``rollout``) or on the truth (``simulate_truth``);
 3. :func:`true_motion` -- the true robot driven by noisy controls, and :func:`stop_at_walls` --
@@ -11,7 +12,8 @@ The stages are separate functions so that other estimators can reuse them:
 4. :func:`observe_landmarks` -- noisy observations of the true landmarks in view and not behind
    a wall (:func:`visible`);
 5. :func:`sims.ekf.predict` / :func:`sims.ekf.update` -- the filter, with
-   :func:`sims.ekf.initialise_landmark` for the landmarks it does not hold until first seen.
+   :func:`sims.ekf.initialise_landmark` for the landmarks it does not hold until first seen,
+   on the compact working copy of :mod:`sims.working`.
 
 Delayed initialisation (``Scenario.unknown``): the filter holds an unknown landmark from its first
 sighting in each sample. At that step, after the prediction, the landmark enters the state from
@@ -30,7 +32,9 @@ pose and no filter, which is what the posterior Cramer-Rao bound needs.
 This batched numpy code is the reference implementation. Both functions also take
 ``backend="numba"`` (the default ``"auto"`` picks it when numba can be imported), which runs the
 same stages one sample at a time in compiled kernels (:mod:`sims.compiled`), and ``noise``, a
-:class:`SampleNoise` drawn once and reused, as a cost does for every path it scores.
+:class:`SampleNoise` drawn once and reused, as a cost does for every path it scores. The
+consistency figures of a rollout are :mod:`sims.consistency`'s (re-exported here, as are the
+names of :mod:`sims.noise` and :func:`~sims.working.coupled_landmarks` that lived here before).
 """
 
 from __future__ import annotations
@@ -41,18 +45,28 @@ from numbers import Integral
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from sims import ekf
 from sims.compiled import resolve_backend
+from sims.consistency import Consistency, consistency
 from sims.geometry import wrap_angle
 from sims.limits import MAX_JOURNEY_STEPS, journey_steps
+from sims.noise import (
+    NoiseStreams,
+    SampleNoise,
+    check_count,
+    check_seed,
+    draw_initial_truth,
+    sample_generators,
+)
 from sims.robot import advance_waypoints, follower_controls, motion, odometry_std
 from sims.sensor import in_view, measurement_std, observe, view_mask
 from sims.walls import Walls
+from sims.working import WorkingSet, coupled_landmarks
 from sims.world import Belief, RobotSettings, Scenario, SensorSettings
 
 __all__ = [
+    "Journeys",
     "Consistency",
     "consistency",
     "Rollout",
@@ -72,13 +86,47 @@ __all__ = [
     "stop_at_walls",
 ]
 
-#: Steps of noise drawn at a time from each sample's generator. A constant, so that the stream
-#: of sample i is the same whatever N and max_steps are.
-NOISE_CHUNK = 32
+@dataclass(frozen=True, eq=False)
+class Journeys:
+    """What every set of N simulated journeys records, with or without a filter.
+
+    :class:`Rollout` and :class:`Trajectories` add the filter's estimates or the detections.
+
+    Attributes
+    ----------
+    true_states : ndarray of shape (N, T+1, n)
+        True state of each sample at each time (frozen after its last active step).
+    controls : ndarray of shape (N, T, 2)
+        The follower's commands, as the odometry read them (0 when frozen).
+    steps : ndarray of int, shape (N,)
+        Each sample's last active time index T_i (<= T): states after it are copies.
+    arrived : ndarray of bool, shape (N,)
+        Whether the sample reached its last way-point (False when it ran out of max_steps or
+        hit a wall).
+    collided : ndarray of bool, shape (N,)
+        Whether the sample's true journey was stopped by a wall.
+    collision_steps : ndarray of int64, shape (N,)
+        The step t (0-based) whose move would have met a wall, -1 for none; then
+        ``steps == t + 1`` and the true pose at t+1 is the pose at t (see :func:`rollout`).
+    nominal_steps : ndarray of int64, shape (N,)
+        The steps each journey needs (its nominal duration in steps): ``steps`` for a journey
+        that hit no wall; for one that hit a wall, the steps of the same journey (the same
+        sample's noise, the same filter and step limit) in the same world without its walls,
+        which is the time it would have taken had the wall not stopped it. A cost charges time
+        on these, so that a crash never shortens a journey (see :func:`rollout`).
+    """
+
+    true_states: NDArray[np.float64]
+    controls: NDArray[np.float64]
+    steps: NDArray[np.int64]
+    arrived: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    collision_steps: NDArray[np.int64]
+    nominal_steps: NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)
-class Rollout:
+class Rollout(Journeys):
     """N simulated journeys with the filter's estimates.
 
     Attributes
@@ -122,17 +170,10 @@ class Rollout:
     (True, True)
     """
 
-    true_states: NDArray[np.float64]
     estimates: NDArray[np.float64]
     covariances: NDArray[np.float64] | None
     final_covariances: NDArray[np.float64]
-    controls: NDArray[np.float64]
     observations: NDArray[np.float64]
-    steps: NDArray[np.int64]
-    arrived: NDArray[np.bool_]
-    collided: NDArray[np.bool_]
-    collision_steps: NDArray[np.int64]
-    nominal_steps: NDArray[np.int64]
 
     @property
     def errors(self) -> NDArray[np.float64]:
@@ -143,7 +184,7 @@ class Rollout:
 
 
 @dataclass(frozen=True, eq=False)
-class Trajectories:
+class Trajectories(Journeys):
     """N simulated journeys of the true robot, steering on the true pose, without a filter.
 
     Attributes
@@ -170,14 +211,7 @@ class Trajectories:
     (3, (3,))
     """
 
-    true_states: NDArray[np.float64]
-    controls: NDArray[np.float64]
     detections: NDArray[np.bool_]
-    steps: NDArray[np.int64]
-    arrived: NDArray[np.bool_]
-    collided: NDArray[np.bool_]
-    collision_steps: NDArray[np.int64]
-    nominal_steps: NDArray[np.int64]
 
 
 def validate_waypoints(waypoints: ArrayLike) -> NDArray[np.float64]:
@@ -221,240 +255,6 @@ def default_max_steps(
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
     steps = journey_steps(length, waypoints.shape[0], robot.dt, robot.v_max, robot.omega_max)
     return min(math.ceil(steps), MAX_JOURNEY_STEPS) if math.isfinite(steps) else MAX_JOURNEY_STEPS
-
-
-def _check_seed(seed: object) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    return int(seed)
-
-
-def _check_count(name: str, value: object, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def sample_generators(seed: int, n_samples: int) -> list[np.random.Generator]:
-    """One generator per sample, sample i seeded by (seed, i).
-
-    Generator i is ``SeedSequence(seed).spawn(...)[i]``, built directly with
-    ``spawn_key=(i,)``, so it does not depend on ``n_samples`` (common random numbers).
-
-    Parameters
-    ----------
-    seed : int >= 0
-    n_samples : int >= 1
-
-    Returns
-    -------
-    list of numpy.random.Generator, length n_samples
-    """
-    seed = _check_seed(seed)
-    n_samples = _check_count("n_samples", n_samples)
-    return [
-        np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(i,))))
-        for i in range(n_samples)
-    ]
-
-
-def draw_initial_truth(
-    belief: Belief,
-    generators: list[np.random.Generator],
-    initial_truth: ArrayLike | None = None,
-    normals: NDArray[np.float64] | None = None,
-) -> NDArray[np.float64]:
-    """Stage 1: the true initial state of each sample, x_0^(i) ~ N(m, P).
-
-    The n standard normals are drawn from every generator even when ``initial_truth`` is given,
-    so that the later noise of sample i does not depend on it.
-
-    Parameters
-    ----------
-    belief : Belief
-        (m, P), dimension n.
-    generators : list of Generator, length N
-    initial_truth : array_like of shape (N, n), optional
-        Use these true states instead of drawing them.
-    normals : ndarray of shape (N, n), optional
-        The n standard normals of each sample, already drawn (:attr:`SampleNoise.initial`);
-        ``generators`` are then not read.
-
-    Returns
-    -------
-    ndarray of shape (N, n)
-        Headings wrapped to (-pi, pi].
-    """
-    n = belief.n
-    if normals is None:
-        normals = np.stack([g.standard_normal(n) for g in generators])
-    if initial_truth is None:
-        chol = np.linalg.cholesky(belief.cov)
-        x0 = belief.mean + normals @ chol.T
-    else:
-        x0 = np.array(initial_truth, dtype=float)
-        if x0.shape != (normals.shape[0], n) or not np.all(np.isfinite(x0)):
-            raise ValueError(
-                f"initial_truth must be a finite array of shape ({normals.shape[0]}, {n}), "
-                f"got shape {x0.shape}"
-            )
-    x0[:, 2] = wrap_angle(x0[:, 2])
-    return x0
-
-
-class NoiseStreams:
-    """Per-sample standard noise for each step, drawn in fixed chunks from each generator.
-
-    At step t sample i uses, in this order from its own generator, 2 odometry normals, L pairs of
-    sensor normals and L uniforms for detection; they are drawn whether or not they are used, so
-    two policies (or two settings) see the same noise at the same step.
-
-    Parameters
-    ----------
-    generators : list of Generator, length N
-    n_landmarks : int
-    """
-
-    def __init__(self, generators: list[np.random.Generator], n_landmarks: int) -> None:
-        self.generators = generators
-        self.n_landmarks = n_landmarks
-        N = len(generators)
-        self._normals = np.empty((N, NOISE_CHUNK, 2 + 2 * n_landmarks))
-        self._uniforms = np.empty((N, NOISE_CHUNK, n_landmarks))
-        self._chunk = -1
-
-    def step(self, t: int) -> tuple[NDArray, NDArray, NDArray]:
-        """Noise of step t (t = 0, 1, ... in order).
-
-        Returns
-        -------
-        odometry : ndarray of shape (N, 2)
-            Standard normals for [v, omega].
-        sensor : ndarray of shape (N, L, 2)
-            Standard normals for [range, bearing].
-        detection : ndarray of shape (N, L)
-            Uniforms on [0, 1).
-        """
-        chunk, k = divmod(t, NOISE_CHUNK)
-        if chunk != self._chunk:
-            if chunk != self._chunk + 1:
-                raise ValueError(f"t must be read in order, got t={t} after chunk {self._chunk}")
-            for i, g in enumerate(self.generators):
-                g.standard_normal(out=self._normals[i])
-                g.random(out=self._uniforms[i])
-            self._chunk = chunk
-        normals = self._normals[:, k]
-        L = self.n_landmarks
-        return normals[:, :2], normals[:, 2:].reshape(normals.shape[0], L, 2), self._uniforms[:, k]
-
-
-class SampleNoise:
-    """All the standard noise of N samples, drawn once and kept, to be reused by every journey.
-
-    The noise of a sample does not depend on the path, so a cost draws it once for all the
-    paths it scores. Sample i reads, from ``SeedSequence(seed, spawn_key=(i,))``, exactly what
-    :func:`draw_initial_truth` and :class:`NoiseStreams` read: n normals for its true world,
-    then per chunk of ``NOISE_CHUNK`` steps the (chunk, 2 + 2L) odometry and sensor normals and
-    the (chunk, L) detection uniforms. The steps are drawn on demand (:meth:`ensure`), in whole
-    chunks, so a bank grown for a long path holds the same numbers as a fresh one.
-
-    Parameters
-    ----------
-    seed : int >= 0
-    n_samples : int >= 1
-    n_landmarks : int >= 0
-
-    Attributes
-    ----------
-    initial : ndarray of shape (N, n)
-        The standard normals of each sample's true world.
-    normals : ndarray of shape (N, S, 2 + 2L)
-        Per step, 2 odometry normals then L pairs of sensor normals; S grows by chunks.
-    uniforms : ndarray of shape (N, S, L)
-        Per step, the detection uniforms.
-    """
-
-    def __init__(self, seed: int, n_samples: int, n_landmarks: int) -> None:
-        self.seed = _check_seed(seed)
-        self.n_samples = _check_count("n_samples", n_samples)
-        self.n_landmarks = _check_count("n_landmarks", n_landmarks, minimum=0)
-        self._generators = sample_generators(self.seed, self.n_samples)
-        L = self.n_landmarks
-        self.initial = np.stack([g.standard_normal(3 + 2 * L) for g in self._generators])
-        self.normals = np.empty((self.n_samples, 0, 2 + 2 * L))
-        self.uniforms = np.empty((self.n_samples, 0, L))
-        self._belief: Belief | None = None
-        self._truth: NDArray[np.float64] | None = None
-        self._coupled: NDArray[np.bool_] | None = None
-
-    def initial_truth(self, belief: Belief) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """The true worlds x_0 ~ N(m, P) of the samples, and :func:`coupled_landmarks` of P.
-
-        :func:`draw_initial_truth` from :attr:`initial`, kept for the last belief asked for: a
-        cost starts most journeys from the same (immutable) prior, and its Cholesky factor and
-        the (N, n) product need not be recomputed for each path.
-
-        Returns
-        -------
-        x0 : ndarray of shape (N, n)
-            A fresh copy, which the caller may change.
-        coupled : ndarray of bool, shape (L,)
-        """
-        if belief is not self._belief:
-            self._truth = draw_initial_truth(belief, [], normals=self.initial)
-            self._coupled = coupled_landmarks(belief.cov)
-            self._belief = belief
-        return self._truth.copy(), self._coupled.copy()
-
-    @property
-    def steps(self) -> int:
-        """Steps of noise drawn so far (a multiple of ``NOISE_CHUNK``)."""
-        return int(self.normals.shape[1])
-
-    def ensure(self, steps: int) -> None:
-        """Draw whole chunks until at least ``steps`` steps of noise are held."""
-        chunks = -(-int(steps) // NOISE_CHUNK) - self.steps // NOISE_CHUNK
-        if chunks <= 0:
-            return
-        if self._generators is None:
-            raise ValueError(f"this subset of the noise holds {self.steps} steps, not {steps}")
-        N, L, size = self.n_samples, self.n_landmarks, chunks * NOISE_CHUNK
-        normals = np.empty((N, self.steps + size, 2 + 2 * L))
-        uniforms = np.empty((N, self.steps + size, L))
-        normals[:, : self.steps] = self.normals
-        uniforms[:, : self.steps] = self.uniforms
-        for i, g in enumerate(self._generators):
-            for c in range(self.steps, self.steps + size, NOISE_CHUNK):
-                g.standard_normal(out=normals[i, c : c + NOISE_CHUNK])
-                g.random(out=uniforms[i, c : c + NOISE_CHUNK])
-        self.normals, self.uniforms = normals, uniforms
-
-    def subset(self, rows: ArrayLike, steps: int) -> SampleNoise:
-        """The noise of the samples ``rows`` alone, at least ``steps`` steps of it, as a bank.
-
-        The bank is grown to ``steps`` first and the subset holds copies of its rows and no
-        generators: it must not be asked for more steps than it holds (it raises).
-        """
-        self.ensure(steps)
-        rows = np.asarray(rows, dtype=np.int64)
-        sub = object.__new__(SampleNoise)
-        sub.seed, sub.n_samples, sub.n_landmarks = self.seed, int(rows.size), self.n_landmarks
-        sub._generators = None
-        sub.initial = self.initial[rows]
-        sub.normals, sub.uniforms = self.normals[rows], self.uniforms[rows]
-        sub._belief = sub._truth = sub._coupled = None
-        return sub
-
-    def matches(self, seed: int, n_samples: int, n_landmarks: int) -> bool:
-        """Whether this is the noise of (seed, n_samples) in a world of n_landmarks."""
-        return (self.seed, self.n_samples, self.n_landmarks) == (seed, n_samples, n_landmarks)
-
-    def step(self, t: int) -> tuple[NDArray, NDArray, NDArray]:
-        """Noise of step t, as :meth:`NoiseStreams.step` (views, drawn on demand)."""
-        self.ensure(t + 1)
-        normals = self.normals[:, t]
-        sensor = normals[:, 2:].reshape(normals.shape[0], self.n_landmarks, 2)
-        return normals[:, :2], sensor, self.uniforms[:, t]
 
 
 def true_motion(
@@ -579,102 +379,6 @@ def observe_landmarks(
     return z, seen
 
 
-def coupled_landmarks(cov: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Landmarks whose prior is correlated with the robot or with another landmark."""
-    n = cov.shape[0]
-    L = (n - 3) // 2
-    nonzero = cov != 0.0
-    coupled = np.zeros(L, dtype=bool)
-    for j in range(L):
-        block = slice(3 + 2 * j, 5 + 2 * j)
-        row = nonzero[block].copy()
-        row[:, block] = False
-        coupled[j] = bool(row.any())
-    return coupled
-
-
-class _WorkingSet:
-    """The filter's compact working copy: running samples x (robot + active landmarks).
-
-    ``mean`` (N_w, n_w) and ``cov`` (N_w, n_w, n_w) hold the rows and coordinates of the full
-    (N, n) and (N, n, n) arrays at ``samples`` and ``index`` (robot first, then the active
-    landmarks in the order they became active). The full arrays are brought up to date by
-    :meth:`write_means` / :meth:`write_covariances` and whenever a sample leaves the set.
-    A landmark that becomes active is uncorrelated with everything so far (that is why it was
-    left out), so its rows enter with its own block and zero cross-covariances.
-    """
-
-    def __init__(
-        self, mean: NDArray[np.float64], cov: NDArray[np.float64], active: NDArray[np.bool_]
-    ) -> None:
-        self.full_mean, self.full_cov = mean, cov
-        self.samples = np.arange(mean.shape[0])
-        self.landmarks = np.flatnonzero(active)
-        self.active = active.copy()
-        self.index = self._state_index(self.landmarks)
-        self.mean = mean[np.ix_(self.samples, self.index)]
-        self.cov = cov[np.ix_(self.samples, self.index, self.index)]
-
-    @staticmethod
-    def _state_index(landmarks: NDArray[np.int64]) -> NDArray[np.int64]:
-        return np.concatenate([np.arange(3), (3 + 2 * landmarks[:, None] + np.arange(2)).ravel()])
-
-    def restrict(self, running: NDArray[np.bool_]) -> None:
-        """Drop the samples that stopped running, writing their final state back first."""
-        keep = running[self.samples]
-        if keep.all():
-            return
-        gone = self.samples[~keep]
-        self.full_mean[np.ix_(gone, self.index)] = self.mean[~keep]
-        self.full_cov[np.ix_(gone, self.index, self.index)] = self.cov[~keep]
-        self.samples = self.samples[keep]
-        self.mean = self.mean[keep]
-        self.cov = self.cov[keep]
-
-    def activate(self, observed: NDArray[np.bool_]) -> None:
-        """Add the landmarks observed for the first time to the working state."""
-        new = np.flatnonzero(observed & ~self.active)
-        if new.size == 0:
-            return
-        self.active[new] = True
-        coords = (3 + 2 * new[:, None] + np.arange(2)).ravel()
-        n_old, n_new = self.index.size, self.index.size + coords.size
-        cov = np.zeros((self.samples.size, n_new, n_new))
-        cov[:, :n_old, :n_old] = self.cov
-        cov[:, n_old:, n_old:] = self.full_cov[np.ix_(self.samples, coords, coords)]
-        self.mean = np.concatenate([self.mean, self.full_mean[np.ix_(self.samples, coords)]], 1)
-        self.cov = cov
-        self.landmarks = np.concatenate([self.landmarks, new])
-        self.index = np.concatenate([self.index, coords])
-
-    def initialise(
-        self, first: NDArray[np.bool_], z: NDArray[np.float64], sensor: SensorSettings,
-        noise_scale: float, record: NDArray[np.float64] | None = None,
-    ) -> None:
-        """Initialise the landmarks seen for the first time by :func:`sims.ekf.initialise_landmark`.
-
-        ``first`` (N_w, L) marks, for each working sample, the unknown landmarks it sees now for
-        the first time; they must be active already. ``z`` (N_w, L, 2) are the measurements.
-        Within a sample they are entered in landmark order, one after the other (the same as
-        jointly: the robot's rows do not change). With ``record`` (N, L, 2), each landmark's
-        initial estimate is written there (its first estimate, for the Jacobians).
-        """
-        for j in np.flatnonzero(first.any(axis=0)):
-            rows = np.flatnonzero(first[:, j])
-            position = 3 + 2 * int(np.flatnonzero(self.landmarks == j)[0])
-            mean, cov = self.mean[rows], self.cov[rows]
-            ekf.initialise_landmark(mean, cov, position, z[rows, j], sensor, noise_scale)
-            self.mean[rows], self.cov[rows] = mean, cov
-            if record is not None:
-                record[self.samples[rows], j] = mean[:, position:position + 2]
-
-    def write_means(self) -> None:
-        self.full_mean[np.ix_(self.samples, self.index)] = self.mean
-
-    def write_covariances(self) -> None:
-        self.full_cov[np.ix_(self.samples, self.index, self.index)] = self.cov
-
-
 def _simulate(
     scenario: Scenario,
     waypoints: ArrayLike,
@@ -694,8 +398,8 @@ def _simulate(
     if steer_on not in ("estimate", "truth"):
         raise ValueError(f"steer_on must be 'estimate' or 'truth', got {steer_on!r}")
     wp = validate_waypoints(waypoints)
-    seed = _check_seed(seed)
-    n_samples = _check_count("n_samples", n_samples)
+    seed = check_seed(seed)
+    n_samples = check_count("n_samples", n_samples)
     if noise is not None and not (
         isinstance(noise, SampleNoise)
         and noise.matches(seed, n_samples, scenario.n_landmarks)
@@ -715,23 +419,17 @@ def _simulate(
     if max_steps is None or (isinstance(max_steps, Integral) and not isinstance(max_steps, bool)
                              and max_steps == 0):  # 0 is automatic, as in a config
         max_steps = default_max_steps(belief.mean[:2], wp, robot)
-    max_steps = _check_count("max_steps", max_steps)
+    max_steps = check_count("max_steps", max_steps)
     run_filter = steer_on == "estimate"
     N, K = n_samples, wp.shape[0]
 
-    if noise is None and backend == "numba":
+    if noise is None:  # the one way the journeys' numbers are drawn, whatever the backend
         noise = SampleNoise(seed, N, L)
     coupled = None
-    if noise is None:
-        generators = sample_generators(seed, N)
-        truth = draw_initial_truth(belief, generators, initial_truth)
-        streams: NoiseStreams | SampleNoise = NoiseStreams(generators, L)
+    if initial_truth is None:
+        truth, coupled = noise.initial_truth(belief)
     else:
-        if initial_truth is None:
-            truth, coupled = noise.initial_truth(belief)
-        else:
-            truth = draw_initial_truth(belief, [], initial_truth, normals=noise.initial)
-        streams = noise
+        truth = draw_initial_truth(belief, [], initial_truth, normals=noise.initial)
     if coupled is None:
         coupled = coupled_landmarks(belief.cov)
     segments = scenario.walls.segments
@@ -758,7 +456,7 @@ def _simulate(
     # observes them, so the filter works only on the robot and the "active" landmarks, and only
     # on the running samples: a compact working copy (m_w, P_w) that is rebuilt only when a
     # landmark is first observed or a sample arrives, never gathered and scattered every step.
-    work = _WorkingSet(mean, cov, coupled) if run_filter else None
+    work = WorkingSet(mean, cov, coupled) if run_filter else None
     # (N, L): the unknown landmarks each sample's filter has not seen yet; None when there are
     # none, which leaves the filter exactly as it is without delayed initialisation.
     fresh = np.tile(pending, (N, 1)) if run_filter and pending.any() else None
@@ -789,7 +487,7 @@ def _simulate(
         if not running.any():
             break
         steps[running] = t + 1
-        odometry_normals, sensor_normals, detection_uniforms = streams.step(t)
+        odometry_normals, sensor_normals, detection_uniforms = noise.step(t)
         controls = follower_controls(steer_pose(), wp[np.minimum(index, K - 1)], robot)
         controls[~running] = 0.0
         moved = true_motion(
@@ -881,7 +579,7 @@ def _nominal_steps(
     initial_truth: ArrayLike | None,
     steer_on: str,
     backend: str,
-    noise: SampleNoise | None,
+    noise: SampleNoise,
 ) -> NDArray[np.int64]:
     """The steps each journey needs: its own, or for a collided one, the same journey unwalled.
 
@@ -895,7 +593,7 @@ def _nominal_steps(
     if not collided.any():
         return steps
     rows = np.flatnonzero(collided)
-    bank = noise if noise is not None else SampleNoise(seed, steps.size, scenario.n_landmarks)
+    bank = noise
     truth = None if initial_truth is None else np.asarray(initial_truth, dtype=float)[rows]
     free = _simulate(
         replace(scenario, walls=Walls([])), wp, rows.size, seed, belief, max_steps, False,
@@ -1032,86 +730,3 @@ def simulate_truth(
         steer_on="truth", backend=backend, noise=noise,
     )
     return Trajectories(**out)  # type: ignore[arg-type]
-
-
-@dataclass(frozen=True)
-class Consistency:
-    """How well the filter's covariance describes its actual errors, over a rollout.
-
-    Attributes
-    ----------
-    pose_nees : float
-        Normalised estimation error squared of the pose, e^T P_pose^-1 e averaged over samples
-        and their active times t = 0..T_i, divided by 3 (1 for a consistent filter).
-    inside_95 : float
-        Fraction of samples whose final position error lies inside its own 95% ellipse
-        (e^T P_pos^-1 e <= chi2_2(0.95)); 0.95 for a consistent filter.
-    amse_ratio : float
-        Final mean squared error over the robot position and the landmarks each sample observed,
-        divided by the filter's mean trace over the same coordinates (1 if consistent).
-
-    Examples
-    --------
-    >>> import sims
-    >>> world = sims.fixed_horizon_world(landmark_prior_std=0.3)
-    >>> check = sims.consistency(sims.rollout(world, [[20.0, 0.0]], 20, seed=0,
-    ...                                       keep_covariances=True))
-    >>> bool(0.5 < check.pose_nees < 2.0), bool(0.0 <= check.inside_95 <= 1.0)
-    (True, True)
-    """
-
-    pose_nees: float
-    inside_95: float
-    amse_ratio: float
-
-
-def consistency(result: Rollout) -> Consistency:
-    """The three consistency figures of a rollout made with ``keep_covariances=True``.
-
-    Parameters
-    ----------
-    result : Rollout
-
-    Returns
-    -------
-    Consistency
-
-    Raises
-    ------
-    ValueError
-        If the rollout did not keep its per-step covariances.
-
-    Examples
-    --------
-    >>> import sims
-    >>> journeys = sims.rollout(sims.fixed_horizon_world(landmark_prior_std=0.3), [[20.0, 0.0]],
-    ...                         20, seed=0, keep_covariances=True)
-    >>> bool(sims.consistency(journeys).amse_ratio > 0)
-    True
-    """
-    if result.covariances is None:
-        raise ValueError("result must come from rollout(..., keep_covariances=True)")
-    e = result.errors
-    N, T1 = e.shape[:2]
-    live = np.arange(T1)[None, :] <= result.steps[:, None]
-    pose_error = e[..., :3]
-    whitened = np.linalg.solve(result.covariances[..., :3, :3], pose_error[..., None])[..., 0]
-    nees = np.einsum("nti,nti->nt", pose_error, whitened)
-    rows = np.arange(N)
-    final = e[rows, result.steps]
-    position = final[:, :2]
-    d2 = np.einsum(
-        "ni,ni->n",
-        position,
-        np.linalg.solve(result.final_covariances[:, :2, :2], position[..., None])[..., 0],
-    )
-    seen = np.any(~np.isnan(result.observations[..., 0]), axis=1)  # (N, L)
-    mask = np.concatenate(
-        [np.ones((N, 2), bool), np.zeros((N, 1), bool), np.repeat(seen, 2, axis=1)], axis=1
-    )
-    variance = np.diagonal(result.final_covariances, axis1=1, axis2=2)
-    return Consistency(
-        pose_nees=float(np.mean(nees[live]) / 3.0),
-        inside_95=float(np.mean(d2 <= stats.chi2.ppf(0.95, df=2))),
-        amse_ratio=float(np.sum(final**2 * mask) / np.sum(variance * mask)),
-    )

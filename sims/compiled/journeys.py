@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from sims.compiled import _kernels
+from sims.compiled import _pcrb, _rollout
+from sims.compiled._params import robot_parameters, sensor_parameters
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 __all__ = ["robot_parameters", "sensor_parameters", "simulate", "jml_bound", "nl_bound",
@@ -19,18 +20,6 @@ def _plain(a, dtype=float) -> NDArray:
     """``a`` as a C-contiguous, writeable array: numba compiles one version per array type
     (layout and read-only flag included), so every call hands the kernels the same types."""
     return np.require(a, dtype=dtype, requirements=["C", "W"])
-
-
-def robot_parameters(robot: RobotSettings) -> NDArray[np.float64]:
-    """The robot settings as the kernels read them, shape (9,)."""
-    return np.array([robot.dt, robot.v_max, robot.omega_max, robot.reach_radius,
-                     robot.heading_gain, robot.a_v, robot.b_v, robot.a_omega, robot.b_omega])
-
-
-def sensor_parameters(sensor: SensorSettings) -> NDArray[np.float64]:
-    """The sensor settings as the kernels read them, shape (5,)."""
-    return np.array([sensor.max_range, sensor.half_fov, sensor.range_noise_fraction,
-                     sensor.bearing_std, sensor.p_detect])
 
 
 def simulate(
@@ -112,7 +101,7 @@ def simulate(
     collision_steps = np.empty(N, dtype=np.int64)
     no_cov = np.empty((1, 1, 1, 1))
     walls = _plain(walls)
-    _kernels.journeys(*args, False, walls, true_out, est, no_cov, final, controls, obs, det,
+    _rollout.journeys(*args, False, walls, true_out, est, no_cov, final, controls, obs, det,
                       steps, arrived, status, collided, collision_steps)
     T = int(steps.max(initial=0))
     covariances = None
@@ -120,7 +109,7 @@ def simulate(
         # The step count is known only now: a second, identical run keeps the (N, T+1, n, n)
         # covariances without reserving them for all max_steps.
         covariances = np.empty((N, T + 1, n, n))
-        _kernels.journeys(*args, True, walls, true_out, est, covariances, final, controls, obs,
+        _rollout.journeys(*args, True, walls, true_out, est, covariances, final, controls, obs,
                           det, steps, arrived, status, collided, collision_steps)
     if status.any():
         i = int(np.argmax(status > 0))
@@ -129,7 +118,7 @@ def simulate(
             "positive definite"
         )
     cov_arg = covariances if covariances is not None else no_cov
-    _kernels.freeze(steps, T, bool(run_filter), covariances is not None, true_out, est, cov_arg,
+    _rollout.freeze(steps, T, bool(run_filter), covariances is not None, true_out, est, cov_arg,
                     controls, obs, det)
     out: dict[str, NDArray | None] = {
         "true_states": true_out[:, : T + 1],
@@ -173,7 +162,7 @@ def jml_bound(
     traces = np.empty((N, T + 1))
     finals = np.empty((N, n, n))
     status = np.zeros(N, dtype=np.int64)
-    _kernels.jml(states, controls, detections, steps, _plain(P0), _plain(active, np.bool_),
+    _pcrb.jml(states, controls, detections, steps, _plain(P0), _plain(active, np.bool_),
                  robot_parameters(robot), sensor_parameters(sensor), _plain(w), traces, finals,
                  status)
     failed = int(np.argmax(status > 0)) + 1 if status.any() else 0
@@ -198,11 +187,11 @@ def nl_bound(
     F = np.zeros((T, 3, 3))
     Q = np.zeros((T, 3, 3))
     info = np.zeros((T, nw, nw))
-    _kernels.nl_model(states, controls, detections, steps, _plain(landmarks, np.int64),
+    _pcrb.nl_model(states, controls, detections, steps, _plain(landmarks, np.int64),
                       robot_parameters(robot), sensor_parameters(sensor), F, Q, info)
     traces = np.empty(T + 1)
     info = info / N if detection == 1.0 else info / N * detection
-    final = _kernels.nl_recursion(_plain(P0_work), F / N, Q / N, info, _plain(w_work), traces)
+    final = _pcrb.nl_recursion(_plain(P0_work), F / N, Q / N, info, _plain(w_work), traces)
     return traces, final
 
 
@@ -226,16 +215,16 @@ def miss_pattern_bound(
     F = np.zeros((T, 3, 3))
     Q = np.zeros((T, 3, 3))
     # NL's model with nothing observed gives the averaged motion alone.
-    _kernels.nl_model(states, controls, np.zeros_like(visible), steps, landmarks,
+    _pcrb.nl_model(states, controls, np.zeros_like(visible), steps, landmarks,
                       robot_parameters(robot), sensor_parameters(sensor), F, Q,
                       np.zeros((T, nw, nw)))
     blocks = np.zeros((T, landmarks.size, 5, 5))
-    _kernels.landmark_information(states, visible, steps, landmarks, sensor_parameters(sensor),
+    _pcrb.landmark_information(states, visible, steps, landmarks, sensor_parameters(sensor),
                                   blocks)
     traces = np.empty((M, T + 1))
     finals = np.empty((M, nw, nw))
     status = np.zeros(M, dtype=np.int64)
-    _kernels.miss_patterns(_plain(P0_work), F / N, Q / N, blocks / N, _plain(delta, np.bool_),
+    _pcrb.miss_patterns(_plain(P0_work), F / N, Q / N, blocks / N, _plain(delta, np.bool_),
                            _plain(w_work), traces, finals, status)
     failed = int(np.argmax(status > 0)) + 1 if status.any() else 0
     return traces, finals, failed

@@ -3,11 +3,15 @@
 - :class:`AMSECost`: the Monte Carlo AMSE of the EKF-SLAM filter (:mod:`sims.costs.amse`);
 - :class:`PCRBCost`: the NL and JML posterior Cramer-Rao bounds, and the per-journey EKF
   covariance at the truth that is no bound (:mod:`sims.costs.pcrb`);
-- :class:`Cost`, :class:`CostReport`, :func:`state_weights`: their base (:mod:`sims.costs.base`).
+- :class:`Cost`, :class:`CostReport`: their base (:mod:`sims.costs.base`);
+- :class:`CostSettings`, :func:`state_weights`: the settings they share
+  (:mod:`sims.costs.settings`).
 """
 
 from sims.costs.amse import AMSECost
-from sims.costs.base import Cost, CostReport, state_weights
+from sims.costs.base import Cost, CostReport
 from sims.costs.pcrb import PCRBCost, SingularMatrixError
+from sims.costs.settings import CostSettings, state_weights
 
-__all__ = ["AMSECost", "Cost", "CostReport", "PCRBCost", "SingularMatrixError", "state_weights"]
+__all__ = ["AMSECost", "Cost", "CostReport", "CostSettings", "PCRBCost", "SingularMatrixError",
+           "state_weights"]

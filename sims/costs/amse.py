@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sims.costs.base import Cost, CostReport
+from sims.costs.base import Cost, CostReport, discounted
+from sims.costs.settings import CostSettings
 from sims.rollout import Rollout, rollout
 from sims.world import Belief, Scenario
 
@@ -28,25 +30,27 @@ class AMSECost(Cost):
     Parameters
     ----------
     scenario : Scenario
-    n_samples : int >= 1, default 100
-    seed : int >= 0, default 0
-        Common random numbers: the same seed and way-points give the same cost.
-    discount : float in (0, 1] or None, default None
-    position_weight, heading_weight, landmark_weight : float >= 0
-        The diagonal of W (defaults 1, 0, 1).
-    max_steps : int, optional
-        Passed to :func:`sims.rollout.rollout`.
-    iterations : int, optional
+    settings : CostSettings, optional
+        The settings every Monte Carlo cost shares (:class:`sims.costs.CostSettings`: N, the
+        seed, the discount, W, the step limit, the backend and the terms); default all defaults.
+    iterations : int, optional, keyword only
         Overrides ``scenario.filter.iterations`` (1 EKF, k > 1 iterated EKF).
-    time_weight, collision_penalty, clearance, clearance_weight : float >= 0, default 0
-        The terms added to the estimation measure (:attr:`sims.costs.CostReport.terms`):
-        ``time_weight`` x mean nominal duration (s; a journey stopped by a wall is charged the
-        time the same journey takes without the walls), ``collision_penalty`` x the fraction
-        of journeys that hit a wall, ``clearance_weight`` x the mean time spent within
-        ``clearance`` (m) of a wall weighted by the depth
-        (:func:`sims.costs.base.journey_measures`).
-    backend : {"auto", "numpy", "numba"}, default "auto"
-        Passed to :func:`sims.rollout.rollout`: the compiled path when numba can be imported.
+    **keywords
+        Any field of :class:`~sims.costs.CostSettings` by name, replacing that of ``settings``:
+
+        - ``n_samples`` (int >= 1, default 100), ``seed`` (int >= 0, default 0: common random
+          numbers, the same seed and way-points give the same cost), ``discount`` (float in
+          (0, 1] or None), ``position_weight``, ``heading_weight``, ``landmark_weight`` (the
+          diagonal of W, defaults 1, 0, 1), ``max_steps`` (passed to
+          :func:`sims.rollout.rollout`), ``backend`` ({"auto", "numpy", "numba"}: the compiled
+          path when numba can be imported);
+        - ``time_weight``, ``collision_penalty``, ``clearance``, ``clearance_weight`` (>= 0,
+          default 0): the terms added to the estimation measure
+          (:attr:`sims.costs.CostReport.terms`): ``time_weight`` x mean nominal duration (s; a
+          journey stopped by a wall is charged the time the same journey takes without the
+          walls), ``collision_penalty`` x the fraction of journeys that hit a wall,
+          ``clearance_weight`` x the mean time spent within ``clearance`` (m) of a wall
+          weighted by the depth (:func:`sims.costs.base.journey_measures`).
 
     Examples
     --------
@@ -61,27 +65,17 @@ class AMSECost(Cost):
     def __init__(
         self,
         scenario: Scenario,
-        n_samples: int = 100,
-        seed: int = 0,
-        discount: float | None = None,
-        position_weight: float = 1.0,
-        heading_weight: float = 0.0,
-        landmark_weight: float = 1.0,
-        max_steps: int | None = None,
+        settings: CostSettings | None = None,
+        *,
         iterations: int | None = None,
-        backend: str = "auto",
-        time_weight: float = 0.0,
-        collision_penalty: float = 0.0,
-        clearance: float = 0.0,
-        clearance_weight: float = 0.0,
+        **keywords: Any,
     ) -> None:
+        settings = CostSettings.of(settings, **keywords)
         if iterations is not None:
             if not isinstance(scenario, Scenario):
                 raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
             scenario = replace(scenario, filter=replace(scenario.filter, iterations=iterations))
-        self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps, backend, time_weight, collision_penalty,
-                         clearance, clearance_weight)
+        self._set_common(scenario, settings)
 
     def rollout(self, waypoints: ArrayLike, belief: Belief | None = None) -> Rollout:
         """The simulation behind the cost (same seed, same samples, the cost's own noise)."""
@@ -112,17 +106,8 @@ class AMSECost(Cost):
         w = self.weights
         errors = result.errors
         squared = np.einsum("ntk,k,ntk->nt", errors, w, errors)  # e_t^T W e_t, (N, T+1)
-        N = squared.shape[0]
         last = result.steps
-        if self.discount is None:
-            per_sample = squared[np.arange(N), last]
-        else:
-            t = np.arange(squared.shape[1])
-            exponent = last[:, None] - t[None, :]
-            live = (t[None, :] >= 1) & (exponent >= 0)
-            factor = np.where(live, self.discount ** np.maximum(exponent, 0), 0.0)
-            per_sample = np.sum(factor * squared, axis=1)
-            per_sample = np.where(last == 0, squared[:, 0], per_sample)
+        per_sample = discounted(squared, last, self.discount)
         final_var = np.diagonal(result.final_covariances, axis1=1, axis2=2)
         observed = ~np.isnan(result.observations[..., 0])
         positions = result.true_states[:, :, :2]

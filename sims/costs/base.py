@@ -6,21 +6,19 @@ A cost maps way-points (K, 2) (and optionally a starting belief) to a :class:`Co
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from numbers import Integral, Real
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from sims.compiled import resolve_backend
-from sims.rollout import SampleNoise
+from sims.costs.settings import CostSettings, state_weights
+from sims.noise import SampleNoise
 from sims.world import Belief, Scenario
 
-__all__ = ["CostReport", "Cost", "state_weights", "wall_distances", "journey_measures",
-           "TERMS"]
+__all__ = ["CostReport", "Cost", "CostSettings", "state_weights", "discounted", "wall_distances",
+           "journey_measures", "TERMS"]
 
 #: The names of a cost's terms, in the order :attr:`CostReport.terms` lists them.
 TERMS = ("estimation", "time", "collision", "clearance")
@@ -180,47 +178,44 @@ def journey_measures(
     }
 
 
-def state_weights(
-    n_landmarks: int,
-    position_weight: float = 1.0,
-    heading_weight: float = 0.0,
-    landmark_weight: float = 1.0,
+def discounted(
+    per_step: NDArray[np.float64], last: NDArray[np.int64], discount: float | None
 ) -> NDArray[np.float64]:
-    """Diagonal of W: [position x2, heading, landmark x 2L].
+    """Per-sample cost from per-step values: what every cost makes of e_t^T W e_t or trace(W B_t).
 
     Parameters
     ----------
-    n_landmarks : int
-    position_weight, heading_weight, landmark_weight : float >= 0, not all zero
+    per_step : ndarray of shape (N, T+1)
+        The value of each sample at each time.
+    last : ndarray of int, shape (N,)
+        Each sample's last active step T_i.
+    discount : float in (0, 1] or None
+        None: the value at T_i; else sum_{t=1..T_i} discount^(T_i - t) value_t, and the value
+        at t = 0 for a sample with T_i = 0.
 
     Returns
     -------
-    ndarray of shape (3 + 2L,)
+    ndarray of shape (N,)
 
     Examples
     --------
-    The diagonal of W: robot position and landmarks 1, heading 0, by default:
-
-    >>> import sims
-    >>> sims.state_weights(2).tolist()
-    [1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0]
+    >>> import numpy as np
+    >>> from sims.costs.base import discounted
+    >>> values = np.array([[1.0, 2.0, 4.0], [3.0, 5.0, 5.0]])
+    >>> discounted(values, np.array([2, 0]), None).tolist()
+    [4.0, 3.0]
+    >>> discounted(values, np.array([2, 0]), 0.5).tolist()  # 0.5 * 2 + 4, and T_i = 0
+    [5.0, 3.0]
     """
-    weights = {
-        "position_weight": position_weight,
-        "heading_weight": heading_weight,
-        "landmark_weight": landmark_weight,
-    }
-    for name, w in weights.items():
-        if isinstance(w, bool) or not isinstance(w, Real) or not math.isfinite(w) or w < 0:
-            raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
-    if position_weight == heading_weight == 0 and (landmark_weight == 0 or n_landmarks == 0):
-        raise ValueError("the weights must not all be zero, got position, heading and landmark 0")
-    return np.concatenate(
-        [
-            [position_weight, position_weight, heading_weight],
-            np.full(2 * n_landmarks, float(landmark_weight)),
-        ]
-    )
+    N = per_step.shape[0]
+    if discount is None:
+        return per_step[np.arange(N), last]
+    t = np.arange(per_step.shape[1])
+    exponent = last[:, None] - t[None, :]
+    live = (t[None, :] >= 1) & (exponent >= 0)
+    factor = np.where(live, discount ** np.maximum(exponent, 0), 0.0)
+    per_sample = np.sum(factor * per_step, axis=1)
+    return np.where(last == 0, per_step[:, 0], per_sample)
 
 
 class Cost(ABC):
@@ -252,59 +247,17 @@ class Cost(ABC):
         """The cost alone, ``self(waypoints, belief).value``."""
         return self(waypoints, belief).value
 
-    def _set_common(
-        self,
-        scenario: Scenario,
-        n_samples: int,
-        seed: int,
-        discount: float | None,
-        position_weight: float,
-        heading_weight: float,
-        landmark_weight: float,
-        max_steps: int | None,
-        backend: str = "auto",
-        time_weight: float = 0.0,
-        collision_penalty: float = 0.0,
-        clearance: float = 0.0,
-        clearance_weight: float = 0.0,
-    ) -> None:
-        """Validate and keep the settings every Monte Carlo cost has (ValueError naming one)."""
-        for name, w in (("time_weight", time_weight), ("collision_penalty", collision_penalty),
-                        ("clearance", clearance), ("clearance_weight", clearance_weight)):
-            if isinstance(w, bool) or not isinstance(w, Real) or not math.isfinite(w) or w < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {w!r}")
-        self.time_weight = float(time_weight)
-        self.collision_penalty = float(collision_penalty)
-        self.clearance = float(clearance)
-        self.clearance_weight = float(clearance_weight)
+    def _set_common(self, scenario: Scenario, settings: CostSettings) -> None:
+        """Keep the settings every Monte Carlo cost has, checked (ValueError naming one)."""
         if not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        if isinstance(n_samples, bool) or not isinstance(n_samples, Integral) or n_samples < 1:
-            raise ValueError(f"n_samples must be an integer >= 1, got {n_samples!r}")
-        if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        if discount is not None and (
-            isinstance(discount, bool)
-            or not isinstance(discount, Real)
-            or not 0.0 < discount <= 1.0
-        ):
-            raise ValueError(f"discount must be None or lie in (0, 1], got {discount!r}")
-        if max_steps is not None and (
-            isinstance(max_steps, bool) or not isinstance(max_steps, Integral) or max_steps < 0
-        ):
-            raise ValueError(f"max_steps must be None or an integer >= 0 (0 and None: "
-                             f"automatic), got {max_steps!r}")
-        max_steps = None if max_steps == 0 else max_steps  # 0 is automatic, as in a config
+        self.settings = settings
         self.scenario = scenario
-        self.n_samples = int(n_samples)
-        self.seed = int(seed)
-        self.discount = None if discount is None else float(discount)
-        self.weights = state_weights(
-            scenario.n_landmarks, position_weight, heading_weight, landmark_weight
-        )
-        self.max_steps = max_steps
-        resolve_backend(backend)  # refuse a bad value now, not at the first evaluation
-        self.backend = backend
+        # The settings as plain attributes too, as every cost had them before the record.
+        for name in ("n_samples", "seed", "discount", "max_steps", "backend", "time_weight",
+                     "collision_penalty", "clearance", "clearance_weight"):
+            setattr(self, name, getattr(settings, name))
+        self.weights = settings.weights(scenario.n_landmarks)
         self._noise: SampleNoise | None = None
 
     def _with_terms(

@@ -1,20 +1,11 @@
 """Posterior Cramer-Rao bounds of EKF-SLAM along a path: the NL and JML costs of DESIGN section 4.
 
-The bound (Tichavsky, Muravchik & Nehorai 1998) for additive noise, in information form,
-
-    J_{t+1} = (F_t J_t^-1 F_t^T + Q_t)^-1 + E[H_{t+1}^T R^-1 H_{t+1}],   J_0 = P_0^-1,
-
-is run here on its inverse B_t = J_t^-1 (the bound itself): a covariance-form prediction
-B^- = F B F^T + Q that touches only the robot block and its cross terms (landmarks are static,
-so F is the identity and Q is zero outside the robot block: O(n) per step, as in the EKF), then
-the information is added, B+ = ((B^-)^-1 + I)^-1, through Cholesky factors (neither B nor J is
-ever inverted). For a linear-Gaussian model this is exactly the Kalman filter's covariance; for
-the nonlinear one it is the usual additive-noise form of the bound, the one that exists here
-because the odometry noise Q = G M G^T of the 3-D pose has rank 2 (Q^-1, which the general
-recursion needs, does not exist). The pieces are public so that the linear-Gaussian case can be
-checked against a Kalman filter: :func:`predict_covariance`, :func:`add_information` (a dense
-information matrix), :func:`add_measurements` (information given as U U^T, e.g. the whitened
-rows of H) and :func:`information_recursion` (a whole recursion).
+The bound (Tichavsky, Muravchik & Nehorai 1998) for additive noise is run on its inverse
+B_t = J_t^-1 by the covariance-form recursions of :mod:`sims.information` (re-exported here);
+for the nonlinear model it is the usual additive-noise form of the bound, the one that exists
+here because the odometry noise Q = G M G^T of the 3-D pose has rank 2 (Q^-1, which the general
+recursion needs, does not exist). The model it runs on (F, Q and the information along the
+journeys) is :mod:`sims.costs.bound_model`'s.
 
 The variants of :class:`PCRBCost`, and which of them is a bound:
 
@@ -65,23 +56,26 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 from numbers import Integral
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sims.compiled import resolve_backend
-from sims.costs.base import Cost, CostReport
-from sims.ekf import symmetrise
-from sims.robot import motion_jacobian_state, process_noise
-from sims.rollout import (
-    NOISE_CHUNK,
-    Trajectories,
-    coupled_landmarks,
-    simulate_truth,
-    validate_waypoints,
-    visible,
+from sims.costs.base import Cost, CostReport, discounted
+from sims.costs.bound_model import BoundTerms, in_sight, working_state
+from sims.costs.settings import CostSettings
+from sims.information import (
+    SingularMatrixError,
+    add_information,
+    add_measurements,
+    cholesky,
+    information_recursion,
+    predict_covariance,
 )
-from sims.sensor import in_view, measurement_std, observation_jacobians
+from sims.noise import PATTERN_STREAM, MissPatterns
+from sims.rollout import Trajectories, simulate_truth, validate_waypoints
+from sims.working import coupled_landmarks
 from sims.world import Belief, Scenario
 
 __all__ = [
@@ -96,323 +90,14 @@ __all__ = [
     "information_recursion",
 ]
 
+# The names that lived here before they found their own modules.
+_cholesky, _Terms, _working_state, _PATTERN_STREAM = (cholesky, BoundTerms, working_state,
+                                                      PATTERN_STREAM)
+
 VARIANTS = ("nl", "jml", "ekf_at_truth")
 
 #: Range of ``miss_patterns`` (M, the sampled detection patterns of the JML bound).
 MISS_PATTERNS_RANGE = (1, 4096)
-
-# The patterns' streams: SeedSequence(seed, spawn_key=(_PATTERN_STREAM, m)). The journeys' noise
-# uses spawn_key=(i,) (sims.rollout.sample_generators): a key of another length never meets it.
-_PATTERN_STREAM = 0x4A4D4C
-
-
-class SingularMatrixError(np.linalg.LinAlgError):
-    """A matrix of the bound's recursion that must be positive definite is not.
-
-    A subclass of ``numpy.linalg.LinAlgError`` (and so of ``ValueError``); the message names the
-    matrix, and the step and sample where known.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> import sims
-    >>> issubclass(sims.SingularMatrixError, np.linalg.LinAlgError)
-    True
-    """
-
-
-def _cholesky(a: NDArray[np.float64], what: str) -> NDArray[np.float64]:
-    """Lower Cholesky factor of a (batch of) matrices, or a SingularMatrixError naming ``what``."""
-    try:
-        return np.linalg.cholesky(a)
-    except np.linalg.LinAlgError as error:
-        where = ""
-        if a.ndim > 2:
-            flat = a.reshape(-1, *a.shape[-2:])
-            for i, m in enumerate(flat):
-                try:
-                    np.linalg.cholesky(m)
-                except np.linalg.LinAlgError:
-                    where = f" (batch entry {np.unravel_index(i, a.shape[:-2])})"
-                    break
-        smallest = float(np.min(np.linalg.eigvalsh(a)))
-        raise SingularMatrixError(
-            f"{what} is not positive definite{where}: smallest eigenvalue {smallest:.3g}"
-        ) from error
-
-
-def predict_covariance(
-    P: NDArray[np.float64],
-    F: NDArray[np.float64],
-    Q: NDArray[np.float64],
-    out: NDArray[np.float64] | None = None,
-) -> NDArray[np.float64]:
-    """Covariance-form prediction B^- = F B F^T + Q where F and Q act on the first k coordinates.
-
-    The remaining n - k coordinates are static (identity dynamics, no process noise), so only
-    the leading block and its cross terms change: P_kk <- F P_kk F^T + Q, P_k* <- F P_k*.
-    With k = 3 this is the EKF's O(n) robot-block prediction; with k = n it is the full one.
-
-    Parameters
-    ----------
-    P : ndarray of shape (..., n, n)
-    F : ndarray of shape (..., k, k), k <= n
-    Q : ndarray of shape (..., k, k)
-        Symmetric positive semi-definite.
-    out : ndarray of shape (..., n, n), optional
-        Where to write the result; may be ``P`` itself (in place). Default: a new array.
-
-    Returns
-    -------
-    ndarray of shape (..., n, n)
-    """
-    k = F.shape[-1]
-    if out is None:
-        out = np.array(P, dtype=float, copy=True)
-    elif out is not P:
-        out[...] = P
-    block = symmetrise(F @ P[..., :k, :k] @ np.swapaxes(F, -1, -2) + Q)
-    if P.shape[-1] > k:
-        cross = F @ P[..., :k, k:]
-        out[..., :k, k:] = cross
-        out[..., k:, :k] = np.swapaxes(cross, -1, -2)
-    out[..., :k, :k] = block
-    return out
-
-
-def add_information(P: NDArray[np.float64], info: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Add a dense information matrix to a covariance: (P^-1 + info)^-1.
-
-    With P = L L^T, (P^-1 + info)^-1 = L (I + L^T info L)^-1 L^T. The middle matrix has every
-    eigenvalue >= 1 however ill-conditioned P is; with its Cholesky factor C and
-    V = C^-1 L^T (a solve), the result is V^T V. Neither P^-1 nor the information matrix is ever
-    inverted, and the result is symmetric positive semi-definite by construction.
-
-    The factorisations are numpy's, which also run a batch of recursions in one call. scipy's
-    ``cho_factor``/``cho_solve`` compute the same, but were measured 2-3 times slower on batches
-    of small matrices, and their multithreaded triangular solves up to a hundred times slower
-    on a loaded two-core machine.
-
-    Parameters
-    ----------
-    P : ndarray of shape (..., n, n)
-        Symmetric positive definite (a predicted bound).
-    info : ndarray of shape (..., n, n)
-        Symmetric positive semi-definite.
-
-    Returns
-    -------
-    ndarray of shape (..., n, n)
-
-    Raises
-    ------
-    SingularMatrixError
-        If P is not positive definite, or I + L^T info L is not (info not semi-definite).
-    """
-    L = _cholesky(P, "the covariance F P F^T + Q to which information is added")
-    Lt = np.swapaxes(L, -1, -2)
-    middle = Lt @ info @ L
-    middle[..., np.arange(P.shape[-1]), np.arange(P.shape[-1])] += 1.0
-    C = _cholesky(
-        symmetrise(middle), "I + L^T info L (the information must be positive semi-definite)"
-    )
-    V = np.linalg.solve(C, Lt)  # C^-1 L^T
-    return symmetrise(np.swapaxes(V, -1, -2) @ V)
-
-
-def add_measurements(
-    P: NDArray[np.float64], U: NDArray[np.float64], out: NDArray[np.float64] | None = None
-) -> NDArray[np.float64]:
-    """Add information of low rank, U U^T, to a covariance: (P^-1 + U U^T)^-1.
-
-    For measurements z = H x + v, v ~ N(0, R), U = H^T R^-1/2 (the whitened rows of H). By the
-    matrix inversion lemma (P^-1 + U U^T)^-1 = P - (P U) S^-1 (P U)^T with S = I + U^T P U, an
-    m x m matrix whose eigenvalues are all >= 1; with S = C C^T and V = C^-1 (P U)^T the result is
-    P - V^T V, O(n^2 m) instead of the O(n^3) of :func:`add_information`. V^T V is a Gram matrix,
-    so the result stays symmetric to rounding without a symmetrising pass. This is the Kalman
-    covariance update with whitened noise, without a gain or an estimate: the Joseph form guards
-    against a sub-optimal gain, which cannot occur here, and would cost O(n^3). A zero column of
-    U adds exactly nothing (it is how samples with fewer observations are padded).
-
-    C^-1 is formed explicitly, by ``numpy.linalg.inv`` of the m x m triangular factor: its
-    condition number is at most sqrt(cond S) and S >= I, so nothing is lost, and numpy's batched
-    solve with n right-hand sides costs several times more per step than the inverse and one
-    batched product.
-
-    Parameters
-    ----------
-    P : ndarray of shape (..., n, n)
-        Symmetric positive semi-definite.
-    U : ndarray of shape (..., n, m)
-    out : ndarray of shape (..., n, n), optional
-        Where to write the result; may be ``P`` itself (in place). Default: a new array.
-
-    Returns
-    -------
-    ndarray of shape (..., n, n)
-
-    Raises
-    ------
-    SingularMatrixError
-        If S is not positive definite (which happens only when P is not semi-definite).
-    """
-    PU = P @ U
-    S = np.swapaxes(U, -1, -2) @ PU
-    m = S.shape[-1]
-    S[..., np.arange(m), np.arange(m)] += 1.0
-    C = _cholesky(symmetrise(S), "I + U^T P U (the covariance P must be positive semi-definite)")
-    Vt = PU @ np.swapaxes(np.linalg.inv(C), -1, -2)  # (P U) C^-T, (..., n, m)
-    # Both operands contiguous: numpy then hands the product straight to BLAS.
-    V = np.ascontiguousarray(np.swapaxes(Vt, -1, -2))
-    return np.subtract(P, Vt @ V, out=out)
-
-
-def information_recursion(
-    P0: ArrayLike,
-    F: ArrayLike,
-    Q: ArrayLike,
-    info: ArrayLike | None = None,
-    factors: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """The bound B_t = J_t^-1 of the recursion J_{t+1} = (F_t J_t^-1 F_t^T + Q_t)^-1 + I_{t+1}.
-
-    Each step predicts with :func:`predict_covariance` and adds the information of the next time
-    with :func:`add_information` (``info`` given) or :func:`add_measurements` (``factors`` given,
-    I_{t+1} = U_t U_t^T). Leading batch dimensions run independent recursions at once.
-
-    Parameters
-    ----------
-    P0 : array_like of shape (..., n, n)
-        B_0 = J_0^-1, the prior covariance; symmetric positive definite.
-    F : array_like of shape (..., T, k, k), k <= n
-        Transition Jacobians of the first k coordinates (the others are static).
-    Q : array_like of shape (..., T, k, k)
-        Process noise of the first k coordinates.
-    info : array_like of shape (..., T, n, n), optional
-        Information I_{t+1} added after step t (index t = 0..T-1).
-    factors : array_like of shape (..., T, n, m), optional
-        The same information as factors, I_{t+1} = U_t U_t^T. Exactly one of ``info`` and
-        ``factors`` must be given.
-
-    Returns
-    -------
-    ndarray of shape (..., T+1, n, n)
-        B_0, ..., B_T.
-
-    Raises
-    ------
-    ValueError
-        Naming the argument whose shape does not fit.
-    SingularMatrixError
-        Naming the matrix and the step where a factorisation failed.
-    """
-    P = np.array(P0, dtype=float)
-    F_ = np.asarray(F, dtype=float)
-    Q_ = np.asarray(Q, dtype=float)
-    if P.ndim < 2 or P.shape[-1] != P.shape[-2]:
-        raise ValueError(f"P0 must have shape (..., n, n), got shape {P.shape}")
-    n, batch = P.shape[-1], P.shape[:-2]
-    if F_.ndim != P.ndim + 1 or F_.shape[-1] != F_.shape[-2] or F_.shape[-1] > n:
-        raise ValueError(f"F must have shape (..., T, k, k) with k <= {n}, got shape {F_.shape}")
-    T = F_.shape[-3]
-    if F_.shape[:-3] != batch:
-        raise ValueError(f"F must have the batch shape {batch} of P0, got shape {F_.shape}")
-    if Q_.shape != F_.shape:
-        raise ValueError(f"Q must have the shape {F_.shape} of F, got shape {Q_.shape}")
-    if (info is None) == (factors is None):
-        raise ValueError("exactly one of info and factors must be given")
-    if info is not None:
-        terms = np.asarray(info, dtype=float)
-        if terms.shape != (*batch, T, n, n):
-            raise ValueError(f"info must have shape {(*batch, T, n, n)}, got shape {terms.shape}")
-    else:
-        terms = np.asarray(factors, dtype=float)
-        if terms.ndim != P.ndim + 1 or terms.shape[:-1] != (*batch, T, n):
-            raise ValueError(
-                f"factors must have shape {(*batch, T, n)} + (m,), got shape {terms.shape}"
-            )
-    _cholesky(P, "P0")
-    out = np.empty((*batch, T + 1, n, n))
-    out[..., 0, :, :] = P
-    for t in range(T):
-        predicted = predict_covariance(P, F_[..., t, :, :], Q_[..., t, :, :])
-        try:
-            if info is not None:
-                P = add_information(predicted, terms[..., t, :, :])
-            else:
-                P = add_measurements(predicted, terms[..., t, :, :])
-        except SingularMatrixError as error:
-            raise SingularMatrixError(f"at step t = {t}: {error}") from error
-        out[..., t + 1, :, :] = P
-    return out
-
-
-class MissPatterns:
-    """The detection patterns delta of the JML bound: M streams of uniforms, drawn once, grown.
-
-    Pattern m reads, from ``SeedSequence(seed, spawn_key=(_PATTERN_STREAM, m))``, per chunk of
-    ``NOISE_CHUNK`` steps a (chunk, L) block of uniforms u; landmark j is detected at step t
-    (when in view) if u[t, j] < p_detect. The uniforms of a step do not depend on the path, its
-    length or p_detect, so the same seed gives the same patterns to every path (common random
-    numbers: the cost stays deterministic in theta) and a bank grown for a long path holds the
-    same numbers as a fresh one.
-
-    Parameters
-    ----------
-    seed : int >= 0
-    n_patterns : int >= 1
-    n_landmarks : int >= 0
-    """
-
-    def __init__(self, seed: int, n_patterns: int, n_landmarks: int) -> None:
-        self.seed, self.n_patterns, self.n_landmarks = int(seed), int(n_patterns), int(n_landmarks)
-        self._generators = [
-            np.random.default_rng(np.random.SeedSequence(self.seed,
-                                                         spawn_key=(_PATTERN_STREAM, m)))
-            for m in range(self.n_patterns)
-        ]
-        self._uniforms = np.empty((self.n_patterns, 0, self.n_landmarks))
-
-    def uniforms(self, steps: int) -> NDArray[np.float64]:
-        """The uniforms of steps 0..steps-1, array of shape (M, steps, L) (a read-only view)."""
-        held = self._uniforms.shape[1]
-        if steps > held:
-            size = -(-int(steps) // NOISE_CHUNK) * NOISE_CHUNK
-            grown = np.empty((self.n_patterns, size, self.n_landmarks))
-            grown[:, :held] = self._uniforms
-            for m, g in enumerate(self._generators):
-                for c in range(held, size, NOISE_CHUNK):
-                    g.random(out=grown[m, c : c + NOISE_CHUNK])
-            grown.setflags(write=False)
-            self._uniforms = grown
-        return self._uniforms[:, :steps]
-
-    def detected(self, steps: int, p_detect: float) -> NDArray[np.bool_]:
-        """delta: whether a landmark in view would be detected, array of shape (M, steps, L)."""
-        return self.uniforms(steps) < p_detect
-
-
-def in_sight(scenario: Scenario, trajectories: Trajectories) -> NDArray[np.bool_]:
-    """Which landmarks each journey has in view after each step, detected or not, (N, T, L).
-
-    In the field of view of the true pose x_{t+1} (:func:`sims.sensor.in_view`), not behind a
-    wall (:func:`sims.rollout.visible`), and the sample still running at step t (t < T_i): the
-    rule by which :func:`sims.rollout.simulate_truth` decides its detections, without the
-    detection draw. At p_detect = 1 it is ``trajectories.detections``.
-    """
-    states, steps = trajectories.true_states, trajectories.steps
-    N, T = trajectories.controls.shape[:2]
-    L = scenario.n_landmarks
-    if T == 0 or L == 0:
-        return np.zeros((N, T, L), dtype=bool)
-    poses = states[:, 1:, :3].reshape(N * T, 3)
-    landmarks = np.repeat(states[:, 0, 3:].reshape(N, 1, L, 2), T, axis=1).reshape(N * T, L, 2)
-    mask = in_view(poses, landmarks, scenario.sensor)
-    if scenario.walls:
-        mask = visible(poses, landmarks, mask, scenario.walls)
-    mask = mask.reshape(N, T, L)
-    mask &= (np.arange(T)[None, :] < steps[:, None])[..., None]
-    return mask
 
 
 @dataclass(frozen=True, eq=False)
@@ -466,25 +151,6 @@ def _pattern_bound(
                      pattern_traces=per_pattern[inverse])
 
 
-def _discounted(
-    per_step: NDArray[np.float64], last: NDArray[np.int64], discount: float | None
-) -> NDArray[np.float64]:
-    """Per-sample cost from per-step values, exactly as :class:`sims.costs.AMSECost` weights them.
-
-    ``discount=None``: the value at T_i; else sum_{t=1..T_i} discount^(T_i - t) value_t, and the
-    value at t = 0 for a sample with T_i = 0.
-    """
-    N = per_step.shape[0]
-    if discount is None:
-        return per_step[np.arange(N), last]
-    t = np.arange(per_step.shape[1])
-    exponent = last[:, None] - t[None, :]
-    live = (t[None, :] >= 1) & (exponent >= 0)
-    factor = np.where(live, discount ** np.maximum(exponent, 0), 0.0)
-    per_sample = np.sum(factor * per_step, axis=1)
-    return np.where(last == 0, per_step[:, 0], per_sample)
-
-
 class PCRBCost(Cost):
     """Posterior Cramer-Rao bound of the estimation error along a path (DESIGN section 4).
 
@@ -526,30 +192,25 @@ class PCRBCost(Cost):
     ----------
     scenario : Scenario
     variant : {"nl", "jml", "ekf_at_truth"}, default "nl"
-    n_samples : int >= 1, default 100
-    seed : int >= 0, default 0
-        Common random numbers: the same seed and way-points give the same cost. The true worlds
-        and noise streams are those of an :class:`sims.costs.AMSECost` with the same seed (its
-        journeys differ, because it steers on the filter's estimate).
-    discount : float in (0, 1] or None, default None
-    position_weight, heading_weight, landmark_weight : float >= 0
-        The diagonal of W (defaults 1, 0, 1).
-    max_steps : int, optional
-        Passed to :func:`sims.rollout.simulate_truth`.
-    time_weight, collision_penalty, clearance, clearance_weight : float >= 0, default 0
-        The terms added to the estimation measure (:attr:`sims.costs.CostReport.terms`):
-        ``time_weight`` x mean duration (s), ``collision_penalty`` x the fraction of journeys
-        that hit a wall, ``clearance_weight`` x the mean time spent within ``clearance`` (m) of a
-        wall weighted by the depth (:func:`sims.costs.base.journey_measures`).
-    backend : {"auto", "numpy", "numba"}, default "auto"
-        ``"numpy"``: the batched recursions of this module (the reference); ``"numba"``: the
-        journeys and the recursions compiled (:mod:`sims.compiled`), one sample or pattern at
-        a time; ``"auto"``: numba when it can be imported.
+    settings : CostSettings, optional
+        The settings shared with :class:`sims.costs.AMSECost` (:class:`sims.costs.CostSettings`);
+        default all defaults. With the same ``n_samples`` and ``seed``, the true worlds and noise
+        streams are those of an AMSECost (its journeys differ, because it steers on the filter's
+        estimate). ``max_steps`` is passed to :func:`sims.rollout.simulate_truth`; the time term
+        charges the mean duration. ``backend``: ``"numpy"``, the batched recursions of this
+        module (the reference); ``"numba"``, the journeys and the recursions compiled
+        (:mod:`sims.compiled`), one sample or pattern at a time; ``"auto"``: numba when it can
+        be imported.
     miss_patterns : int in [1, 4096], default 16
         JML only: M, the detection patterns sampled for E_delta (a cost setting: the time of the
         bound grows about linearly in M, its Monte Carlo error as 1/sqrt(M); see
         :attr:`PCRBBound.pattern_traces`). Drawn from the seed (:class:`MissPatterns`), so the
         cost is deterministic in theta under common random numbers. Unused at p_detect = 1.
+        Keyword only.
+    **keywords
+        Any field of :class:`~sims.costs.CostSettings` by name (``n_samples``, ``seed``,
+        ``discount``, the weights, ``max_steps``, ``backend`` and the terms, as for
+        :class:`sims.costs.AMSECost`), replacing that of ``settings``.
 
     Examples
     --------
@@ -567,19 +228,10 @@ class PCRBCost(Cost):
         self,
         scenario: Scenario,
         variant: str = "nl",
-        n_samples: int = 100,
-        seed: int = 0,
-        discount: float | None = None,
-        position_weight: float = 1.0,
-        heading_weight: float = 0.0,
-        landmark_weight: float = 1.0,
-        max_steps: int | None = None,
-        backend: str = "auto",
-        time_weight: float = 0.0,
-        collision_penalty: float = 0.0,
-        clearance: float = 0.0,
-        clearance_weight: float = 0.0,
+        settings: CostSettings | None = None,
+        *,
         miss_patterns: int = 16,
+        **keywords: Any,
     ) -> None:
         if not isinstance(variant, str) or variant not in VARIANTS:
             raise ValueError(
@@ -591,9 +243,7 @@ class PCRBCost(Cost):
             raise ValueError(
                 f"miss_patterns must be an integer in [{low}, {high}], got {miss_patterns!r}"
             )
-        self._set_common(scenario, n_samples, seed, discount, position_weight, heading_weight,
-                         landmark_weight, max_steps, backend, time_weight, collision_penalty,
-                         clearance, clearance_weight)
+        self._set_common(scenario, CostSettings.of(settings, **keywords))
         if np.any(self.scenario.unknown):
             # The recursion starts every landmark from its prior block, which a filter with
             # delayed initialisation ignores: the result would not bound that filter.
@@ -724,15 +374,15 @@ class PCRBCost(Cost):
             return self._compiled_bound(trajectories, P0, variant, sight)
         if variant == "nl" and p_detect < 1.0:
             # E over the detections in closed form: p_detect x the information in view.
-            traces, final = _Terms(self.scenario, sight, P0).nl(self.weights, p_detect)
+            traces, final = BoundTerms(self.scenario, sight, P0).nl(self.weights, p_detect)
             return PCRBBound(traces=traces, final=final, trajectories=trajectories)
         if variant == "jml":
-            terms = _Terms(self.scenario, sight, P0)
+            terms = BoundTerms(self.scenario, sight, P0)
             distinct, inverse, counts = self._distinct_patterns(sight, terms.landmarks)
             per_pattern, works = terms.jml(self.weights, distinct)
             return _pattern_bound(trajectories, P0, terms.index, per_pattern, works, inverse,
                                   counts)
-        terms = _Terms(self.scenario, trajectories, P0)
+        terms = BoundTerms(self.scenario, trajectories, P0)
         if variant == "nl":
             traces, final = terms.nl(self.weights)
         else:
@@ -752,11 +402,11 @@ class PCRBCost(Cost):
         p_detect = scenario.sensor.p_detect
         if sight is None:
             sight = trajectories
-        landmarks, index = _working_state(P0, sight.detections)
+        landmarks, index = working_state(P0, sight.detections)
         if P0.flags.writeable:
             # A Belief's covariance (read-only) was checked when the Belief was made; numpy's
             # threaded Cholesky of a large one costs more than the whole bound on a busy machine.
-            _cholesky(P0[np.ix_(index, index)], "P0")
+            cholesky(P0[np.ix_(index, index)], "P0")
         N, T = trajectories.controls.shape[:2]
         outside = np.ones(n, dtype=bool)
         outside[index] = False
@@ -826,7 +476,7 @@ class PCRBCost(Cost):
         """The cost figures of a computed bound."""
         traj = result.trajectories
         last = traj.steps
-        per_sample = _discounted(result.traces, last, self.discount)
+        per_sample = discounted(result.traces, last, self.discount)
         # Samples are frozen after T_i, so the last column is each one's bound at its end.
         final = float(np.mean(result.traces[:, -1]))
         value = final if self.discount is None else float(np.mean(per_sample))
@@ -848,254 +498,3 @@ class PCRBCost(Cost):
             terms=terms,
             measures=measures,
         )
-
-
-def _working_state(
-    P0: NDArray[np.float64], detections: NDArray[np.bool_]
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """The working landmarks of :class:`_Terms` (coupled first, then by first detection), and
-    the state index of the robot and those landmarks."""
-    T, L = detections.shape[1], detections.shape[2]
-    seen = detections.any(axis=0)  # (T, L)
-    first = np.where(seen.any(axis=0), np.argmax(seen, axis=0), T) if T else np.full(L, T)
-    first = np.where(coupled_landmarks(P0), -1, first)
-    working = np.flatnonzero(first < T)
-    landmarks = working[np.argsort(first[working], kind="stable")]
-    index = np.concatenate([np.arange(3), (3 + 2 * landmarks[:, None] + np.arange(2)).ravel()])
-    return landmarks, index
-
-
-class _Terms:
-    """F, Q and the measurement information along simulated journeys, on the working state.
-
-    The working state is the robot and the landmarks that some journey detects or that the prior
-    correlates with something; the other landmarks keep their prior blocks exactly (their rows
-    of F - I, Q and H are zero and their cross-covariances stay zero), and enter the traces as a
-    constant. The measurement terms are kept only for the detections, K of them, ordered by step,
-    sample and landmark.
-    """
-
-    def __init__(self, scenario: Scenario, traj: Trajectories, P0: NDArray[np.float64]) -> None:
-        n, L = scenario.n_state, scenario.n_landmarks
-        if P0.shape != (n, n):
-            raise ValueError(f"P0 must have shape ({n}, {n}), got shape {P0.shape}")
-        self.n, self.L = n, L
-        self.traj = traj
-        self.P0 = P0
-        states, controls = traj.true_states, traj.controls
-        N, T = controls.shape[:2]
-        self.N, self.T = N, T
-        robot, sensor = scenario.robot, scenario.sensor
-
-        coupled = coupled_landmarks(P0)
-        # Working landmarks in the order they join: those the prior couples first, then by the
-        # first step at which any journey detects them, so that at step t the active ones are
-        # a prefix of the working state (the ekf_at_truth recursion grows it as they join).
-        seen = traj.detections.any(axis=0)  # (T, L)
-        first = np.where(seen.any(axis=0), np.argmax(seen, axis=0), T) if T else np.zeros(L)
-        first = np.where(coupled, -1, first)
-        working = np.flatnonzero(first < T)
-        self.landmarks = working[np.argsort(first[working], kind="stable")]
-        self.joined = np.searchsorted(np.sort(first[working]), np.arange(T), side="right")
-        self.index = np.concatenate(
-            [np.arange(3), (3 + 2 * self.landmarks[:, None] + np.arange(2)).ravel()]
-        )
-        self.n_work = self.index.size
-
-        # F_t, Q_t at the true state x_t and the commanded u_t; frozen steps are F = I, Q = 0
-        # (the frozen control 0 already gives F = I; Q must be zeroed, see the module notes).
-        pose = states[:, :-1, :3]
-        self.F = motion_jacobian_state(pose, controls, robot.dt)  # (N, T, 3, 3)
-        self.Q = process_noise(pose, controls, robot)
-        self.Q[np.arange(T)[None, :] >= traj.steps[:, None]] = 0.0
-
-        # One entry per detection: step t, sample i, working landmark j (sorted in that order),
-        # and its slot among the detections of (t, i). Jacobians at the true x_{t+1} and the
-        # true landmark, whitened by sigma at the true range: rows of R^-1/2 H.
-        t, i, j = np.nonzero(traj.detections[:, :, self.landmarks].transpose(1, 0, 2))
-        self.t, self.sample, self.j = t, i, j
-        key = t * N + i
-        opens = np.ones(key.size, dtype=bool)
-        opens[1:] = key[1:] != key[:-1]
-        starts = np.flatnonzero(opens)
-        self.slot = np.arange(key.size) - starts[np.cumsum(opens) - 1]
-        self.step_start = np.searchsorted(t, np.arange(T + 1))
-        robot_pose = states[i, t + 1, :3]  # (K, 3)
-        global_j = self.landmarks[j]
-        true_lm = states[i, 0, 3:].reshape(i.size, L, 2)[np.arange(i.size), global_j]  # (K, 2)
-        H_robot, H_landmark = observation_jacobians(robot_pose, true_lm[:, None, :])
-        ranges = np.hypot(*(true_lm - robot_pose[:, :2]).T)
-        root = 1.0 / measurement_std(ranges, sensor)  # R^-1/2, (K, 2)
-        self.H_robot = H_robot[:, 0] * root[..., None]  # (K, 2, 3)
-        self.H_landmark = H_landmark[:, 0] * root[..., None]  # (K, 2, 2)
-
-    def _constant_trace(self, w: NDArray[np.float64]) -> float:
-        """trace(W P0) over the coordinates outside the working state."""
-        outside = np.ones(self.n, dtype=bool)
-        outside[self.index] = False
-        return float(np.sum(w[outside] * np.diag(self.P0)[outside]))
-
-    def _embed(self, work: NDArray[np.float64]) -> NDArray[np.float64]:
-        """A full (n, n) bound from a working-state one: prior blocks elsewhere."""
-        full = np.array(self.P0, dtype=float)
-        full[np.ix_(self.index, self.index)] = work
-        return full
-
-    def nl_model(self) -> tuple[NDArray, NDArray, NDArray]:
-        """The averaged model: F (T, 3, 3), Q (T, 3, 3) and information (T, n_w, n_w)."""
-        N, T, La = self.N, self.T, self.landmarks.size
-        Hr, Hl = self.H_robot, self.H_landmark
-        Hr_t = np.swapaxes(Hr, -1, -2)
-        rr = np.zeros((T, 3, 3))
-        np.add.at(rr, self.t, Hr_t @ Hr)
-        rl = np.zeros((T, La, 3, 2))
-        np.add.at(rl, (self.t, self.j), Hr_t @ Hl)
-        ll = np.zeros((T, La, 2, 2))
-        np.add.at(ll, (self.t, self.j), np.swapaxes(Hl, -1, -2) @ Hl)
-        info = np.zeros((T, self.n_work, self.n_work))
-        info[:, :3, :3] = rr
-        info[:, :3, 3:] = rl.transpose(0, 2, 1, 3).reshape(T, 3, 2 * La)
-        info[:, 3:, :3] = np.swapaxes(info[:, :3, 3:], -1, -2)
-        lm = np.zeros((T, La, 2, La, 2))
-        diagonal = np.arange(La)
-        lm[:, diagonal, :, diagonal, :] = np.moveaxis(ll, 1, 0)
-        info[:, 3:, 3:] = lm.reshape(T, 2 * La, 2 * La)
-        return self.F.mean(axis=0), self.Q.mean(axis=0), info / N
-
-    def nl(self, w: NDArray[np.float64], detection: float = 1.0) -> tuple[NDArray, NDArray]:
-        """NL's traces (N, T+1) and B_T (n, n); the information is scaled by ``detection``
-        (p_detect, when this model's ``detections`` are the in-view masks)."""
-        F, Q, info = self.nl_model()
-        if detection != 1.0:
-            info = info * detection
-        P0 = self.P0[np.ix_(self.index, self.index)]
-        bounds = information_recursion(P0, F, Q, info=info)  # (T+1, n_w, n_w)
-        trace = np.einsum("tii,i->t", bounds, w[self.index]) + self._constant_trace(w)
-        traces = np.broadcast_to(trace, (self.N, self.T + 1)).copy()
-        return traces, self._embed(bounds[-1])
-
-    def landmark_information(self) -> tuple[NDArray, NDArray, NDArray]:
-        """Per working landmark k, the mean over journeys of H_k^T R_k^-1 H_k where it counts.
-
-        Returns the blocks of the robot and landmark k: robot-robot (T, La, 3, 3),
-        robot-landmark (T, La, 3, 2) and landmark-landmark (T, La, 2, 2); summed over k they
-        are :meth:`nl_model`'s information.
-        """
-        N, T, La = self.N, self.T, self.landmarks.size
-        Hr, Hl = self.H_robot, self.H_landmark
-        Hr_t = np.swapaxes(Hr, -1, -2)
-        rr = np.zeros((T, La, 3, 3))
-        np.add.at(rr, (self.t, self.j), Hr_t @ Hr)
-        rl = np.zeros((T, La, 3, 2))
-        np.add.at(rl, (self.t, self.j), Hr_t @ Hl)
-        ll = np.zeros((T, La, 2, 2))
-        np.add.at(ll, (self.t, self.j), np.swapaxes(Hl, -1, -2) @ Hl)
-        return rr / N, rl / N, ll / N
-
-    def jml(
-        self, w: NDArray[np.float64], patterns: NDArray[np.bool_]
-    ) -> tuple[NDArray, NDArray]:
-        """JML's recursion per miss pattern: traces (M, T+1) and working bounds (M, n_w, n_w).
-
-        ``patterns`` (M, T, La) are over the working landmarks, in their order. Built on
-        journeys whose ``detections`` are the in-view masks (:func:`in_sight`); the recursion
-        J_{t+1}(delta) = (Fbar J_t^-1 Fbar^T + Qbar)^-1 + sum_k delta_{t+1,k} I_{t,k} is run
-        for all M patterns at once, as NL's with :func:`add_information`.
-        """
-        T, nw, La = self.T, self.n_work, self.landmarks.size
-        F, Q = self.F.mean(axis=0), self.Q.mean(axis=0)
-        rr, rl, ll = self.landmark_information()
-        delta = np.asarray(patterns, dtype=float)  # (M, T, La)
-        M = delta.shape[0]
-        P0 = self.P0[np.ix_(self.index, self.index)]
-        _cholesky(P0, "P0")
-        w_work = w[self.index]
-        P = np.tile(P0, (M, 1, 1))
-        per_pattern = np.empty((M, T + 1))
-        per_pattern[:, 0] = np.einsum("mii,i->m", P, w_work)
-        informed = self.step_start[1:] > self.step_start[:-1]  # (T,): someone in view
-        diagonal = np.arange(La)
-        for t in range(T):
-            predict_covariance(P, F[t], Q[t], out=P)
-            if informed[t]:
-                d = delta[:, t]  # (M, La)
-                info = np.zeros((M, nw, nw))
-                info[:, :3, :3] = np.einsum("mk,kab->mab", d, rr[t])
-                cross = np.einsum("mk,kab->makb", d, rl[t]).reshape(M, 3, 2 * La)
-                info[:, :3, 3:] = cross
-                info[:, 3:, :3] = np.swapaxes(cross, -1, -2)
-                lm = np.zeros((M, La, 2, La, 2))
-                lm[:, diagonal, :, diagonal, :] = np.moveaxis(
-                    d[:, :, None, None] * ll[t][None], 1, 0
-                )
-                info[:, 3:, 3:] = lm.reshape(M, 2 * La, 2 * La)
-                try:
-                    P = add_information(P, info)
-                except SingularMatrixError as error:
-                    raise SingularMatrixError(f"at step t = {t}: {error}") from error
-            per_pattern[:, t + 1] = np.einsum("mii,i->m", P, w_work)
-        return per_pattern + self._constant_trace(w), P
-
-    def ekf_at_truth(self, w: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        N, T, nw = self.N, self.T, self.n_work
-        P0 = self.P0[np.ix_(self.index, self.index)]
-        _cholesky(P0, "P0")
-        w_work = w[self.index]
-        # trace(W P0) of the working coordinates beyond each prefix, for the landmarks not
-        # yet joined, plus the coordinates outside the working state.
-        tail = np.append(np.cumsum((w_work * np.diag(P0))[::-1])[::-1], 0.0)
-        constant = self._constant_trace(w)
-        size = 3 + 2 * int(self.joined[0]) if T else nw
-        P = np.tile(P0[:size, :size], (N, 1, 1))
-        traces = np.empty((N, T + 1))
-        traces[:, 0] = np.einsum("nii,i->n", P, w_work[:size]) + tail[size]
-        who = np.arange(N)  # the running samples; P holds their bounds only
-        final_sum = np.zeros((nw, nw))
-        steps = self.traj.steps
-        for t in range(T):
-            keep = steps[who] > t
-            if not keep.all():
-                # Landmarks that have not joined yet still hold their (uncorrelated) prior.
-                final_sum[:size, :size] += P[~keep].sum(axis=0)
-                final_sum[size:, size:] += np.sum(~keep) * P0[size:, size:]
-                traces[who[~keep], t + 1 :] = traces[who[~keep], t, None]
-                who, P = who[keep], P[keep]
-            grown = 3 + 2 * int(self.joined[t])
-            if grown > size:
-                # Joining landmarks are uncorrelated with the rest: their prior blocks enter.
-                bigger = np.zeros((who.size, grown, grown))
-                bigger[:, :size, :size] = P
-                bigger[:, size:, size:] = P0[size:grown, size:grown]
-                P, size = bigger, grown
-            predict_covariance(P, self.F[who, t], self.Q[who, t], out=P)
-            U = self._factors(who, t, size)
-            if U is not None:
-                try:
-                    add_measurements(P, U, out=P)
-                except SingularMatrixError as error:
-                    raise SingularMatrixError(f"at step t = {t}: {error}") from error
-            traces[who, t + 1] = np.einsum("nii,i->n", P, w_work[:size]) + tail[size]
-        final_sum[:size, :size] += P.sum(axis=0)
-        final_sum[size:, size:] += who.size * P0[size:, size:]
-        return traces + constant, self._embed(final_sum / N)
-
-    def _factors(
-        self, who: NDArray[np.int64], t: int, size: int
-    ) -> NDArray[np.float64] | None:
-        """U with U U^T = sum_j H_j^T R_j^-1 H_j of each sample's detections, (N_w, size, 2M).
-
-        ``size`` is the number of working coordinates active at step t (a prefix).
-
-        Each sample's detected landmarks fill the first slots; the padding columns are zero.
-        """
-        k = slice(self.step_start[t], self.step_start[t + 1])
-        if k.start == k.stop:
-            return None
-        slot = self.slot[k]
-        M = int(slot.max()) + 1
-        rows = np.searchsorted(who, self.sample[k])  # samples with detections are running
-        U = np.zeros((who.size, size, M, 2))
-        U[rows, :3, slot, :] = np.swapaxes(self.H_robot[k], -1, -2)  # U[n, i, m, a] = H[a, i]
-        coord = 3 + 2 * self.j[k, None] + np.arange(2)  # (K_t, 2)
-        U[rows[:, None], coord, slot[:, None], :] = np.swapaxes(self.H_landmark[k], -1, -2)
-        return U.reshape(who.size, size, 2 * M)

@@ -99,3 +99,9 @@ def reference_filter():
 def numerical_jacobian():
     """Central-difference Jacobian ``numerical_jacobian(f, x, h=1e-6)``."""
     return central_difference
+
+
+@pytest.fixture(params=["numpy", "numba"])
+def backend(request):
+    """Each backend in turn: the batched numpy reference and the compiled kernels."""
+    return request.param

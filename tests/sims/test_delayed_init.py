@@ -172,10 +172,10 @@ def _final_pose_nees(run):
 # precise (5%); at the default 20% a landmark enters 1.4 m long along its ray at 7 m, and the
 # linearised 0.5 deg bearing makes the filter over-confident, as a vague prior map does.
 @pytest.mark.parametrize("scale", [1.0, 0.25], ids=["true-noise", "negative-control"])
-def test_filter_stays_consistent_with_delayed_initialisation(scale):
+def test_filter_stays_consistent_with_delayed_initialisation(scale, backend):
     scenario = _tight_prior(range_noise_fraction=0.05)
     scenario = replace(scenario, filter=replace(scenario.filter, sensor_noise_scale=scale))
-    run = rollout(scenario, [[20.0, 0.0]], 200, 2024, keep_covariances=True)
+    run = rollout(scenario, [[20.0, 0.0]], 200, 2024, keep_covariances=True, backend=backend)
     assert np.all(np.any(np.isfinite(run.observations[..., 0]), axis=(0, 1)))
     c = consistency(run)
     low, high = stats.chi2.ppf([0.005, 0.995], df=3 * 200)

@@ -19,10 +19,11 @@ from sims.world import (
 )
 
 
-def _compare_with_filterpy(scenario, waypoints, seed, reference_filter, belief=None):
+def _compare_with_filterpy(scenario, waypoints, seed, reference_filter, backend, belief=None):
     # filterpy's ExtendedKalmanFilter is the plain EKF: one linearisation per update.
     scenario = replace(scenario, filter=replace(scenario.filter, iterations=1))
-    r = rollout(scenario, waypoints, 1, seed, belief=belief, keep_covariances=True)
+    r = rollout(scenario, waypoints, 1, seed, belief=belief, keep_covariances=True,
+                backend=backend)
     steps = int(r.steps[0])
     assert steps > 10
     means, covs = reference_filter(
@@ -35,13 +36,14 @@ def _compare_with_filterpy(scenario, waypoints, seed, reference_filter, belief=N
 
 
 @pytest.mark.parametrize("seed", [0, 7])
-def test_single_sample_matches_filterpy_on_fixed_horizon_world(seed, reference_filter):
+def test_single_sample_matches_filterpy_on_fixed_horizon_world(seed, reference_filter, backend):
     scenario = fixed_horizon_world()
     _compare_with_filterpy(scenario, np.array([[6.0, 3.0], [13.0, -2.0], [20.0, 0.0]]), seed,
-                           reference_filter)
+                           reference_filter, backend)
 
 
-def test_single_sample_matches_filterpy_on_random_map_with_missed_detections(reference_filter):
+def test_single_sample_matches_filterpy_on_random_map_with_missed_detections(reference_filter,
+                                                                             backend):
     scenario = random_exploration_map(np.random.default_rng(3), n_landmarks=12)
     scenario = replace(
         scenario,
@@ -49,17 +51,18 @@ def test_single_sample_matches_filterpy_on_random_map_with_missed_detections(ref
         filter=FilterSettings(sensor_noise_scale=1.5, odometry_noise_scale=0.8),
     )
     _compare_with_filterpy(scenario, np.array([[10.0, 5.0], [25.0, -5.0], [5.0, -8.0]]), 11,
-                           reference_filter)
+                           reference_filter, backend)
 
 
-def test_single_sample_matches_filterpy_from_a_correlated_belief(reference_filter):
+def test_single_sample_matches_filterpy_from_a_correlated_belief(reference_filter, backend):
     # A posterior with robot-landmark correlations (as the planner passes in) exercises the
     # "coupled landmark" path of the rollout.
     scenario = fixed_horizon_world()
     posterior = rollout(scenario, [[8.0, 0.0]], 1, 5)
     belief = Belief(posterior.estimates[0, -1], posterior.final_covariances[0])
     assert np.any(belief.cov[:3, 3:] != 0)
-    _compare_with_filterpy(scenario, np.array([[20.0, 1.0]]), 6, reference_filter, belief=belief)
+    _compare_with_filterpy(scenario, np.array([[20.0, 1.0]]), 6, reference_filter, backend,
+                           belief=belief)
 
 
 def _batch(rng, N, L, visible_fraction=0.6):

@@ -163,21 +163,22 @@ def test_consistency_figures_match_a_direct_computation(world):
         consistency(rollout(world, DETOUR, 2, 2))
 
 
-def _tight_prior_figures(**filter_changes):
+def _tight_prior_figures(backend, **filter_changes):
     scenario = fixed_horizon_world(landmark_prior_std=0.3)
     scenario = replace(scenario, filter=replace(scenario.filter, **filter_changes))
-    return consistency(rollout(scenario, [[20.0, 0.0]], 200, 2024, keep_covariances=True))
+    return consistency(rollout(scenario, [[20.0, 0.0]], 200, 2024, keep_covariances=True,
+                               backend=backend))
 
 
-def test_ekf_is_consistent_with_a_tight_landmark_prior():
-    c = _tight_prior_figures()
+def test_ekf_is_consistent_with_a_tight_landmark_prior(backend):
+    c = _tight_prior_figures(backend)
     assert 0.85 <= c.pose_nees <= 1.25
     assert c.inside_95 >= 0.90
     assert 0.6 <= c.amse_ratio <= 1.6
 
 
-def test_negative_control_filter_told_four_times_smaller_sensor_noise_fails_all_three():
-    c = _tight_prior_figures(sensor_noise_scale=0.25)
+def test_negative_control_filter_told_four_times_smaller_sensor_noise_fails_all_three(backend):
+    c = _tight_prior_figures(backend, sensor_noise_scale=0.25)
     assert not 0.85 <= c.pose_nees <= 1.25
     assert not c.inside_95 >= 0.90
     assert not 0.6 <= c.amse_ratio <= 1.6
