@@ -2,7 +2,7 @@
 
 The public names, one import away (``import sims``): the worlds (:func:`fixed_horizon_world`,
 :func:`random_exploration_map`, the look-ahead worlds :func:`two_rooms`, :func:`loop` and
-:func:`sparse`, :class:`Scenario` and its settings), the journeys
+:func:`sparse`, :class:`Scenario` and its settings, :class:`RobotPrior`), the journeys
 (:func:`rollout`, :func:`simulate_truth`, :func:`consistency`) and the costs (:class:`AMSECost`,
 :class:`PCRBCost`, their :class:`CostReport`).
 """
@@ -16,6 +16,7 @@ from sims.walls import Walls
 from sims.world import (
     Belief,
     FilterSettings,
+    RobotPrior,
     RobotSettings,
     Scenario,
     SensorSettings,
@@ -37,6 +38,7 @@ __all__ = [
     "CostReport",
     "FilterSettings",
     "PCRBCost",
+    "RobotPrior",
     "RobotSettings",
     "Rollout",
     "Scenario",

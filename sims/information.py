@@ -176,11 +176,8 @@ def add_measurements(
     Returns
     -------
     ndarray of shape (..., n, n)
-
-    Raises
-    ------
-    SingularMatrixError
-        If S is not positive definite (which happens only when P is not semi-definite).
+        (P^-1 + U U^T)^-1; a SingularMatrixError if S is not positive definite (which happens
+        only when P is not semi-definite).
     """
     PU = P @ U
     S = np.swapaxes(U, -1, -2) @ PU

@@ -53,6 +53,15 @@ def motion(pose: ArrayLike, controls: ArrayLike, dt: float) -> NDArray[np.float6
     )
 
 
+def _pose_and_controls(
+    pose: ArrayLike, controls: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, ...]]:
+    """Pose and controls as float arrays, and their broadcast batch shape."""
+    p = np.asarray(pose, dtype=float)
+    u = np.asarray(controls, dtype=float)
+    return p, u, np.broadcast_shapes(p.shape[:-1], u.shape[:-1])
+
+
 def motion_jacobian_state(pose: ArrayLike, controls: ArrayLike, dt: float) -> NDArray[np.float64]:
     """Jacobian F = d motion / d pose.
 
@@ -67,9 +76,7 @@ def motion_jacobian_state(pose: ArrayLike, controls: ArrayLike, dt: float) -> ND
     ndarray of shape (..., 3, 3)
         ``[[1, 0, -v dt sin phi], [0, 1, v dt cos phi], [0, 0, 1]]``.
     """
-    p = np.asarray(pose, dtype=float)
-    u = np.asarray(controls, dtype=float)
-    shape = np.broadcast_shapes(p.shape[:-1], u.shape[:-1])
+    p, u, shape = _pose_and_controls(pose, controls)
     F = np.broadcast_to(np.eye(3), (*shape, 3, 3)).copy()
     step = u[..., 0] * dt
     F[..., 0, 2] = -step * np.sin(p[..., 2])
@@ -80,22 +87,11 @@ def motion_jacobian_state(pose: ArrayLike, controls: ArrayLike, dt: float) -> ND
 def motion_jacobian_controls(
     pose: ArrayLike, controls: ArrayLike, dt: float
 ) -> NDArray[np.float64]:
-    """Jacobian G = d motion / d controls.
+    """Jacobian G = d motion / d controls, ``[[dt cos phi, 0], [dt sin phi, 0], [0, dt]]``.
 
-    Parameters
-    ----------
-    pose : array_like of shape (..., 3)
-    controls : array_like of shape (..., 2)
-    dt : float
-
-    Returns
-    -------
-    ndarray of shape (..., 3, 2)
-        ``[[dt cos phi, 0], [dt sin phi, 0], [0, dt]]``.
+    The arguments are those of :func:`motion_jacobian_state`; the result has shape (..., 3, 2).
     """
-    p = np.asarray(pose, dtype=float)
-    u = np.asarray(controls, dtype=float)
-    shape = np.broadcast_shapes(p.shape[:-1], u.shape[:-1])
+    p, _, shape = _pose_and_controls(pose, controls)
     G = np.zeros((*shape, 3, 2))
     G[..., 0, 0] = dt * np.cos(p[..., 2])
     G[..., 1, 0] = dt * np.sin(p[..., 2])

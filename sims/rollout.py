@@ -51,7 +51,8 @@ from sims.compiled import resolve_backend
 from sims.consistency import Consistency, consistency
 from sims.geometry import wrap_angle
 from sims.limits import MAX_JOURNEY_STEPS, journey_steps
-from sims.noise import (
+from sims.noise import (  # noqa: F401 - NOISE_CHUNK, as before it had a module of its own
+    NOISE_CHUNK,
     NoiseStreams,
     SampleNoise,
     check_count,
@@ -85,6 +86,10 @@ __all__ = [
     "visible",
     "stop_at_walls",
 ]
+
+# The private names of this module before their concepts had modules of their own.
+_check_seed, _check_count, _WorkingSet = check_seed, check_count, WorkingSet
+
 
 @dataclass(frozen=True, eq=False)
 class Journeys:
@@ -131,34 +136,17 @@ class Rollout(Journeys):
 
     Attributes
     ----------
-    true_states : ndarray of shape (N, T+1, n)
-        True state of each sample at each time (frozen after its last active step).
+    true_states, controls, steps, arrived, collided, collision_steps, nominal_steps
+        As in :class:`Journeys`; ``controls`` are the odometry [v, omega] as the filter read
+        them.
     estimates : ndarray of shape (N, T+1, n)
         Filter means.
     covariances : ndarray of shape (N, T+1, n, n) or None
         Filter covariances at each time, only with ``keep_covariances=True``.
     final_covariances : ndarray of shape (N, n, n)
         Filter covariance at each sample's last active step, always kept.
-    controls : ndarray of shape (N, T, 2)
-        Odometry [v, omega] as the filter read them (the follower's commands; 0 when frozen).
     observations : ndarray of shape (N, T, L, 2)
         Observation [range, bearing] of each landmark after each step, NaN where not observed.
-    steps : ndarray of int, shape (N,)
-        Each sample's last active time index T_i (<= T): states after it are copies.
-    arrived : ndarray of bool, shape (N,)
-        Whether the sample reached its last way-point (False when it ran out of max_steps or
-        hit a wall).
-    collided : ndarray of bool, shape (N,)
-        Whether the sample's true journey was stopped by a wall.
-    collision_steps : ndarray of int64, shape (N,)
-        The step t (0-based) whose move would have met a wall, -1 for none; then
-        ``steps == t + 1`` and the true pose at t+1 is the pose at t (see :func:`rollout`).
-    nominal_steps : ndarray of int64, shape (N,)
-        The steps each journey needs (its nominal duration in steps): ``steps`` for a journey
-        that hit no wall; for one that hit a wall, the steps of the same journey (the same
-        sample's noise, the same filter and step limit) in the same world without its walls,
-        which is the time it would have taken had the wall not stopped it. A cost charges time
-        on these, so that a crash never shortens a journey (see :func:`rollout`).
 
     Examples
     --------
@@ -189,19 +177,11 @@ class Trajectories(Journeys):
 
     Attributes
     ----------
-    true_states : ndarray of shape (N, T+1, n)
-    controls : ndarray of shape (N, T, 2)
-        The follower's commands (what odometry-driven estimators linearise around).
+    true_states, controls, steps, arrived, collided, collision_steps, nominal_steps
+        As in :class:`Journeys` (``controls`` are what odometry-driven estimators linearise
+        around; the unobstructed journey of ``nominal_steps`` steers on the truth, as this one).
     detections : ndarray of bool, shape (N, T, L)
         Which landmarks were observed after each step (in view, not behind a wall, detected).
-    steps : ndarray of int, shape (N,)
-    arrived : ndarray of bool, shape (N,)
-    collided : ndarray of bool, shape (N,)
-        As in :class:`Rollout`.
-    collision_steps : ndarray of int64, shape (N,)
-        As in :class:`Rollout`.
-    nominal_steps : ndarray of int64, shape (N,)
-        As in :class:`Rollout` (the unobstructed journey steers on the truth, as this one).
 
     Examples
     --------

@@ -24,7 +24,7 @@ from numbers import Integral
 import numpy as np
 from numpy.typing import NDArray
 
-from sims.world import Scenario, map_around_truth
+from sims.world import RobotPrior, Scenario, map_around_truth
 
 __all__ = ["two_rooms", "loop", "sparse", "loop_centreline", "DEFAULT_REACH"]
 
@@ -70,15 +70,15 @@ def _scenario(
     robot_heading_std: float,
     unknown: bool,
     name: str,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """Robot at the origin; prior map = truth + N(0, s^2); all landmarks unknown or none."""
     owner = name
     s = _length(owner, "map_prior_std", map_prior_std)
-    std = [
-        _length(owner, "robot_position_std", robot_position_std),
-        _length(owner, "robot_position_std", robot_position_std),
-        _length(owner, "robot_heading_std", robot_heading_std),
-    ]
+    if robot_prior is None:  # the keywords, checked in this module's words
+        _length(owner, "robot_position_std", robot_position_std)
+        _length(owner, "robot_heading_std", robot_heading_std)
+    std = RobotPrior.of(robot_prior, robot_position_std, robot_heading_std).std()
     if not isinstance(unknown, bool | np.bool_):
         raise ValueError(f"{owner}: unknown must be True or False, got {unknown!r}")
     return map_around_truth(generator, landmarks, s, std, name, unknown)
@@ -94,6 +94,8 @@ def two_rooms(
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
     unknown: bool = False,
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """Two rooms of landmarks with an empty gap wider than one way-point's reach between them.
 
@@ -118,8 +120,8 @@ def two_rooms(
         One way-point's reach (the policy's ``max_distance``), m.
     map_prior_std : float, default 1.0
         Standard deviation of the prior map, m.
-    robot_position_std, robot_heading_std : float
-        Robot prior spreads (defaults 0.05 m and 1 deg).
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`sims.world.RobotPrior`; defaults 0.05 m and 1 deg).
     unknown : bool, default False
         Whether the filter holds the landmarks only from their first sighting.
 
@@ -156,7 +158,7 @@ def two_rooms(
     landmarks = generator.uniform(low, high, size=(L, 2))
     landmarks[in_a:, 0] += width + gap
     return _scenario(generator, landmarks, map_prior_std, robot_position_std,
-                     robot_heading_std, unknown, "two-rooms")
+                     robot_heading_std, unknown, "two-rooms", robot_prior)
 
 
 def loop_centreline(size: tuple[float, float]) -> NDArray[np.float64]:
@@ -180,6 +182,8 @@ def loop(
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
     unknown: bool = True,
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """Landmarks along a closed rectangular corridor, the robot on it (loop closure pays).
 
@@ -203,8 +207,8 @@ def loop(
         Width of the corridor, m; must be smaller than both sides.
     map_prior_std : float, default 1.0
         Standard deviation of the prior map (where the planner's samples put the landmarks), m.
-    robot_position_std, robot_heading_std : float
-        Robot prior spreads (defaults 0.05 m and 1 deg).
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`sims.world.RobotPrior`; defaults 0.05 m and 1 deg).
     unknown : bool, default True
         Whether the filter holds the landmarks only from their first sighting.
 
@@ -243,7 +247,7 @@ def loop(
     offset = generator.uniform(-corridor / 2.0, corridor / 2.0, size=L)
     landmarks = corners[side] + along + offset[:, None] * normal
     return _scenario(generator, landmarks, map_prior_std, robot_position_std,
-                     robot_heading_std, unknown, "loop")
+                     robot_heading_std, unknown, "loop", robot_prior)
 
 
 def sparse(
@@ -253,6 +257,8 @@ def sparse(
     map_prior_std: float = 2.0,
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """A few landmarks, unknown to the filter until first seen.
 
@@ -269,8 +275,8 @@ def sparse(
         Width and height of the area, m.
     map_prior_std : float, default 2.0
         Standard deviation of the prior map, m.
-    robot_position_std, robot_heading_std : float
-        Robot prior spreads (defaults 0.05 m and 1 deg).
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`sims.world.RobotPrior`; defaults 0.05 m and 1 deg).
 
     Returns
     -------
@@ -292,4 +298,4 @@ def sparse(
     high = np.array([width, height / 2.0])
     landmarks = generator.uniform(low, high, size=(L, 2))
     return _scenario(generator, landmarks, map_prior_std, robot_position_std,
-                     robot_heading_std, True, "sparse")
+                     robot_heading_std, True, "sparse", robot_prior)

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from sims.walls import NO_WALLS, Walls
 
 __all__ = [
+    "RobotPrior",
     "RobotSettings",
     "SensorSettings",
     "FilterSettings",
@@ -433,16 +434,71 @@ FIXED_HORIZON_LANDMARKS = np.array(
 FIXED_HORIZON_LANDMARKS.setflags(write=False)
 
 
-def _robot_prior_std(robot_position_std: float, robot_heading_std: float) -> list[float]:
-    _positive("robot prior", "robot_position_std", robot_position_std)
-    _positive("robot prior", "robot_heading_std", robot_heading_std)
-    return [robot_position_std, robot_position_std, robot_heading_std]
+@dataclass(frozen=True)
+class RobotPrior:
+    """The robot's prior around its start: independent spreads of its x, y and heading.
+
+    Every world generator (:func:`fixed_horizon_world`, :func:`random_exploration_map`,
+    :func:`from_map` and those of :mod:`sims.scenarios`) takes one as ``robot_prior``, or its
+    two fields as the keywords ``robot_position_std`` and ``robot_heading_std``.
+
+    Attributes
+    ----------
+    position_std : float > 0, default 0.05
+        Prior standard deviation of the robot's x and y, m.
+    heading_std : float > 0, default 1 deg
+        Prior standard deviation of the robot's heading, rad.
+
+    Examples
+    --------
+    >>> import sims
+    >>> prior = sims.RobotPrior(position_std=0.1)
+    >>> prior.std()
+    [0.1, 0.1, 0.017453292519943295]
+    >>> world = sims.fixed_horizon_world(robot_prior=prior)
+    >>> float(world.prior.cov[0, 0])
+    0.010000000000000002
+    """
+
+    position_std: float = 0.05
+    heading_std: float = math.radians(1.0)
+
+    def __post_init__(self) -> None:
+        _positive("robot prior", "robot_position_std", self.position_std)
+        _positive("robot prior", "robot_heading_std", self.heading_std)
+
+    def std(self) -> list[float]:
+        """The standard deviations of [x, y, heading]."""
+        return [self.position_std, self.position_std, self.heading_std]
+
+    @classmethod
+    def of(cls, robot_prior: RobotPrior | None, position_std: float,
+           heading_std: float) -> RobotPrior:
+        """``robot_prior``, or the prior of the two keywords when it is None.
+
+        Raises
+        ------
+        ValueError
+            If ``robot_prior`` is given with either keyword changed from its default, or is not
+            a RobotPrior.
+        """
+        if robot_prior is None:
+            return cls(position_std, heading_std)
+        if not isinstance(robot_prior, cls):
+            raise ValueError(f"robot_prior must be a RobotPrior or None, got "
+                             f"{type(robot_prior).__name__}")
+        if (position_std, heading_std) != (cls.position_std, cls.heading_std):
+            raise ValueError("give robot_prior or robot_position_std and robot_heading_std, "
+                             "not both")
+        return robot_prior
 
 
 def fixed_horizon_world(
     landmark_prior_std: float = 2.0,
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """The fixed-horizon experiment: start (0, 0, 0), goal (20, 0), five landmarks.
 
@@ -455,10 +511,8 @@ def fixed_horizon_world(
     ----------
     landmark_prior_std : float, default 2.0
         Prior standard deviation of each landmark coordinate, m.
-    robot_position_std : float, default 0.05
-        Prior standard deviation of the robot's x and y, m.
-    robot_heading_std : float, default 1 deg
-        Prior standard deviation of the robot's heading, rad.
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`RobotPrior`; defaults 0.05 m and 1 deg).
 
     Returns
     -------
@@ -475,7 +529,7 @@ def fixed_horizon_world(
     _positive("fixed_horizon_world", "landmark_prior_std", landmark_prior_std)
     landmarks = np.array(FIXED_HORIZON_LANDMARKS)
     pose = np.zeros(3)
-    std = _robot_prior_std(robot_position_std, robot_heading_std)
+    std = RobotPrior.of(robot_prior, robot_position_std, robot_heading_std).std()
     std += [landmark_prior_std] * landmarks.size
     prior = Belief.diagonal(np.concatenate([pose, landmarks.ravel()]), std)
     return Scenario(
@@ -494,6 +548,8 @@ def random_exploration_map(
     map_prior_std: float = 1.0,
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """A random map for the receding-horizon exploration experiments.
 
@@ -512,8 +568,8 @@ def random_exploration_map(
         Width (along x) and height (along y) of the area, m.
     map_prior_std : float, default 1.0
         Standard deviation of the prior map, m.
-    robot_position_std, robot_heading_std : float
-        Robot prior spreads (defaults 0.05 m and 1 deg).
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`RobotPrior`; defaults 0.05 m and 1 deg).
 
     Returns
     -------
@@ -547,7 +603,8 @@ def random_exploration_map(
     high = np.array([width, height / 2.0])
     landmarks = generator.uniform(low, high, size=(int(n_landmarks), 2))
     return map_around_truth(generator, landmarks, map_prior_std,
-                            _robot_prior_std(robot_position_std, robot_heading_std),
+                            RobotPrior.of(robot_prior, robot_position_std,
+                                          robot_heading_std).std(),
                             "random-exploration")
 
 
@@ -582,6 +639,8 @@ def from_map(
     robot_position_std: float = 0.05,
     robot_heading_std: float = math.radians(1.0),
     name: str = "map",
+    *,
+    robot_prior: RobotPrior | None = None,
 ) -> Scenario:
     """A world a user describes: landmarks, a start, an optional goal and walls.
 
@@ -602,10 +661,8 @@ def from_map(
         Prior standard deviation of each landmark coordinate, m.
     landmark_prior_stds : array_like of shape (L,), optional
         Per-landmark standard deviations, m; overrides ``landmark_prior_std``.
-    robot_position_std : float, default 0.05
-        Prior standard deviation of the robot's x and y, m.
-    robot_heading_std : float, default 1 deg
-        Prior standard deviation of the robot's heading, rad.
+    robot_position_std, robot_heading_std, robot_prior
+        The robot prior (:class:`RobotPrior`; defaults 0.05 m and 1 deg).
     name : str, default "map"
 
     Returns
@@ -652,7 +709,7 @@ def from_map(
         if bad.size:
             raise ValueError(f"landmark_prior_stds[{bad[0]}] must be a finite number > 0, got "
                              f"{per_landmark[bad[0]]!r}")
-    std = _robot_prior_std(robot_position_std, robot_heading_std)
+    std = RobotPrior.of(robot_prior, robot_position_std, robot_heading_std).std()
     std += np.repeat(per_landmark, 2).tolist()
     prior = Belief.diagonal(np.concatenate([pose, points.ravel()]), std)
     return Scenario(true_pose=pose, landmarks=points, prior=prior, goal=end, name=name,

@@ -79,10 +79,7 @@ class AMSECost(Cost):
 
     def rollout(self, waypoints: ArrayLike, belief: Belief | None = None) -> Rollout:
         """The simulation behind the cost (same seed, same samples, the cost's own noise)."""
-        return rollout(
-            self.scenario, waypoints, self.n_samples, self.seed, belief=belief,
-            max_steps=self.max_steps, backend=self.backend, noise=self.noise,
-        )
+        return self._journeys(rollout, waypoints, belief)
 
     def __call__(self, waypoints: ArrayLike, belief: Belief | None = None) -> CostReport:
         """Evaluate the AMSE of driving ``waypoints``.

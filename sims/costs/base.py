@@ -7,8 +7,9 @@ A cost maps way-points (K, 2) (and optionally a starting belief) to a :class:`Co
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -259,6 +260,19 @@ class Cost(ABC):
             setattr(self, name, getattr(settings, name))
         self.weights = settings.weights(scenario.n_landmarks)
         self._noise: SampleNoise | None = None
+
+    def _journeys(
+        self, simulate: Callable[..., Any], waypoints: ArrayLike, belief: Belief | None = None,
+        scenario: Scenario | None = None,
+    ) -> Any:
+        """``simulate`` (:func:`sims.rollout.rollout` or :func:`~sims.rollout.simulate_truth`) of
+        the cost's journeys: its N samples, seed, step limit, backend and noise, in ``scenario``
+        (default the cost's own)."""
+        return simulate(
+            self.scenario if scenario is None else scenario, waypoints, self.n_samples,
+            self.seed, belief=belief, max_steps=self.max_steps, backend=self.backend,
+            noise=self.noise,
+        )
 
     def _with_terms(
         self,

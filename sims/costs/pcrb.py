@@ -288,10 +288,7 @@ class PCRBCost(Cost):
 
     def trajectories(self, waypoints: ArrayLike, belief: Belief | None = None) -> Trajectories:
         """The journeys behind the cost (same seed, same samples, the cost's own noise)."""
-        return simulate_truth(
-            self.scenario, waypoints, self.n_samples, self.seed, belief=belief,
-            max_steps=self.max_steps, backend=self.backend, noise=self.noise,
-        )
+        return self._journeys(simulate_truth, waypoints, belief)
 
     def bound(self, waypoints: ArrayLike, belief: Belief | None = None) -> PCRBBound:
         """The bound along the journeys of ``waypoints`` from ``belief`` (default prior).
@@ -315,10 +312,7 @@ class PCRBCost(Cost):
             # whose detections with this sensor are those in view with a uniform < p_detect,
             # the rule of the simulation itself.
             seeing = replace(self.scenario, sensor=replace(self.scenario.sensor, p_detect=1.0))
-            sight = simulate_truth(
-                seeing, wp, self.n_samples, self.seed, belief=belief, max_steps=self.max_steps,
-                backend=self.backend, noise=self.noise,
-            )
+            sight = self._journeys(simulate_truth, wp, belief, seeing)
             T = sight.controls.shape[1]
             self.noise.ensure(T)
             detected = sight.detections & (self.noise.uniforms[:, :T] < p_detect)
