@@ -4,12 +4,20 @@ The public names, one import away (``import sims``): the worlds (:func:`fixed_ho
 :func:`random_exploration_map`, the look-ahead worlds :func:`two_rooms`, :func:`loop` and
 :func:`sparse`, :class:`Scenario` and its settings, :class:`RobotPrior`), the journeys
 (:func:`rollout`, :func:`simulate_truth`, :func:`consistency`) and the costs (:class:`AMSECost`,
-:class:`PCRBCost`, their :class:`CostReport`).
+:class:`PCRBCost`, their :class:`CostReport` and the :class:`CostSettings` they share).
 """
 
 from importlib import metadata
 
-from sims.costs import AMSECost, Cost, CostReport, PCRBCost, SingularMatrixError, state_weights
+from sims.costs import (
+    AMSECost,
+    Cost,
+    CostReport,
+    CostSettings,
+    PCRBCost,
+    SingularMatrixError,
+    state_weights,
+)
 from sims.rollout import Consistency, Rollout, Trajectories, consistency, rollout, simulate_truth
 from sims.scenarios import loop, sparse, two_rooms
 from sims.walls import Walls
@@ -36,6 +44,7 @@ __all__ = [
     "Consistency",
     "Cost",
     "CostReport",
+    "CostSettings",
     "FilterSettings",
     "PCRBCost",
     "RobotPrior",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import Any
 
@@ -94,9 +93,7 @@ class AMSECost(Cost):
         -------
         CostReport
         """
-        start = time.perf_counter()
-        result = self.rollout(waypoints, belief)
-        return self.report(result, time.perf_counter() - start)
+        return self._timed(self.rollout, waypoints, belief)
 
     def report(self, result: Rollout, seconds: float = 0.0) -> CostReport:
         """The cost figures of a finished rollout."""

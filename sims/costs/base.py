@@ -6,6 +6,7 @@ A cost maps way-points (K, 2) (and optionally a starting belief) to a :class:`Co
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -260,6 +261,14 @@ class Cost(ABC):
             setattr(self, name, getattr(settings, name))
         self.weights = settings.weights(scenario.n_landmarks)
         self._noise: SampleNoise | None = None
+
+    def _timed(self, simulate: Callable[[ArrayLike, Belief | None], Any], waypoints: ArrayLike,
+               belief: Belief | None) -> CostReport:
+        """``self.report`` of ``simulate(waypoints, belief)``, with the seconds it all took: how
+        a Monte Carlo cost's ``__call__`` evaluates (its journeys, then their figures)."""
+        start = time.perf_counter()
+        result = simulate(waypoints, belief)
+        return self.report(result, time.perf_counter() - start)  # type: ignore[attr-defined]
 
     def _journeys(
         self, simulate: Callable[..., Any], waypoints: ArrayLike, belief: Belief | None = None,

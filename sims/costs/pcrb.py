@@ -53,7 +53,6 @@ Choices that the bound leaves open, and why they were made:
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 from numbers import Integral
 from typing import Any
@@ -462,9 +461,7 @@ class PCRBCost(Cost):
         ValueError
             For way-points that are not a finite (K, 2) array, or a belief of the wrong size.
         """
-        start = time.perf_counter()
-        result = self.bound(waypoints, belief)
-        return self.report(result, time.perf_counter() - start)
+        return self._timed(self.bound, waypoints, belief)
 
     def report(self, result: PCRBBound, seconds: float = 0.0) -> CostReport:
         """The cost figures of a computed bound."""

@@ -87,12 +87,11 @@ class CostSettings:
     Examples
     --------
     >>> import sims
-    >>> from sims.costs import CostSettings
-    >>> settings = CostSettings(n_samples=10, seed=3, time_weight=0.1)
+    >>> settings = sims.CostSettings(n_samples=10, seed=3, time_weight=0.1)
     >>> cost = sims.AMSECost(sims.fixed_horizon_world(), settings=settings)
     >>> cost.n_samples, cost.settings == settings
     (10, True)
-    >>> CostSettings(discount=1.5)
+    >>> sims.CostSettings(discount=1.5)
     Traceback (most recent call last):
     ...
     ValueError: discount must be None or lie in (0, 1], got 1.5
