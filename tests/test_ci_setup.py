@@ -27,3 +27,16 @@ def test_ci_runs_the_readme_setup_commands_verbatim_in_order_in_a_fresh_clone():
     assert clone < where[0] and venv < where[0]
     # The suite runs once, as the README's command, not a second time after it.
     assert sum(line == "python -m pytest" for line in lines) == 0
+
+
+def test_ci_builds_the_docs_in_the_clones_environment_not_the_system_interpreter():
+    script = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    lines = [line.strip() for line in script.splitlines()]
+    activate = lines.index('. "$work/venv/bin/activate"')
+    into_clone = lines.index('cd "$work/clone"')
+    leave = lines.index("deactivate")
+    for step in ("pip install --quiet -e '.[docs]'",
+                 "python -m sphinx -W --keep-going -q -b html docs docs/_build/html"):
+        # ValueError if the step is missing; once, inside the clone's venv and the clone.
+        assert lines.count(step) == 1, step
+        assert activate < into_clone < lines.index(step) < leave, step
