@@ -1,13 +1,18 @@
-"""Tests of the ``activepolicy`` command, run as a separate process as a user would run it."""
+"""Tests of the ``activepolicy`` command: its ``main(argv)`` in this process, as the console
+script calls it, and a few runs as a separate process for the exit status, the entry points and
+a terminal."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -57,15 +62,46 @@ def _merged(table: dict, values: dict) -> dict:
     return out
 
 
-def activepolicy(*args: str | Path, cwd: Path, timeout: float = 60.0,
-                 command: tuple[str, ...] = (sys.executable, "-m", "activepolicy"),
-                 ) -> subprocess.CompletedProcess:
+@dataclass
+class Finished:
+    """What a command left: its exit status and all it wrote to stdout and stderr."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def activepolicy(*args: str | Path, cwd: Path) -> Finished:
+    """``activepolicy ARGS`` run in this process by ``cli.main``, in the folder ``cwd``.
+
+    The console script is ``sys.exit(cli.main())``: the exit status is what ``main`` returns, or
+    the code of the ``SystemExit`` argparse raises for a usage error or ``--help``.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    here = Path.cwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                status = cli.main([str(a) for a in args])
+            except SystemExit as exit_:
+                status = exit_.code
+    finally:
+        os.chdir(here)
+    status = 0 if status is None else status
+    return Finished(status, out.getvalue(), err.getvalue())
+
+
+def activepolicy_process(*args: str | Path, cwd: Path, timeout: float = 120.0,
+                         command: tuple[str, ...] = (sys.executable, "-m", "activepolicy"),
+                         ) -> subprocess.CompletedProcess:
+    """``activepolicy ARGS`` as a separate process, as a user starts it."""
     env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
     return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=env)
 
 
-def assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> str:
+def assert_one_line_error(proc: Finished | subprocess.CompletedProcess, *fragments: str) -> str:
     """Exit status 2 and exactly one stderr line, ``activepolicy: error: ...``, no traceback."""
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr, proc.stderr
@@ -119,7 +155,8 @@ def test_run_writes_the_run_directory(finished_run):
     proc, out = finished_run["proc"], finished_run["out"]
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert re.search(rf"^quickstart: 1 trial in [0-9.]+ s, written to {re.escape(str(out))}$",
+    took = r"(\d+ min )?[0-9.]+ s"  # views.terminal._duration: minutes past the first one
+    assert re.search(rf"^quickstart: 1 trial in {took}, written to {re.escape(str(out))}$",
                      proc.stdout, flags=re.M), proc.stdout
     for name in (records.CONFIG_FILE, records.EVALUATIONS_FILE, records.SUMMARY_FILE,
                  records.TIMING_FILE, *FIGURES):
@@ -216,8 +253,9 @@ def test_resume_finishes_an_interrupted_run_with_the_same_summary(finished_run, 
     (out / records.EVALUATIONS_FILE).write_bytes(b"".join(lines[:2]) + lines[2][:25])
     shutil.rmtree(out / records.TRIALS_DIR)
     (out / records.SUMMARY_FILE).unlink()
-    proc = activepolicy("run", finished_run["config"], "--out", out, "--seed", 3, "--resume",
-                        "--no-progress", cwd=tmp_path)
+    with pytest.warns(records.TornRecordWarning, match="dropped a torn last record"):
+        proc = activepolicy("run", finished_run["config"], "--out", out, "--seed", 3,
+                            "--resume", "--no-progress", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert (out / records.SUMMARY_FILE).read_bytes() == summary
 
@@ -382,12 +420,32 @@ def _console_script() -> Path:
 
 def test_the_console_script_is_the_same_command(tmp_path):
     script = (str(_console_script()),)
-    proc = activepolicy("--help", cwd=tmp_path, command=script)
+    proc = activepolicy_process("--help", cwd=tmp_path, command=script)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("usage: activepolicy")
     assert "run" in proc.stdout and "plot" in proc.stdout
-    bad = activepolicy("run", tmp_path / "missing.toml", cwd=tmp_path, command=script)
+    bad = activepolicy_process("run", tmp_path / "missing.toml", cwd=tmp_path, command=script)
     assert_one_line_error(bad, "missing.toml: no such config file")
+
+
+# The exit status and the one stderr line as the shell sees them, from a process of its own: a
+# bad option, a usage error and --help here, a bad config file through the console script above
+# (the rest run in this process).
+@pytest.mark.parametrize("args, fragments", [
+    (["run", "SMALL", "--seed", "-1", "--out", "out"], ("argument --seed", ">= 0", "-1")),
+    (["fly"], ("invalid choice: 'fly'",)),
+], ids=["option", "usage"])
+def test_a_separate_process_exits_2_with_one_line(tmp_path, small_config, args, fragments):
+    proc = activepolicy_process(*[small_config if a == "SMALL" else a for a in args],
+                                cwd=tmp_path)
+    assert_one_line_error(proc, *fragments)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_separate_process_exits_0_on_help(tmp_path):
+    proc = activepolicy_process("run", "--help", cwd=tmp_path)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert proc.stdout.startswith("usage: activepolicy run")
 
 
 @pytest.mark.parametrize("options, message", [
@@ -396,11 +454,8 @@ def test_the_console_script_is_the_same_command(tmp_path):
     (["--backend", "ray", "--scheduler", "127.0.0.1:8786"], "--scheduler is for --backend dask"),
 ])
 def test_cluster_addresses_for_the_wrong_backend_are_refused(options, message, tmp_path):
-    done = subprocess.run(
-        [sys.executable, "-m", "activepolicy", "run", str(ROOT / "configs" / "quickstart.toml"),
-         "--out", str(tmp_path / "run"), *options],
-        capture_output=True, text=True, timeout=120,
-    )
+    done = activepolicy("run", ROOT / "configs" / "quickstart.toml", "--out", tmp_path / "run",
+                        *options, cwd=tmp_path)
     assert done.returncode == 2
     assert done.stderr.startswith("activepolicy: error: ") and message in done.stderr
     assert not (tmp_path / "run").exists()
@@ -554,13 +609,12 @@ def test_a_variant_named_dot_dot_is_refused(tmp_path):
     assert _tree(tmp_path) == before
 
 
-def test_a_backend_that_is_not_installed_is_refused_before_the_directory(tmp_path):
+def test_a_backend_that_is_not_installed_is_refused_before_the_directory(tmp_path,
+                                                                           monkeypatch):
     path = tmp_path / "small.toml"
     path.write_text(toml_text(small_raw()), encoding="utf-8")
-    without_ray = ("import sys; sys.modules['ray'] = None; from activepolicy import cli; "
-                   "sys.exit(cli.main(sys.argv[1:]))")
-    proc = activepolicy("run", path, "--out", tmp_path / "out", "--backend", "ray", cwd=tmp_path,
-                        command=(sys.executable, "-c", without_ray))
+    monkeypatch.setitem(sys.modules, "ray", None)  # as where ray is not installed
+    proc = activepolicy("run", path, "--out", tmp_path / "out", "--backend", "ray", cwd=tmp_path)
     assert_one_line_error(proc, "--backend ray", "pip install ray")
     assert not (tmp_path / "out").exists()
 
