@@ -36,6 +36,8 @@ _EXPORTS: dict[str, str] = {
     "BayesianOptimizer": "activepolicy.optimize",
     "GaussianProcess": "activepolicy.optimize",
     "OptimizeResult": "activepolicy.optimize",
+    "plot_convergence": "activepolicy.optimize.plots",
+    "plot_objective": "activepolicy.optimize.plots",
     # planning
     "plan": "activepolicy.planning",
     "run_trial": "activepolicy.planning",
