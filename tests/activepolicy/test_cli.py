@@ -322,10 +322,8 @@ def test_unreadable_config_file_is_one_line_naming_the_file(tmp_path, content, f
 
 
 @pytest.fixture(scope="module")
-def small_config(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("config") / "small.toml"
-    path.write_text(toml_text(small_raw()), encoding="utf-8")
-    return path
+def small_config(write_config) -> Path:
+    return write_config(small_raw(), "small.toml")
 
 
 @pytest.mark.parametrize(
@@ -470,12 +468,8 @@ TABLE_HEADER = re.compile(r"^trial +steps +plans +evaluations +failed +landmarks
 
 
 @pytest.fixture(scope="module")
-def quiet_config(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("printed")
-    path = work / "small.toml"
-    path.write_text(toml_text(small_raw(output={"figures": False, "replay": False})),
-                    encoding="utf-8")
-    return path
+def quiet_config(write_config) -> Path:
+    return write_config(small_raw(output={"figures": False, "replay": False}), "small.toml")
 
 
 def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):

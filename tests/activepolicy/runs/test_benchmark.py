@@ -15,6 +15,7 @@ import pytest
 import scipy.stats
 import tomli_w
 from killing import kill_when
+from tiny import MAP_SCENARIO
 
 from activepolicy import cli
 from activepolicy.runs import benchmark, config, experiment, records, rundir
@@ -25,14 +26,7 @@ CONFIGS = ROOT / "configs"
 SUITES = ROOT / "benchmarks" / "suites"
 
 # Tiny budgets: a few journeys, a few evaluations, a few steps.
-MAP = {
-    "name": "map",
-    "config": str(CONFIGS / "exploration_olfc3.toml"),
-    "scenario": {"n_landmarks": 6, "area": [12.0, 8.0]},
-    "cost": {"n_samples": 4},
-    "optimizer": {"n_calls": 5, "n_init": 3, "final_candidates": 1},
-    "controller": {"total_steps": 10},
-}
+MAP = MAP_SCENARIO
 FIXED = {
     "name": "fixed",
     "config": str(CONFIGS / "quickstart.toml"),

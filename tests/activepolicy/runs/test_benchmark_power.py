@@ -12,6 +12,7 @@ import pytest
 import scipy.stats
 import tomli_w
 from killing import kill_when
+from tiny import MAP_SCENARIO
 
 from activepolicy import cli
 from activepolicy.runs import benchmark, config, experiment, records
@@ -21,14 +22,7 @@ ROOT = Path(__file__).parents[3]
 CONFIGS = ROOT / "configs"
 
 # Tiny budgets: a few journeys, a few evaluations, a few steps.
-MAP = {
-    "name": "map",
-    "config": str(CONFIGS / "exploration_olfc3.toml"),
-    "scenario": {"n_landmarks": 6, "area": [12.0, 8.0]},
-    "cost": {"n_samples": 4},
-    "optimizer": {"n_calls": 5, "n_init": 3, "final_candidates": 1},
-    "controller": {"total_steps": 10},
-}
+MAP = MAP_SCENARIO
 SMALL = {
     "suite": {"name": "small", "seed": 3, "trials": 2, "real_runs": 2},
     "scenarios": [copy.deepcopy(MAP)],

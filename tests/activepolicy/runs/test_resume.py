@@ -57,10 +57,8 @@ replay = false
 
 
 @pytest.fixture(scope="module")
-def small_config(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("config") / "small.toml"
-    path.write_text(SMALL, encoding="utf-8")
-    return path
+def small_config(write_config) -> Path:
+    return write_config(SMALL, "small.toml")
 
 
 @pytest.fixture(scope="module")

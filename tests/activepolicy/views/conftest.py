@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from tiny import exploration_toml
 
 from activepolicy import cli
 from activepolicy.runs import reference
@@ -40,42 +41,11 @@ replay = false
 figures = false
 """
 
-EXPLORATION = """
-name = "{name}"
-seed = 4
-trials = 5
-
-[scenario]
-kind = "random_map"
-n_landmarks = 6
-area = [12.0, 8.0]
-
-[policy]
-kind = "relative"
-n_waypoints = {k}
-max_distance = 4.0
-
-[cost]
-n_samples = 4
-
-[optimizer]
-n_calls = 4
-n_init = 3
-
-[controller]
-kind = "{controller}"
-total_steps = 12
-
-[output]
-replay = false
-figures = false
-"""
-
 TINY = {
     "fixed_horizon": FIXED,
-    "olc1": EXPLORATION.format(name="tiny_olc1", k=1, controller="olc"),
-    "olc3": EXPLORATION.format(name="tiny_olc3", k=3, controller="olc"),
-    "olfc3": EXPLORATION.format(name="tiny_olfc3", k=3, controller="olfc"),
+    "olc1": exploration_toml(name="tiny_olc1", seed=4, trials=5, k=1, controller="olc"),
+    "olc3": exploration_toml(name="tiny_olc3", seed=4, trials=5, k=3, controller="olc"),
+    "olfc3": exploration_toml(name="tiny_olfc3", seed=4, trials=5, k=3, controller="olfc"),
 }
 
 

@@ -11,42 +11,12 @@ from activepolicy.runs import config, experiment, records
 from activepolicy.views import compare
 from activepolicy.views import figures as plots
 
-SMALL = """
-name = "cmp"
-seed = 2
-trials = 2
-
-[scenario]
-kind = "random_map"
-n_landmarks = 6
-area = [12.0, 8.0]
-
-[policy]
-kind = "relative"
-n_waypoints = 1
-max_distance = 4.0
-
-[cost]
-n_samples = 4
-
-[optimizer]
-n_calls = 4
-n_init = 3
-
-[controller]
-kind = "olc"
-total_steps = 12
-
-[output]
-figures = true
-replay = false
-"""
-
 
 @pytest.fixture(scope="module")
-def two_runs(tmp_path_factory):
+def two_runs(tmp_path_factory, exploration_toml):
     root = tmp_path_factory.mktemp("runs")
-    base = config.resolve(config.tomllib.loads(SMALL))
+    small = exploration_toml(name="cmp", seed=2, trials=2, k=1, controller="olc", figures=True)
+    base = config.resolve(config.tomllib.loads(small))
     dirs = []
     for seed in (2, 3):
         experiment.run(dataclasses.replace(base, seed=seed), out=root / f"seed{seed}")
