@@ -4,18 +4,16 @@ a terminal."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from commands import Finished, as_process, in_process
 
 from activepolicy import cli
 from activepolicy.runs import records
@@ -62,43 +60,16 @@ def _merged(table: dict, values: dict) -> dict:
     return out
 
 
-@dataclass
-class Finished:
-    """What a command left: its exit status and all it wrote to stdout and stderr."""
-
-    returncode: int
-    stdout: str
-    stderr: str
-
-
 def activepolicy(*args: str | Path, cwd: Path) -> Finished:
-    """``activepolicy ARGS`` run in this process by ``cli.main``, in the folder ``cwd``.
-
-    The console script is ``sys.exit(cli.main())``: the exit status is what ``main`` returns, or
-    the code of the ``SystemExit`` argparse raises for a usage error or ``--help``.
-    """
-    out, err = io.StringIO(), io.StringIO()
-    here = Path.cwd()
-    os.chdir(cwd)
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                status = cli.main([str(a) for a in args])
-            except SystemExit as exit_:
-                status = exit_.code
-    finally:
-        os.chdir(here)
-    status = 0 if status is None else status
-    return Finished(status, out.getvalue(), err.getvalue())
+    """``activepolicy ARGS`` in this process (``commands.in_process``)."""
+    return in_process(*args, cwd=cwd)
 
 
 def activepolicy_process(*args: str | Path, cwd: Path, timeout: float = 120.0,
                          command: tuple[str, ...] = (sys.executable, "-m", "activepolicy"),
                          ) -> subprocess.CompletedProcess:
     """``activepolicy ARGS`` as a separate process, as a user starts it."""
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
-    return subprocess.run([*command, *map(str, args)], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)
+    return as_process(*args, cwd=cwd, timeout=timeout, command=command)
 
 
 def assert_one_line_error(proc: Finished | subprocess.CompletedProcess, *fragments: str) -> str:
@@ -488,6 +459,7 @@ def test_a_run_in_a_pipe_prints_plain_lines_and_a_table(quiet_config, tmp_path):
                      "timing.json, provenance.json"]
 
 
+@pytest.mark.slow
 def test_a_run_on_a_terminal_draws_a_bar(quiet_config, tmp_path):
     import fcntl
     import pty

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from commands import Finished, in_process
 
 from activepolicy.runs import config, experiment, records, rundir
 
@@ -75,13 +76,12 @@ def references(configs, tmp_path_factory) -> dict[str, bytes]:
     return out
 
 
-def _cli(*args: str | Path, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
-    return subprocess.run([sys.executable, "-m", "activepolicy", *map(str, args)],
-                          capture_output=True, text=True, timeout=120, cwd=cwd, env=env)
+def _cli(*args: str | Path, cwd: Path | None = None) -> Finished:
+    """The command in this process: the kills below need a process, what follows them not."""
+    return in_process(*args, cwd=cwd)
 
 
-def _assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> str:
+def _assert_one_line_error(proc: Finished, *fragments: str) -> str:
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("activepolicy: error: "), proc.stderr
@@ -145,6 +145,7 @@ sys.exit(cli.main(sys.argv[2:]))
 """
 
 
+@pytest.mark.slow
 def test_sigkill_inside_force_then_resume_is_right_or_refused(configs, references, tmp_path):
     """A real SIGKILL at a seeded random file of --force's clean-up, then --resume."""
     out = tmp_path / "run"
@@ -181,6 +182,7 @@ def test_a_second_run_on_a_locked_directory_is_refused_naming_the_holder(configs
     assert after == before
 
 
+@pytest.mark.slow
 def test_sigkill_during_two_concurrent_starts_then_resume(configs, references, tmp_path):
     """Two runs started at once on one --out, both killed at a seeded moment, then --resume."""
     out = tmp_path / "run"
@@ -321,6 +323,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_workers_stop_writing_when_their_run_is_killed(tmp_path):
     slow = tmp_path / "slow.toml"
@@ -423,6 +426,7 @@ sys.exit(cli.main(sys.argv[2:]))
 """
 
 
+@pytest.mark.slow
 def test_a_sigkill_at_any_write_leaves_every_file_of_the_run_listed(configs, references,
                                                                       tmp_path):
     """Real SIGKILLs at seeded writes (manifest, config, trials, summary...), then --resume."""
@@ -441,6 +445,7 @@ def test_a_sigkill_at_any_write_leaves_every_file_of_the_run_listed(configs, ref
         assert _listed(out) == _files(out)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_a_sigterm_ends_the_run_and_its_workers_at_once(tmp_path):
     """SIGTERM in the middle of long cost evaluations: no worker outlives the run by a second."""
