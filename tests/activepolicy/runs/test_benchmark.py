@@ -420,6 +420,7 @@ KILL_SUITE = {
 }
 
 
+@pytest.mark.slow
 def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, capsys):
     suite_path = tmp_path / "suite.toml"
     suite_path.write_text(tomli_w.dumps(KILL_SUITE), encoding="utf-8")

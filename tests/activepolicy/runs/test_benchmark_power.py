@@ -142,6 +142,7 @@ def test_a_planner_or_scenario_may_not_choose_its_journey():
         benchmark.resolve_suite(raw)
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_with_journeys_gives_the_same_leaderboard(small, tmp_path):
     out = tmp_path / "out"
     watched = out / "map" / "bo" / "real_run_1" / records.EVALUATIONS_FILE

@@ -97,6 +97,7 @@ def _kill_after(small_config: Path, out: Path, lines: int) -> None:
               out / records.EVALUATIONS_FILE, lines, "run")
 
 
+@pytest.mark.slow
 def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
     small_config, reference, tmp_path
 ):
@@ -115,6 +116,7 @@ def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
     assert _evaluations_without_times(out) == _evaluations_without_times(reference)
 
 
+@pytest.mark.slow
 def test_sigkill_inside_a_final_stage_then_resume_gives_the_same_run(small_config, reference,
                                                                     tmp_path):
     rows = records.read_evaluations(reference / records.EVALUATIONS_FILE)
