@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pytest
+from commands import in_process
 
 from activepolicy.planning import (
     ControllerSettings,
@@ -193,9 +192,7 @@ def test_bad_variants_name_the_variant_and_the_key(variants, message):
 def test_cli_runs_each_variant_and_compares_them(tmp_path):
     path = tmp_path / "pair.toml"
     path.write_text(VARIANTS, encoding="utf-8")
-    done = subprocess.run([sys.executable, "-m", "activepolicy", "run", str(path), "--out",
-                           str(tmp_path / "out"), "--no-progress"],
-                          capture_output=True, text=True, timeout=300)
+    done = in_process("run", path, "--out", tmp_path / "out", "--no-progress")
     assert done.returncode == 0, done.stderr
     for name in ("ekf", "iekf"):
         cfg = config.load(tmp_path / "out" / name / records.CONFIG_FILE)

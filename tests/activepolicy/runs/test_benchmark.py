@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -14,6 +12,7 @@ import numpy as np
 import pytest
 import scipy.stats
 import tomli_w
+from commands import Finished, in_process
 from killing import kill_when
 from tiny import MAP_SCENARIO
 
@@ -383,13 +382,12 @@ def _without_wall(board: dict) -> dict:
 # ----------------------------------------------------------------------------------------------
 # The command
 # ----------------------------------------------------------------------------------------------
-def _command(*args, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
-    return subprocess.run([sys.executable, "-m", "activepolicy", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout, env=env)
+def _command(*args, cwd: Path) -> Finished:
+    """The command in this process (``commands.in_process``); the kill below starts one."""
+    return in_process(*args, cwd=cwd)
 
 
-def _one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:
+def _one_line_error(proc: Finished, *fragments: str) -> None:
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     _one_line_error_text(proc.stderr, *fragments)
 
