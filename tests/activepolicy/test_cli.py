@@ -23,11 +23,13 @@ ROOT = Path(__file__).parents[2]
 QUICKSTART = ROOT / "configs" / "quickstart.toml"
 FIGURES = ("cost.png", "world.png", "uncertainty.png")
 
-# A shrunk quickstart: one plan of N_CALLS evaluations with few samples, no rerun recording.
+# A shrunk quickstart: one plan of N_CALLS evaluations with few samples on a journey of at most
+# 60 steps (the quick start's takes 150 to its goal), no rerun recording.
 N_CALLS = 4
 SMALL = {
     "cost": {"n_samples": 4, "validation_samples": 4},
     "optimizer": {"n_calls": N_CALLS, "n_init": 3},
+    "controller": {"total_steps": 60},
     "output": {"figures": True, "replay": False},
 }
 
