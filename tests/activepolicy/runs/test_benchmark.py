@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -14,7 +12,9 @@ import numpy as np
 import pytest
 import scipy.stats
 import tomli_w
+from commands import Finished, in_process
 from killing import kill_when
+from tiny import MAP_SCENARIO
 
 from activepolicy import cli
 from activepolicy.runs import benchmark, config, experiment, records, rundir
@@ -25,14 +25,7 @@ CONFIGS = ROOT / "configs"
 SUITES = ROOT / "benchmarks" / "suites"
 
 # Tiny budgets: a few journeys, a few evaluations, a few steps.
-MAP = {
-    "name": "map",
-    "config": str(CONFIGS / "exploration_olfc3.toml"),
-    "scenario": {"n_landmarks": 6, "area": [12.0, 8.0]},
-    "cost": {"n_samples": 4},
-    "optimizer": {"n_calls": 5, "n_init": 3, "final_candidates": 1},
-    "controller": {"total_steps": 10},
-}
+MAP = MAP_SCENARIO
 FIXED = {
     "name": "fixed",
     "config": str(CONFIGS / "quickstart.toml"),
@@ -389,13 +382,12 @@ def _without_wall(board: dict) -> dict:
 # ----------------------------------------------------------------------------------------------
 # The command
 # ----------------------------------------------------------------------------------------------
-def _command(*args, cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONWARNINGS": ""}
-    return subprocess.run([sys.executable, "-m", "activepolicy", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout, env=env)
+def _command(*args, cwd: Path) -> Finished:
+    """The command in this process (``commands.in_process``); the kill below starts one."""
+    return in_process(*args, cwd=cwd)
 
 
-def _one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:
+def _one_line_error(proc: Finished, *fragments: str) -> None:
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     _one_line_error_text(proc.stderr, *fragments)
 
@@ -426,6 +418,7 @@ KILL_SUITE = {
 }
 
 
+@pytest.mark.slow
 def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, capsys):
     suite_path = tmp_path / "suite.toml"
     suite_path.write_text(tomli_w.dumps(KILL_SUITE), encoding="utf-8")

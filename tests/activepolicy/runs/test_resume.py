@@ -57,10 +57,8 @@ replay = false
 
 
 @pytest.fixture(scope="module")
-def small_config(tmp_path_factory) -> Path:
-    path = tmp_path_factory.mktemp("config") / "small.toml"
-    path.write_text(SMALL, encoding="utf-8")
-    return path
+def small_config(write_config) -> Path:
+    return write_config(SMALL, "small.toml")
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +97,7 @@ def _kill_after(small_config: Path, out: Path, lines: int) -> None:
               out / records.EVALUATIONS_FILE, lines, "run")
 
 
+@pytest.mark.slow
 def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
     small_config, reference, tmp_path
 ):
@@ -117,6 +116,7 @@ def test_sigkill_at_a_random_evaluation_then_resume_gives_the_same_summary(
     assert _evaluations_without_times(out) == _evaluations_without_times(reference)
 
 
+@pytest.mark.slow
 def test_sigkill_inside_a_final_stage_then_resume_gives_the_same_run(small_config, reference,
                                                                     tmp_path):
     rows = records.read_evaluations(reference / records.EVALUATIONS_FILE)
