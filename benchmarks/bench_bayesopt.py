@@ -195,14 +195,44 @@ def _print(line: str) -> str:
 
 
 # ---------------------------------------------------------------------------- quality
-def quality(seeds: int, baseline: str | None) -> None:
+#: The variants of the ``quality`` section, by the key ``--variants`` names them with.
+VARIANTS = {
+    "defaults": ("activepolicy (defaults)", {}),
+    "direct": ("activepolicy, infill direct", {"infill": "direct"}),
+    "compiled": ("activepolicy, infill compiled", {"infill": "compiled"}),
+    "sobol": ("activepolicy, infill sobol", {"infill": "sobol"}),
+    "mix": ("activepolicy, infill mix", {"infill": "mix"}),
+    "full": ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
+    "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
+}
+
+
+def _forced(options: dict):
+    """A context in which every ``BayesianOptimizer`` is made with ``options`` (the planner's
+    too): the planning sections compare settings that no config names."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def forced():
+        original = BayesianOptimizer.__init__
+
+        def init(self, *args, **kwargs):
+            original(self, *args, **{**kwargs, **options})
+
+        BayesianOptimizer.__init__ = init
+        try:
+            yield
+        finally:
+            BayesianOptimizer.__init__ = original
+
+    return forced()
+
+
+def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
+            skip_others: bool = False) -> None:
     _print(_row("problem", "method", "median regret", "quartiles", "ms per call (whole run)"))
     _print(_row(*["---"] * 5))
-    variants = [("activepolicy (defaults: infill direct)", {}),
-                ("activepolicy, infill sobol", {"infill": "sobol"}),
-                ("activepolicy, infill mix", {"infill": "mix"}),
-                ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
-                ("activepolicy, incumbent auto", {"incumbent": "auto"})]  # fmt: skip
+    variants = [VARIANTS[k] for k in (keys or list(VARIANTS))]
     for name, problem, _, _, n_calls in PROBLEMS:
         label = f"{name} ({n_calls} calls)"
 
@@ -213,6 +243,8 @@ def quality(seeds: int, baseline: str | None) -> None:
 
         for v, o in variants:
             show(v, [run_method("activepolicy", problem, s, options=o) for s in range(seeds)])
+        if skip_others:
+            continue
         old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
                                    "noisy": False, "options": {}})  # fmt: skip
         if old is not None:
@@ -275,13 +307,14 @@ def _points(n: int, r: int) -> tuple[np.ndarray, np.ndarray]:
     return X, np.array([hartmann6(x) for x in X])
 
 
-def ask_times(n: int, repeats: int) -> dict:
+def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
     """Seconds per ask of this code's optimiser, in the loop and cold: lists over repeats."""
     bounds = [(0.0, 1.0)] * 6
     warm, cold = [], []
+    options = options or {}
     for r in range(repeats):
         X, y = _points(n, r)
-        opt = BayesianOptimizer(bounds, seed=r)
+        opt = BayesianOptimizer(bounds, seed=r, **options)
         opt.tell(X[: n - 2], y[: n - 2])
         opt.ask()  # the loop's state: the previous iterations were fitted and searched
         opt.tell(X[n - 2], y[n - 2])
@@ -290,7 +323,7 @@ def ask_times(n: int, repeats: int) -> dict:
         start = time.perf_counter()
         opt.ask()
         warm.append(time.perf_counter() - start)
-        first = BayesianOptimizer(bounds, seed=r)
+        first = BayesianOptimizer(bounds, seed=r, **options)
         first.tell(X, y)
         start = time.perf_counter()
         first.ask()
@@ -318,13 +351,15 @@ def skopt_times(n: int, repeats: int) -> dict:
     return {"warm": loop, "cold": cold}
 
 
-def speed(repeats: int, baseline: str | None) -> None:
+def speed(repeats: int, baseline: str | None, extra: list[str] = ()) -> None:
     """One ask with n = 25 and 100 points in 6-D: ours, the baseline's, skopt's."""
     _print(_row("n (6-D)", "optimiser", "in the loop: ms per ask (median)",
                 "ratio to skopt Optimizer", "cold: ms per ask", "ratio to gp_minimize"))
     _print(_row(*["---"] * 6))
     for n in (25, 100):
-        rows = [("activepolicy", ask_times(n, repeats))]
+        rows = [("activepolicy (defaults)", ask_times(n, repeats))]
+        rows += [(f"activepolicy, {VARIANTS[k][0].split(', ', 1)[-1]}",
+                  ask_times(n, repeats, VARIANTS[k][1])) for k in extra]  # fmt: skip
         old = _baseline(baseline, {"kind": "ask", "n": n, "repeats": repeats})
         if old is not None:
             rows.append(("baseline (previous code)", old))
@@ -384,12 +419,15 @@ def planning_share(config: str) -> dict:
     return {"wall": wall, **spent}
 
 
-def planning(baseline: str | None) -> None:
+def planning(baseline: str | None, extra: list[str] = ()) -> None:
     _print(_row("config (trial 0)", "code", "wall s", "ask s", "asks", "tell/result/model s",
                 "optimiser share"))  # fmt: skip
     _print(_row(*["---"] * 7))
     for config in ("configs/exploration_olfc3.toml", "configs/fixed_horizon.toml"):
-        runs = [("activepolicy", planning_share(config))]
+        runs = [("activepolicy (defaults)", planning_share(config))]
+        for k in extra:
+            with _forced(VARIANTS[k][1]):
+                runs.append((VARIANTS[k][0], planning_share(config)))
         old = _baseline(baseline, {"kind": "planning", "config": config})
         if old is not None:
             runs.append(("baseline (previous code)", old))
@@ -482,7 +520,7 @@ PLANS_BEFORE = {
 }
 
 
-def _first_plans(seeds: int, jobs: int) -> list[dict]:
+def _first_plans(seeds: int, jobs: int, options: dict) -> list[dict]:
     """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml."""
     import joblib
 
@@ -494,14 +532,22 @@ def _first_plans(seeds: int, jobs: int) -> list[dict]:
     cfg = run_config.load("configs/fixed_horizon.toml")
     _, iterations, optimizer = pq.ROWS[pq.DEFAULTS]
     configs = [pq.variant(cfg, s, iterations, optimizer) for s in range(seeds)]
-    return joblib.Parallel(n_jobs=jobs)(joblib.delayed(pq.first_plan)(c) for c in configs)
+    return joblib.Parallel(n_jobs=jobs)(joblib.delayed(_first_plan)(c, options)
+                                        for c in configs)  # fmt: skip
 
 
-def plans(seeds: int, jobs: int) -> None:
+def _first_plan(cfg, options: dict) -> dict:
+    import planning_quality as pq
+
+    with _forced(options):
+        return pq.first_plan(cfg)
+
+
+def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
     """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
     from scipy import stats
 
-    after = _first_plans(seeds, jobs)
+    after = _first_plans(seeds, jobs, options or {})
     before = {k: np.array(v[:seeds]) for k, v in PLANS_BEFORE.items()}
     chosen = np.array([r["chosen"] for r in after])
     straight = np.array([r["straight"] for r in after])
@@ -541,6 +587,12 @@ def main() -> None:
     parser.add_argument("--baseline", default=None,
                         help="checkout of the code to compare with, run with PYTHONPATH=DIR")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes of 'plans'")
+    parser.add_argument("--variants", default=None,
+                        help=f"quality: comma-separated subset of {', '.join(VARIANTS)}; speed "
+                             "and planning: the variants timed beside the defaults; plans: the "
+                             "one variant whose plans are scored")  # fmt: skip
+    parser.add_argument("--only", action="store_true",
+                        help="quality: the variants only (no baseline, skopt, random search)")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
@@ -557,23 +609,27 @@ def main() -> None:
     print(f"bench_bayesopt: sections {', '.join(chosen)}; {args.seeds} seeds; baseline "
           f"{args.baseline or '(none)'}; {os.cpu_count()} CPUs, load average "
           f"{os.getloadavg()[0]:.1f} at the start")
+    keys = [k.strip() for k in args.variants.split(",") if k.strip()] if args.variants else []
+    if set(keys) - set(VARIANTS):
+        parser.error(f"unknown variant(s) {sorted(set(keys) - set(VARIANTS))}; choose from "
+                     f"{', '.join(VARIANTS)}")  # fmt: skip
     started = time.perf_counter()
     if "speed" in chosen:
         print(f"\nTime per ask (GP fit + infill), 6-D, median of {args.repeats} repeats:")
-        speed(args.repeats, args.baseline)
+        speed(args.repeats, args.baseline, keys)
     if "quality" in chosen:
         print(f"\nRegret, {args.seeds} seeds:")
-        quality(args.seeds, args.baseline)
+        quality(args.seeds, args.baseline, keys or None, args.only)
     if "noisy" in chosen:
         print(f"\nNoisy Hartmann-3, true regret, {args.seeds} seeds:")
         noisy(args.seeds, args.baseline)
     if "planning" in chosen:
         print("\nThe optimiser's share of planning time, one trial:")
-        planning(args.baseline)
+        planning(args.baseline, keys)
     if "plans" in chosen:
         print(f"\nFirst fixed-horizon plan (defaults) under 500 fresh journeys, seeds "
               f"0-{min(args.seeds, 10) - 1}:")
-        plans(min(args.seeds, 10), args.jobs)
+        plans(min(args.seeds, 10), args.jobs, VARIANTS[keys[0]][1] if keys else None)
     if "warm" in chosen:
         print("\nWarm-started fits against full fits on the same data:")
         warm_fits(args.warm_seeds)

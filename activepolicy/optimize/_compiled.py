@@ -530,3 +530,284 @@ def criterion(
                                    denom, sigma2, nig, k, v)  # fmt: skip
         out[p] = _criterion_one(mean, var, thresholds, acquisition, kappa)
     return out
+
+
+# ---------------------------------------------------------------------------- infill search
+@_jit
+def _log_phi(u: float) -> float:
+    return -0.5 * u * u - _LOG_SQRT_2PI
+
+
+@_jit
+def _criterion_and_gradient_one(
+    x: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+    k: np.ndarray,
+    v: np.ndarray,
+    w: np.ndarray,
+    grad: np.ndarray,
+) -> float:
+    """The criterion of :func:`criterion` at one point x, its gradient in x into ``grad``.
+
+    With k_i = k(x, x_i), dk_i/dx_j = f(r_i) t_ij / l_j (t_ij = (x_ij - x_j) / l_j, f of
+    :func:`_matern_dr2`), the mean (5.3) has gradient sum_i alpha_i dk_i and the variance (5.4)
+    sigma2 sum_i dk_i (-2 (K^-1 k)_i - 2 r (K^-1 1)_i / denom), r = 1 - k' K^-1 1. The gradient
+    is 0 where the criterion is capped at 1e300 or the variance clipped at 0.
+    """
+    n, d = X_scaled.shape
+    mean = mu
+    r = 1.0
+    for i in range(n):
+        s = 0.0
+        for j in range(d):
+            t = X_scaled[i, j] - x[j] * inv_length_scale[j]
+            s += t * t
+        k[i] = _matern(math.sqrt(s), nu)
+        mean += k[i] * alpha[i]
+        r -= k[i] * one[i]
+    _forward(L, k, v)
+    var = 1.0
+    for i in range(n):
+        var -= v[i] * v[i]
+    if nig:
+        var += r * r / denom
+    for j in range(d):
+        grad[j] = 0.0
+    if not math.isfinite(mean):
+        return _WORST
+    positive = var > 0.0
+    var = sigma2 * max(var, 0.0)
+    std = math.sqrt(var)
+    _backward(L, v, w)  # K^-1 k
+    # dmean (in grad) and dvar, accumulated over the training points.
+    dvar = np.zeros(d)
+    for i in range(n):
+        s = 0.0
+        for j in range(d):
+            t = X_scaled[i, j] - x[j] * inv_length_scale[j]
+            s += t * t
+        f = _matern_dr2(math.sqrt(s), nu)
+        cv = -2.0 * w[i]
+        if nig:
+            cv -= 2.0 * r * one[i] / denom
+        for j in range(d):
+            dk = f * (X_scaled[i, j] - x[j] * inv_length_scale[j]) * inv_length_scale[j]
+            grad[j] += alpha[i] * dk
+            dvar[j] += cv * dk
+    dstd = np.zeros(d)
+    if positive and std > 0.0:
+        for j in range(d):
+            dstd[j] = sigma2 * dvar[j] / (2.0 * std)
+    if acquisition == 2:
+        for j in range(d):
+            grad[j] -= kappa * dstd[j]
+        return mean - kappa * std
+    S = thresholds.shape[0]
+    logs = np.empty(S)
+    slopes = np.empty(S)  # d la_s / dz_s
+    top = -math.inf
+    for s in range(S):
+        if std > 0.0:
+            z = (thresholds[s] - mean) / std
+            if acquisition == 0:
+                la = log_h(z) + math.log(std)
+                slopes[s] = math.exp(log_ndtr(z) - log_h(z))  # Phi / h
+            else:
+                la = log_ndtr(z)
+                slopes[s] = math.exp(_log_phi(z) - la)  # phi / Phi
+        else:
+            gap = thresholds[s] - mean
+            la = -math.inf if gap <= 0.0 else (math.log(gap) if acquisition == 0 else 0.0)
+            slopes[s] = 0.0
+        logs[s] = la
+        top = max(top, la)
+    if top == -math.inf:
+        for j in range(d):
+            grad[j] = 0.0
+        return _WORST
+    total = 0.0
+    for s in range(S):
+        total += math.exp(logs[s] - top)
+    value = -(top + math.log(total / S)) if S > 1 else -top
+    if value >= _WORST or std <= 0.0:
+        for j in range(d):
+            grad[j] = 0.0
+        return min(value, _WORST)
+    # d value / dx = -sum_s w_s d la_s / dx, w_s the softmax weights of the log-mean.
+    dmean = grad.copy()
+    for j in range(d):
+        grad[j] = 0.0
+    for s in range(S):
+        if logs[s] == -math.inf:
+            continue
+        weight = math.exp(logs[s] - top) / total
+        z = (thresholds[s] - mean) / std
+        for j in range(d):
+            dz = (-dmean[j] - z * dstd[j]) / std
+            dla = slopes[s] * dz
+            if acquisition == 0:
+                dla += dstd[j] / std
+            grad[j] -= weight * dla
+    return value
+
+
+@_jit
+def criterion_and_gradient(
+    X: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`criterion` at unit-box points X (m, d) and its gradient in x, shape (m, d)."""
+    m, d = X.shape
+    n = X_scaled.shape[0]
+    out = np.empty(m)
+    G = np.empty((m, d))
+    k, v, w, g = np.empty(n), np.empty(n), np.empty(n), np.empty(d)
+    for p in range(m):
+        out[p] = _criterion_and_gradient_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu,
+                                             one, denom, sigma2, nig, thresholds, acquisition,
+                                             kappa, k, v, w, g)  # fmt: skip
+        G[p] = g
+    return out, G
+
+
+@_jit
+def search(
+    candidates: np.ndarray,
+    n_starts: int,
+    radius2: float,
+    max_iter: int,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+) -> tuple[np.ndarray, float, int]:
+    """Minimise the criterion over the unit box in one compiled call.
+
+    The criterion is evaluated at every candidate (m, d); from the ``n_starts`` best ones, no
+    two closer than sqrt(``radius2``), a projected-gradient descent with Barzilai-Borwein steps
+    and an Armijo backtracking line search (the analytic gradient of
+    :func:`criterion_and_gradient`; at most ``max_iter`` steps each) runs inside the box.
+    Written here because no compiled bound-constrained minimiser can be called from numba
+    without a Python callback per evaluation.
+
+    Returns
+    -------
+    x : ndarray of shape (d,)
+        The best point found.
+    value : float
+        The criterion there.
+    n_evaluations : int
+        Criterion evaluations made (candidates included).
+    """
+    m, d = candidates.shape
+    n = X_scaled.shape[0]
+    k, v, w = np.empty(n), np.empty(n), np.empty(n)
+    values = criterion(candidates, X_scaled, inv_length_scale, nu, L, alpha, mu, one, denom,
+                       sigma2, nig, thresholds, acquisition, kappa)  # fmt: skip
+    order = np.argsort(values, kind="mergesort")
+    best_x = candidates[order[0]].copy()
+    best_f = values[order[0]]
+    evaluations = m
+    starts = np.empty((max(n_starts, 1), d))
+    n_taken = 0
+    for idx in range(m):
+        if n_taken == n_starts:
+            break
+        c = candidates[order[idx]]
+        if values[order[idx]] >= _WORST:
+            break
+        far = True
+        for t in range(n_taken):
+            s = 0.0
+            for j in range(d):
+                s += (c[j] - starts[t, j]) ** 2
+            if s <= radius2:
+                far = False
+                break
+        if far:
+            starts[n_taken] = c
+            n_taken += 1
+    x, x_new = np.empty(d), np.empty(d)
+    g, g_new = np.empty(d), np.empty(d)
+    for t in range(n_taken):
+        x[:] = starts[t]
+        f = _criterion_and_gradient_one(x, X_scaled, inv_length_scale, nu, L, alpha, mu, one,
+                                        denom, sigma2, nig, thresholds, acquisition, kappa,
+                                        k, v, w, g)  # fmt: skip
+        evaluations += 1
+        g_max = 0.0
+        for j in range(d):
+            g_max = max(g_max, abs(g[j]))
+        if g_max == 0.0:
+            continue
+        step = 0.05 / g_max  # the first step moves at most 5% of the box
+        for _ in range(max_iter):
+            accepted = False
+            for _halving in range(40):
+                decrease = 0.0
+                for j in range(d):
+                    x_new[j] = min(max(x[j] - step * g[j], 0.0), 1.0)
+                    decrease += g[j] * (x[j] - x_new[j])
+                f_new = _criterion_and_gradient_one(x_new, X_scaled, inv_length_scale, nu, L,
+                                                    alpha, mu, one, denom, sigma2, nig,
+                                                    thresholds, acquisition, kappa, k, v, w,
+                                                    g_new)  # fmt: skip
+                evaluations += 1
+                if f_new <= f - 1e-4 * decrease:
+                    accepted = True
+                    break
+                step *= 0.5
+            if not accepted:
+                break
+            ss, sy, moved = 0.0, 0.0, 0.0
+            for j in range(d):
+                sj = x_new[j] - x[j]
+                yj = g_new[j] - g[j]
+                ss += sj * sj
+                sy += sj * yj
+                moved = max(moved, abs(sj))
+            improvement = f - f_new
+            x[:] = x_new
+            g[:] = g_new
+            f = f_new
+            if moved < 1e-9 or improvement <= 1e-12 * (1.0 + abs(f)):
+                break
+            step = ss / sy if sy > 0.0 else 2.0 * step  # Barzilai-Borwein (the long step)
+            step = min(max(step, 1e-12), 1e12)
+        if f < best_f:
+            best_f = f
+            best_x[:] = x
+    return best_x, best_f, evaluations

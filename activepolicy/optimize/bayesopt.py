@@ -85,7 +85,9 @@ __all__ = [
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
-INFILLS = ("direct", "sobol", "mix")
+INFILLS = ("direct", "sobol", "mix", "compiled")
+# Descent steps per start of the compiled infill.
+DESCENT_STEPS = 100
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
 # refit at every iteration, because keeping the hyper-parameters below 0.5 made Hartmann-6 and
 # the fixed-horizon plans worse (BENCHMARKS.md).
@@ -773,7 +775,9 @@ class BayesianOptimizer:
         -------
         n_candidates : int
             Scrambled Sobol points where the criterion is evaluated: 2^ceil(log2(64 d)) (the
-            criterion's basins shrink with d; a power of two keeps the Sobol set balanced).
+            criterion's basins shrink with d; a power of two keeps the Sobol set balanced);
+            with ``infill="compiled"``, whose evaluations cost no Python call,
+            2^ceil(log2(200 d + 2 n)), DIRECT's budget.
         n_starts : int
             L-BFGS-B starts from the best candidates, at most one per tenth of the box's
             diagonal: 2 + ceil(d / 3) + floor(log2(1 + n / 25)) (each datum can split a basin
@@ -784,7 +788,8 @@ class BayesianOptimizer:
             n points EI has up to about n basins to tell apart).
         """
         d = self.dim
-        n_candidates = 2 ** math.ceil(math.log2(64 * d))
+        n_candidates = 2 ** math.ceil(math.log2(64 * d if self.infill != "compiled" else
+                                                200 * d + 2 * n))  # fmt: skip
         n_starts = 2 + math.ceil(d / 3) + int(math.log2(1.0 + n / 25.0))
         maxfun = self.direct_maxfun if self.direct_maxfun is not None else 200 * d + 2 * n
         return n_candidates, n_starts, maxfun
@@ -809,18 +814,22 @@ class BayesianOptimizer:
         n_candidates, n_starts, maxfun = self.infill_budget(n)
         starts: list[NDArray[np.float64]] = []
         u_best, f_best = np.full(d, 0.5), np.inf
+        if self.infill == "compiled" and isinstance(model, GaussianProcess) and (
+            model._backend == "numba"
+        ):
+            return self._compiled_search(model, best, xi, stream, n)
         if self.infill in ("direct", "mix"):
             budget = maxfun if self.infill == "direct" else max(maxfun // 2, 10 * d)
             res = scipy.optimize.direct(scalar, unit, maxfun=budget, locally_biased=True)
             u_best, f_best = np.clip(res.x, 0.0, 1.0), float(res.fun)
             starts.append(u_best)
-        if self.infill in ("sobol", "mix"):
+        if self.infill in ("sobol", "mix", "compiled"):
             rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told,
                                                       stream))  # fmt: skip
             U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
             values = vector(U)
             order = np.argsort(values, kind="stable")
-            k = n_starts if self.infill == "sobol" else max(n_starts - 1, 1)
+            k = max(n_starts - 1, 1) if self.infill == "mix" else n_starts
             # The best candidates, one per neighbourhood: a candidate closer than a tenth of
             # the box's diagonal to a start already taken is most likely in its basin.
             radius2 = 0.01 * d
@@ -851,6 +860,28 @@ class BayesianOptimizer:
                     u_best, f_best = np.clip(pol.x, 0.0, 1.0), float(pol.fun)
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
         return np.clip(lo + u_best * (hi - lo), lo, hi)
+
+    def _compiled_search(
+        self, model: GaussianProcess, best: float | NDArray[np.float64], xi: float | None,
+        stream: int, n: int,
+    ) -> NDArray[np.float64]:
+        """``infill="compiled"``: the whole search in one call of :func:`_compiled.search`."""
+        d = self.dim
+        n_candidates, n_starts, _ = self.infill_budget(n)
+        rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told, stream))
+        U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
+        xi = self.xi if xi is None else xi
+        st = model.posterior_state()
+        thresholds = np.ascontiguousarray(
+            (np.atleast_1d(np.asarray(best, dtype=float)) - st.y_mean) / st.y_std - xi / st.y_std
+        )
+        u_best, _, _ = _compiled.search(
+            U, n_starts, 0.01 * d, DESCENT_STEPS, st.X_scaled, st.inv_length_scale, st.nu, st.L,
+            st.alpha, st.mu, st.K_inv_one, st.denom, st.sigma2, st.nig, thresholds,
+            _compiled.acquisition_code(self.acquisition), float(self.kappa),
+        )
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        return np.clip(lo + np.clip(u_best, 0.0, 1.0) * (hi - lo), lo, hi)
 
     # ------------------------------------------------------------------ tell
     def tell(self, x: ArrayLike, y: ArrayLike, warn: bool = True) -> None:
