@@ -5,14 +5,17 @@ The numpy / scikit-learn code of :mod:`activepolicy.optimize.gp` and
 formulas with scalar loops compiled by numba (``@njit(cache=True)``, as the simulator's kernels),
 and are tested equal to it to 1e-10. They exist for speed: a hyper-parameter fit evaluates the
 likelihood and its gradient some sixty times, and an infill evaluates the criterion thousands of
-times one point at a time, where array overhead costs more than the arithmetic.
+times, where a Python call per point costs more than the arithmetic.
 
 - :func:`lml_and_gradient`: the log marginal likelihood (5.5) of DESIGN section 5 and its gradient
   with respect to the log length scales and the log nugget, for the Matérn kernels
   (nu = 1/2, 3/2, 5/2, ARD or isotropic) with the normal-inverse-gamma or the zero mean;
 - :func:`posterior`: the posterior mean (5.3) and variance (5.4) at a batch of points;
 - :func:`criterion`: the infill criterion of DESIGN section 6 at a batch of points: -log EI,
-  -log PI or LCB, EI and PI averaged over several improvement thresholds (the noisy incumbent).
+  -log PI or LCB, EI and PI averaged over several improvement thresholds (the noisy incumbent);
+- :func:`criterion_and_gradient`: the criterion and its analytic gradient with respect to x;
+- :func:`search`: the whole infill search in one call (``infill="compiled"``): the criterion at
+  a Sobol candidate set, then a projected-gradient descent from the best few candidates.
 
 Every function reads the GP's state as plain arrays (:meth:`GaussianProcess.posterior_state`).
 Without numba (:func:`available` False) the callers use the reference path; ``backend="numba"``
@@ -520,15 +523,11 @@ def criterion(
     (C_min - xi, standardised; one for the usual criterion, several for the noisy incumbent),
     or LCB mean - kappa std (2). Capped at 1e300 where the criterion is -log 0.
     """
-    m = X.shape[0]
-    n = X_scaled.shape[0]
-    out = np.empty(m)
-    k = np.empty(n)
-    v = np.empty(n)
-    for p in range(m):
-        mean, var = _posterior_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu, one,
-                                   denom, sigma2, nig, k, v)  # fmt: skip
-        out[p] = _criterion_one(mean, var, thresholds, acquisition, kappa)
+    mean, var = posterior(X, X_scaled, inv_length_scale, nu, L, alpha, mu, one, denom, sigma2,
+                          nig)  # fmt: skip
+    out = np.empty(X.shape[0])
+    for p in range(X.shape[0]):
+        out[p] = _criterion_one(mean[p], var[p], thresholds, acquisition, kappa)
     return out
 
 

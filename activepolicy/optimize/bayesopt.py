@@ -307,11 +307,14 @@ class BayesianOptimizer:
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
-    infill : {"direct", "sobol", "mix"}
+    infill : {"direct", "sobol", "mix", "compiled"}
         How the criterion is maximised: DIRECT (``scipy.optimize.direct``) then an L-BFGS-B
-        polish (the default: the best regret per millisecond of the three in BENCHMARKS.md);
-        multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; or DIRECT with
-        half the budget plus the Sobol starts. Budgets: :meth:`infill_budget`.
+        polish; multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; DIRECT
+        with half the budget plus the Sobol starts; or "compiled", the whole search in one
+        compiled call with no Python call per point (the criterion at a scrambled Sobol set
+        as large as DIRECT's budget, then a projected-gradient descent with the analytic
+        gradient of the criterion from the best few candidates; with ``backend="numpy"`` it
+        runs as "sobol"). Budgets: :meth:`infill_budget`; measured in BENCHMARKS.md.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
         the posterior is only extended by the new points (a rank-k Cholesky update) when the

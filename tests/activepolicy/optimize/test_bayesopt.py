@@ -53,8 +53,9 @@ def test_infill_finds_the_known_maximiser(acquisition, infill):
     np.testing.assert_allclose((x - lo) / (hi - lo), centres[1], atol=1e-5)
 
 
-def test_infill_beats_a_dense_random_search_of_the_same_criterion():
-    opt = BayesianOptimizer(BOX, seed=3)
+@pytest.mark.parametrize("infill", ["direct", "compiled"])
+def test_infill_beats_a_dense_random_search_of_the_same_criterion(infill):
+    opt = BayesianOptimizer(BOX, seed=3, infill=infill)
     for _ in range(8):
         x = opt.ask()
         opt.tell(x, branin(x))
