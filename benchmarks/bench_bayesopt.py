@@ -208,6 +208,7 @@ VARIANTS = {
     "mix": ("activepolicy, infill mix", {"infill": "mix"}),
     "full": ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
     "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
+    "observed": ("activepolicy, incumbent observed", {"incumbent": "observed"}),
 }
 
 
@@ -259,7 +260,7 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
         show("random search", [run_method("random", problem, s) for s in range(seeds)])
 
 
-def noisy(seeds: int, baseline: str | None) -> None:
+def noisy(seeds: int, baseline: str | None, options: dict | None = None) -> None:
     name, problem, _, _, n_calls = NOISY
     label = f"{name} ({n_calls} calls)"
     _print(_row("problem", "method", "answer: median regret", "quartiles",
@@ -275,7 +276,7 @@ def noisy(seeds: int, baseline: str | None) -> None:
 
     for inc in ("auto", "observed", "posterior_mean", "noisy"):
         show(f"activepolicy, incumbent {inc}",
-             [run_method("activepolicy", problem, s, True, {"incumbent": inc})
+             [run_method("activepolicy", problem, s, True, {**(options or {}), "incumbent": inc})
               for s in range(seeds)])  # fmt: skip
     old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
                                "noisy": True, "options": {}})  # fmt: skip
@@ -593,8 +594,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes of 'plans'")
     parser.add_argument("--variants", default=None,
                         help=f"quality: comma-separated subset of {', '.join(VARIANTS)}; speed "
-                             "and planning: the variants timed beside the defaults; plans: the "
-                             "one variant whose plans are scored")  # fmt: skip
+                             "and planning: the variants timed beside the defaults; plans and "
+                             "noisy: the one variant run in place of the defaults")  # fmt: skip
     parser.add_argument("--only", action="store_true",
                         help="quality: the variants only (no baseline, skopt, random search)")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
@@ -626,7 +627,7 @@ def main() -> None:
         quality(args.seeds, args.baseline, keys or None, args.only)
     if "noisy" in chosen:
         print(f"\nNoisy Hartmann-3, true regret, {args.seeds} seeds:")
-        noisy(args.seeds, args.baseline)
+        noisy(args.seeds, args.baseline, VARIANTS[keys[0]][1] if keys else None)
     if "planning" in chosen:
         print("\nThe optimiser's share of planning time, one trial:")
         planning(args.baseline, keys)

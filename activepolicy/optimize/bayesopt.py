@@ -2,8 +2,10 @@
 
 The loop of DESIGN section 6: a seeded Latin-hypercube design of ``n_init`` points
 (``scipy.stats.qmc.LatinHypercube``), then per iteration fit the :class:`GaussianProcess`, maximise
-the infill criterion over the unit box with DIRECT (``scipy.optimize.direct``), polish the best
-point with L-BFGS-B, evaluate and record. ``q > 1`` points per iteration are proposed by the
+the infill criterion over the unit box (by default in one compiled call: the criterion at a
+scrambled Sobol set, then a projected-gradient descent from the best few points; or DIRECT,
+``scipy.optimize.direct``, with an L-BFGS-B polish), evaluate and record. ``q > 1`` points per
+iteration are proposed by the
 constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010): each proposed point is added to
 the data with a lie (the best cost so far) and the model is re-conditioned, with its
 hyper-parameters held, before the next point is chosen.
@@ -73,6 +75,7 @@ from activepolicy.optimize.transforms import TRANSFORMS, OutputTransform, make_t
 __all__ = [
     "FULL_FIT_EVERY",
     "INCUMBENTS",
+    "INFILL",
     "INFILLS",
     "REFIT_TOL",
     "NUGGET_NEGLIGIBLE",
@@ -86,6 +89,9 @@ _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
 INFILLS = ("direct", "sobol", "mix", "compiled")
+# The default infill: the compiled search, level with DIRECT on Branin, Hartmann-6 and the
+# fixed-horizon plans and cheaper per call (BENCHMARKS.md).
+INFILL = "compiled"
 # Descent steps per start of the compiled infill.
 DESCENT_STEPS = 100
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
@@ -307,14 +313,17 @@ class BayesianOptimizer:
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
-    infill : {"direct", "sobol", "mix", "compiled"}
-        How the criterion is maximised: DIRECT (``scipy.optimize.direct``) then an L-BFGS-B
+    infill : {"compiled", "direct", "sobol", "mix"}
+        How the criterion is maximised (default "compiled", :data:`INFILL`): DIRECT
+        (``scipy.optimize.direct``) then an L-BFGS-B
         polish; multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; DIRECT
         with half the budget plus the Sobol starts; or "compiled", the whole search in one
         compiled call with no Python call per point (the criterion at a scrambled Sobol set
         as large as DIRECT's budget, then a projected-gradient descent with the analytic
         gradient of the criterion from the best few candidates; with ``backend="numpy"`` it
-        runs as "sobol"). Budgets: :meth:`infill_budget`; measured in BENCHMARKS.md.
+        runs as "sobol"). The default, because it found the same regret on Branin and
+        Hartmann-6 and plans as good, at less time per call than DIRECT. Budgets:
+        :meth:`infill_budget`; measured in BENCHMARKS.md.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
         the posterior is only extended by the new points (a rank-k Cholesky update) when the
@@ -354,7 +363,7 @@ class BayesianOptimizer:
         output_transform: str = "none",
         incumbent: str = "auto",
         full_fit_every: int = FULL_FIT_EVERY,
-        infill: str = "direct",
+        infill: str = INFILL,
         refit_tol: float = REFIT_TOL,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
