@@ -94,10 +94,11 @@ INFILLS = ("direct", "sobol", "mix", "compiled")
 INFILL = "compiled"
 # Descent steps per start of the compiled infill.
 DESCENT_STEPS = 100
-# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
-# refit at every iteration, because keeping the hyper-parameters below 0.5 made Hartmann-6 and
-# the fixed-horizon plans worse (BENCHMARKS.md).
-REFIT_TOL = 0.0
+# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0.1,
+# measured level with the refit at every iteration on Branin, Hartmann-6 and the fixed-horizon
+# plans with the compiled infill, where 0.5 made Branin and (with DIRECT) the plans worse
+# (BENCHMARKS.md).
+REFIT_TOL = 0.1
 # Base samples and observed points of the noisy incumbent.
 NOISY_SAMPLES, NOISY_POINTS = 64, 16
 # A nugget (noise variance relative to the variance of the standardised costs) above this is a
@@ -330,9 +331,9 @@ class BayesianOptimizer:
         gradient of the fit's criterion (log marginal likelihood plus length-scale prior) at
         those hyper-parameters, on the new data and projected on their box, is at most
         ``refit_tol`` in every coordinate (nats per unit of log length scale or log nugget:
-        a 10% change of one length scale would gain at most about 0.05 nat at 0.5); else
-        the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits: at 0.5
-        asks were about 5x faster but Hartmann-6 and the fixed-horizon plans worse.
+        a 10% change of one length scale would gain at most about 0.01 nat at 0.1); else
+        the warm-started fit runs. 0 always refits. The default 0.1 (:data:`REFIT_TOL`) kept
+        the regrets and the plans of 0 with the compiled infill; 0.5 made Branin worse.
 
     Examples
     --------

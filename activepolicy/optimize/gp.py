@@ -298,9 +298,31 @@ class GaussianProcess:
         "random_state", "mean", "max_jitter_tries", "backend",
     )  # fmt: skip
 
-    def get_params(self) -> dict[str, Any]:
-        """Settings given to ``__init__``, as a dict (to build a copy with some replaced)."""
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Settings given to ``__init__``, as a dict (to build a copy with some replaced).
+
+        Parameters
+        ----------
+        deep : bool
+            Accepted for scikit-learn's estimator protocol (``sklearn.base.clone`` passes
+            it); a GaussianProcess holds no nested estimator, so it changes nothing.
+        """
         return {name: getattr(self, name) for name in self._PARAM_NAMES}
+
+    def set_params(self, **params: Any) -> GaussianProcess:
+        """Replace settings of ``__init__`` (scikit-learn's protocol); returns self.
+
+        Raises
+        ------
+        ValueError
+            For a name that is not a setting of ``__init__``.
+        """
+        for name, value in params.items():
+            if name not in self._PARAM_NAMES:
+                raise ValueError(f"set_params: {name!r} is not a setting of GaussianProcess; "
+                                 f"valid: {', '.join(self._PARAM_NAMES)}")  # fmt: skip
+            setattr(self, name, value)
+        return self
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())

@@ -93,3 +93,16 @@ def test_compiled_infill_depends_only_on_the_seed_and_the_tells():
     other = BayesianOptimizer(BOX, seed=5, infill="compiled")
     other.tell(X, y)
     assert not np.array_equal(other.ask(n_points=2), points[0])
+
+
+def test_gaussian_process_follows_the_scikit_learn_estimator_protocol():
+    from sklearn.base import clone
+
+    template = GaussianProcess(nu=1.5, n_restarts=1, random_state=3, backend="numba")
+    fitted = _model(6, seed=0, nu=1.5)
+    copy = clone(template)
+    assert copy is not template and copy.get_params(deep=True) == template.get_params()
+    assert not hasattr(clone(fitted), "alpha_")  # a clone is unfitted
+    assert copy.set_params(nu=0.5) is copy and copy.nu == 0.5
+    with pytest.raises(ValueError, match="'nus' is not a setting"):
+        copy.set_params(nus=0.5)
