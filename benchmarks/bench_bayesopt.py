@@ -28,6 +28,11 @@ Sections:
   ``result`` and the ``model`` the planner ranks by) and its share;
 - ``warm``: each warm-started fit of a loop against a full multi-start fit on the same data;
 - ``transforms``: the output transforms on two heavy-tailed versions of Branin.
+
+``--variants`` names settings of :data:`VARIANTS` (e.g. ``compiled``, ``direct``,
+``compiled-refit0.1``): the ``quality`` rows to run (``--only``: those alone), the rows timed
+beside the defaults in ``speed`` and ``planning`` (forced on the planner's optimiser too), or
+the one setting ``plans`` and ``noisy`` run in place of the defaults.
 """
 
 from __future__ import annotations
