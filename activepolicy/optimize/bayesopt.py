@@ -5,10 +5,9 @@ The loop of DESIGN section 6: a seeded Latin-hypercube design of ``n_init`` poin
 the infill criterion over the unit box (by default in one compiled call: the criterion at a
 scrambled Sobol set, then a projected-gradient descent from the best few points; or DIRECT,
 ``scipy.optimize.direct``, with an L-BFGS-B polish), evaluate and record. ``q > 1`` points per
-iteration are proposed by the
-constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010): each proposed point is added to
-the data with a lie (the best cost so far) and the model is re-conditioned, with its
-hyper-parameters held, before the next point is chosen.
+iteration are proposed by the constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010):
+each proposed point is added to the data with a lie (the best cost so far) and the model is
+re-conditioned, with its hyper-parameters held, before the next point is chosen.
 
 Search under noise (DESIGN section 9):
 
