@@ -2,9 +2,9 @@
 
 The loop of DESIGN section 6: a seeded Latin-hypercube design of ``n_init`` points
 (``scipy.stats.qmc.LatinHypercube``), then per iteration fit the :class:`GaussianProcess`, maximise
-the infill criterion over the unit box (by default in one compiled call: the criterion at a
-scrambled Sobol set, then a projected-gradient descent from the best few points; or DIRECT,
-``scipy.optimize.direct``, with an L-BFGS-B polish), evaluate and record. ``q > 1`` points per
+the infill criterion over the unit box (by default with DIRECT, ``scipy.optimize.direct``, and
+an L-BFGS-B polish; or in one compiled call: the criterion at a scrambled Sobol set, then a
+projected-gradient descent from the best few points), evaluate and record. ``q > 1`` points per
 iteration are proposed by the constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010):
 each proposed point is added to the data with a lie (the best cost so far) and the model is
 re-conditioned, with its hyper-parameters held, before the next point is chosen.
@@ -88,16 +88,17 @@ _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
 INFILLS = ("direct", "sobol", "mix", "compiled")
-# The default infill: the compiled search, level with DIRECT on Branin, Hartmann-6 and the
-# fixed-horizon plans and cheaper per call (BENCHMARKS.md).
-INFILL = "compiled"
+# The default infill: DIRECT. The compiled search was level with it on Branin, Hartmann-6 and
+# the fixed-horizon plans and cheaper per call, but did not lower the optimiser's share of a
+# planning trial (the fit is the cost) and made the quick start's one plan worse
+# (BENCHMARKS.md), so the shipped numbers stay.
+INFILL = "direct"
 # Descent steps per start of the compiled infill.
 DESCENT_STEPS = 100
-# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0.1,
-# measured level with the refit at every iteration on Branin, Hartmann-6 and the fixed-horizon
-# plans with the compiled infill, where 0.5 made Branin and (with DIRECT) the plans worse
-# (BENCHMARKS.md).
-REFIT_TOL = 0.1
+# Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
+# refit at every iteration. 0.1 was level with it with the compiled infill (BENCHMARKS.md) but
+# is not measured with DIRECT, where 0.5 made Hartmann-6 and the fixed-horizon plans worse.
+REFIT_TOL = 0.0
 # Base samples and observed points of the noisy incumbent.
 NOISY_SAMPLES, NOISY_POINTS = 64, 16
 # A nugget (noise variance relative to the variance of the standardised costs) above this is a
@@ -314,15 +315,15 @@ class BayesianOptimizer:
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
     infill : {"compiled", "direct", "sobol", "mix"}
-        How the criterion is maximised (default "compiled", :data:`INFILL`): DIRECT
+        How the criterion is maximised (default "direct", :data:`INFILL`): DIRECT
         (``scipy.optimize.direct``) then an L-BFGS-B
         polish; multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; DIRECT
         with half the budget plus the Sobol starts; or "compiled", the whole search in one
         compiled call with no Python call per point (the criterion at a scrambled Sobol set
         as large as DIRECT's budget, then a projected-gradient descent with the analytic
         gradient of the criterion from the best few candidates; with ``backend="numpy"`` it
-        runs as "sobol"). The default, because it found the same regret on Branin and
-        Hartmann-6 and plans as good, at less time per call than DIRECT. Budgets:
+        runs as "sobol"). It found the same regret as DIRECT on Branin and Hartmann-6
+        and plans as good over 10 seeds, at less time per call. Budgets:
         :meth:`infill_budget`; measured in BENCHMARKS.md.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
@@ -331,8 +332,8 @@ class BayesianOptimizer:
         those hyper-parameters, on the new data and projected on their box, is at most
         ``refit_tol`` in every coordinate (nats per unit of log length scale or log nugget:
         a 10% change of one length scale would gain at most about 0.01 nat at 0.1); else
-        the warm-started fit runs. 0 always refits. The default 0.1 (:data:`REFIT_TOL`) kept
-        the regrets and the plans of 0 with the compiled infill; 0.5 made Branin worse.
+        the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits; 0.1
+        kept the regrets and the plans of 0 with ``infill="compiled"``, 0.5 made Branin worse.
 
     Examples
     --------
