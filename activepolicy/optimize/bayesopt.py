@@ -2,11 +2,12 @@
 
 The loop of DESIGN section 6: a seeded Latin-hypercube design of ``n_init`` points
 (``scipy.stats.qmc.LatinHypercube``), then per iteration fit the :class:`GaussianProcess`, maximise
-the infill criterion over the unit box with DIRECT (``scipy.optimize.direct``), polish the best
-point with L-BFGS-B, evaluate and record. ``q > 1`` points per iteration are proposed by the
-constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010): each proposed point is added to
-the data with a lie (the best cost so far) and the model is re-conditioned, with its
-hyper-parameters held, before the next point is chosen.
+the infill criterion over the unit box (by default with DIRECT, ``scipy.optimize.direct``, and
+an L-BFGS-B polish; or in one compiled call: the criterion at a scrambled Sobol set, then a
+projected-gradient descent from the best few points), evaluate and record. ``q > 1`` points per
+iteration are proposed by the constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010):
+each proposed point is added to the data with a lie (the best cost so far) and the model is
+re-conditioned, with its hyper-parameters held, before the next point is chosen.
 
 Search under noise (DESIGN section 9):
 
@@ -73,6 +74,7 @@ from activepolicy.optimize.transforms import TRANSFORMS, OutputTransform, make_t
 __all__ = [
     "FULL_FIT_EVERY",
     "INCUMBENTS",
+    "INFILL",
     "INFILLS",
     "REFIT_TOL",
     "NUGGET_NEGLIGIBLE",
@@ -85,10 +87,17 @@ __all__ = [
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
-INFILLS = ("direct", "sobol", "mix")
+INFILLS = ("direct", "sobol", "mix", "compiled")
+# The default infill: DIRECT. The compiled search was level with it on Branin, Hartmann-6 and
+# the fixed-horizon plans and cheaper per call, but did not lower the optimiser's share of a
+# planning trial (the fit is the cost) and made the quick start's one plan worse
+# (BENCHMARKS.md), so the shipped numbers stay.
+INFILL = "direct"
+# Descent steps per start of the compiled infill.
+DESCENT_STEPS = 100
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
-# refit at every iteration, because keeping the hyper-parameters below 0.5 made Hartmann-6 and
-# the fixed-horizon plans worse (BENCHMARKS.md).
+# refit at every iteration. 0.1 was level with it with the compiled infill (BENCHMARKS.md) but
+# is not measured with DIRECT, where 0.5 made Hartmann-6 and the fixed-horizon plans worse.
 REFIT_TOL = 0.0
 # Base samples and observed points of the noisy incumbent.
 NOISY_SAMPLES, NOISY_POINTS = 64, 16
@@ -305,20 +314,26 @@ class BayesianOptimizer:
         told is a full one (every start of the template ``gp``); each later fit is warm-started
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
-    infill : {"direct", "sobol", "mix"}
-        How the criterion is maximised: DIRECT (``scipy.optimize.direct``) then an L-BFGS-B
-        polish (the default: the best regret per millisecond of the three in BENCHMARKS.md);
-        multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; or DIRECT with
-        half the budget plus the Sobol starts. Budgets: :meth:`infill_budget`.
+    infill : {"compiled", "direct", "sobol", "mix"}
+        How the criterion is maximised (default "direct", :data:`INFILL`): DIRECT
+        (``scipy.optimize.direct``) then an L-BFGS-B
+        polish; multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; DIRECT
+        with half the budget plus the Sobol starts; or "compiled", the whole search in one
+        compiled call with no Python call per point (the criterion at a scrambled Sobol set
+        as large as DIRECT's budget, then a projected-gradient descent with the analytic
+        gradient of the criterion from the best few candidates; with ``backend="numpy"`` it
+        runs as "sobol"). It found the same regret as DIRECT on Branin and Hartmann-6
+        and plans as good over 10 seeds, at less time per call. Budgets:
+        :meth:`infill_budget`; measured in BENCHMARKS.md.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and
         the posterior is only extended by the new points (a rank-k Cholesky update) when the
         gradient of the fit's criterion (log marginal likelihood plus length-scale prior) at
         those hyper-parameters, on the new data and projected on their box, is at most
         ``refit_tol`` in every coordinate (nats per unit of log length scale or log nugget:
-        a 10% change of one length scale would gain at most about 0.05 nat at 0.5); else
-        the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits: at 0.5
-        asks were about 5x faster but Hartmann-6 and the fixed-horizon plans worse.
+        a 10% change of one length scale would gain at most about 0.01 nat at 0.1); else
+        the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits; 0.1
+        kept the regrets and the plans of 0 with ``infill="compiled"``, 0.5 made Branin worse.
 
     Examples
     --------
@@ -349,7 +364,7 @@ class BayesianOptimizer:
         output_transform: str = "none",
         incumbent: str = "auto",
         full_fit_every: int = FULL_FIT_EVERY,
-        infill: str = "direct",
+        infill: str = INFILL,
         refit_tol: float = REFIT_TOL,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
@@ -773,7 +788,9 @@ class BayesianOptimizer:
         -------
         n_candidates : int
             Scrambled Sobol points where the criterion is evaluated: 2^ceil(log2(64 d)) (the
-            criterion's basins shrink with d; a power of two keeps the Sobol set balanced).
+            criterion's basins shrink with d; a power of two keeps the Sobol set balanced);
+            with ``infill="compiled"``, whose evaluations cost no Python call,
+            2^ceil(log2(200 d + 2 n)), DIRECT's budget.
         n_starts : int
             L-BFGS-B starts from the best candidates, at most one per tenth of the box's
             diagonal: 2 + ceil(d / 3) + floor(log2(1 + n / 25)) (each datum can split a basin
@@ -784,7 +801,8 @@ class BayesianOptimizer:
             n points EI has up to about n basins to tell apart).
         """
         d = self.dim
-        n_candidates = 2 ** math.ceil(math.log2(64 * d))
+        n_candidates = 2 ** math.ceil(math.log2(64 * d if self.infill != "compiled" else
+                                                200 * d + 2 * n))  # fmt: skip
         n_starts = 2 + math.ceil(d / 3) + int(math.log2(1.0 + n / 25.0))
         maxfun = self.direct_maxfun if self.direct_maxfun is not None else 200 * d + 2 * n
         return n_candidates, n_starts, maxfun
@@ -809,18 +827,22 @@ class BayesianOptimizer:
         n_candidates, n_starts, maxfun = self.infill_budget(n)
         starts: list[NDArray[np.float64]] = []
         u_best, f_best = np.full(d, 0.5), np.inf
+        if self.infill == "compiled" and isinstance(model, GaussianProcess) and (
+            model._backend == "numba"
+        ):
+            return self._compiled_search(model, best, xi, stream, n)
         if self.infill in ("direct", "mix"):
             budget = maxfun if self.infill == "direct" else max(maxfun // 2, 10 * d)
             res = scipy.optimize.direct(scalar, unit, maxfun=budget, locally_biased=True)
             u_best, f_best = np.clip(res.x, 0.0, 1.0), float(res.fun)
             starts.append(u_best)
-        if self.infill in ("sobol", "mix"):
+        if self.infill in ("sobol", "mix", "compiled"):
             rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told,
                                                       stream))  # fmt: skip
             U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
             values = vector(U)
             order = np.argsort(values, kind="stable")
-            k = n_starts if self.infill == "sobol" else max(n_starts - 1, 1)
+            k = max(n_starts - 1, 1) if self.infill == "mix" else n_starts
             # The best candidates, one per neighbourhood: a candidate closer than a tenth of
             # the box's diagonal to a start already taken is most likely in its basin.
             radius2 = 0.01 * d
@@ -851,6 +873,28 @@ class BayesianOptimizer:
                     u_best, f_best = np.clip(pol.x, 0.0, 1.0), float(pol.fun)
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
         return np.clip(lo + u_best * (hi - lo), lo, hi)
+
+    def _compiled_search(
+        self, model: GaussianProcess, best: float | NDArray[np.float64], xi: float | None,
+        stream: int, n: int,
+    ) -> NDArray[np.float64]:
+        """``infill="compiled"``: the whole search in one call of :func:`_compiled.search`."""
+        d = self.dim
+        n_candidates, n_starts, _ = self.infill_budget(n)
+        rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told, stream))
+        U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
+        xi = self.xi if xi is None else xi
+        st = model.posterior_state()
+        thresholds = np.ascontiguousarray(
+            (np.atleast_1d(np.asarray(best, dtype=float)) - st.y_mean) / st.y_std - xi / st.y_std
+        )
+        u_best, _, _ = _compiled.search(
+            U, n_starts, 0.01 * d, DESCENT_STEPS, st.X_scaled, st.inv_length_scale, st.nu, st.L,
+            st.alpha, st.mu, st.K_inv_one, st.denom, st.sigma2, st.nig, thresholds,
+            _compiled.acquisition_code(self.acquisition), float(self.kappa),
+        )
+        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
+        return np.clip(lo + np.clip(u_best, 0.0, 1.0) * (hi - lo), lo, hi)
 
     # ------------------------------------------------------------------ tell
     def tell(self, x: ArrayLike, y: ArrayLike, warn: bool = True) -> None:
