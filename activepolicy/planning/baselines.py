@@ -22,6 +22,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from activepolicy.planning.checks import check_integer
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 from sims import ekf
 from sims.geometry import wrap_angle
@@ -195,8 +196,7 @@ def greedy_candidates(
     """
     for name, value in (("n_headings", n_headings), ("n_distances", n_distances),
                         ("n_grid", n_grid)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        check_integer(name, value, low=1)
     if isinstance(policy, RelativeWaypoints):
         turns = np.linspace(-policy.max_turn, policy.max_turn, n_headings) if n_headings > 1 \
             else np.zeros(1)

@@ -25,15 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activepolicy.planning.planner import (
-    BatchEvaluator,
-    Evaluation,
-    EvaluationCache,
-    OptimizerSettings,
-    PlanRecord,
-    plan,
-)
+from activepolicy.planning.checks import check_choices, check_integer, choice_field
+from activepolicy.planning.evaluation import Evaluation, PlanRecord
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
+from activepolicy.planning.scoring import BatchEvaluator, EvaluationCache
+from activepolicy.planning.search import plan_in_run
+from activepolicy.planning.settings import OptimizerSettings
 from activepolicy.seeds import (
     STREAM_COST,
     STREAM_FINAL,
@@ -48,7 +45,12 @@ from sims.geometry import wrap_angle
 from sims.rollout import rollout
 from sims.world import Belief, Scenario
 
-__all__ = ["ControllerSettings", "TrialResult", "run_trial", "shifted_theta", "real_run_seed"]
+__all__ = ["ControllerSettings", "TrialResult", "run_trial", "shifted_theta", "real_run_seed",
+           "CONTROLLERS", "HORIZONS"]
+
+#: The controllers (``controller.kind``) and their horizons (``controller.horizon``).
+CONTROLLERS = ("olc", "olfc")
+HORIZONS = ("receding", "approaching")
 
 
 @dataclass(frozen=True)
@@ -78,21 +80,16 @@ class ControllerSettings:
     'olfc'
     """
 
-    kind: str = "olfc"
-    horizon: str = "receding"
+    kind: str = choice_field("olfc", CONTROLLERS)
+    horizon: str = choice_field("receding", HORIZONS)
     total_steps: int = 70
     real_run: int = 0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("olc", "olfc"):
-            raise ValueError(f"kind must be 'olc' or 'olfc', got {self.kind!r}")
-        if self.horizon not in ("receding", "approaching"):
-            raise ValueError(f"horizon must be 'receding' or 'approaching', got {self.horizon!r}")
+        check_choices(self)
         if self.total_steps < 1:
             raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
-        if isinstance(self.real_run, bool) or not isinstance(self.real_run, int) \
-                or self.real_run < 0:
-            raise ValueError(f"real_run must be an integer >= 0, got {self.real_run!r}")
+        check_integer("real_run", self.real_run, low=0)
 
 
 def real_run_seed(seed: int, trial: int, real_run: int) -> int:
@@ -271,7 +268,7 @@ def run_trial(
         The run seed; every stream of the trial is derived from ``(seed, trial, ...)``.
     trial : int
     cache, on_evaluation, batch_evaluator
-        As for :func:`plan`.
+        As for :func:`activepolicy.planning.search.plan_in_run`.
     on_plan : callable, optional
         Called with each :class:`PlanRecord` as soon as it is chosen.
     initial_truth : ndarray of shape (n,), optional
@@ -338,7 +335,7 @@ def run_trial(
                                                                len(plans)))
             held_out = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_HELD_OUT,
                                                                   len(plans)))
-        record = plan(
+        record = plan_in_run(
             current,
             cost,
             real.belief,

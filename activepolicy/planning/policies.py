@@ -19,6 +19,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from activepolicy.planning.checks import is_number
+
 __all__ = ["Policy", "FixedEndpoints", "RelativeWaypoints", "DEFAULT_BOX"]
 
 #: The default box of :class:`FixedEndpoints`, [[x_min, x_max], [y_min, y_max]] in metres: the
@@ -74,7 +76,7 @@ def _whole_number(name: str, value: Any, low: int) -> int:
 
 
 def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real):
+    if not is_number(value):
         raise ValueError(f"{name} must be a number, got {value!r}")
     return float(value)
 

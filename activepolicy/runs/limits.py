@@ -25,7 +25,9 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from activepolicy.runs.config import MAX_CALLS, ConfigError, RunConfig
+from activepolicy.runs.schema import MAX_CALLS
+from activepolicy.runs.sections import RunConfig
+from activepolicy.runs.values import ConfigError
 from sims.limits import (
     MAX_JOURNEY_STEPS,
     evaluation_bytes,

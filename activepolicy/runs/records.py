@@ -29,7 +29,7 @@ import secrets
 import warnings
 import zipfile
 import zlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,8 @@ __all__ = [
     "write_json",
     "read_json",
     "read_evaluations",
+    "evaluation_key",
+    "latest",
     "read_summary",
     "write_trial",
     "read_trial",
@@ -285,6 +287,56 @@ def read_evaluations(path: str | os.PathLike, repair: bool = False,
             raise RecordsError(f"{path}: line {line_no} is not an evaluation record ({problem})")
         records.append(record)
     return records
+
+
+def evaluation_key(record: Mapping[str, Any]) -> tuple[int, int, str, int]:
+    """What identifies an evaluation record: ``(trial, plan, role, index)``.
+
+    The key of :attr:`activepolicy.planning.Evaluation.key`, and of a run's resume cache.
+    """
+    return (int(record["trial"]), int(record["plan"]), str(record["role"]),
+            int(record["index"]))
+
+
+def latest(evaluations: Iterable[Mapping[str, Any]], trial: int | None = None,
+           plan: int | None = None, role: str | None = None
+           ) -> dict[tuple[int, int, str, int], Mapping[str, Any]]:
+    """The last record of each logged evaluation, by :func:`evaluation_key`.
+
+    An evaluation that failed is tried again when its run is resumed, and logged again: of the
+    records of one key the last (the last try) is the one that counts, for the summary, the
+    figures and the replay alike. ``trial``, ``plan`` and ``role`` keep only the records that
+    have them.
+
+    Parameters
+    ----------
+    evaluations : iterable of mapping
+        Evaluation records in log order (:func:`read_evaluations`).
+    trial, plan : int, optional
+    role : str, optional
+
+    Returns
+    -------
+    dict
+        Key ``(trial, plan, role, index)`` to its last record, keys in the order of their first
+        record; ``sorted(result)`` orders them by trial, plan, role and index.
+
+    Examples
+    --------
+    >>> from activepolicy.runs.records import latest
+    >>> log = [{"trial": 0, "plan": 0, "role": "search", "index": 0, "status": "error"},
+    ...        {"trial": 0, "plan": 0, "role": "search", "index": 1, "status": "ok"},
+    ...        {"trial": 0, "plan": 0, "role": "search", "index": 0, "status": "ok"}]
+    >>> [(key[3], e["status"]) for key, e in latest(log).items()]
+    [(0, 'ok'), (1, 'ok')]
+    """
+    out: dict[tuple[int, int, str, int], Mapping[str, Any]] = {}
+    for e in evaluations:
+        key = evaluation_key(e)
+        if ((trial is None or key[0] == trial) and (plan is None or key[1] == plan)
+                and (role is None or key[2] == role)):
+            out[key] = e
+    return out
 
 
 def _record_problem(record: Mapping[str, Any]) -> str | None:

@@ -21,6 +21,7 @@ from activepolicy.planning import (
 )
 from activepolicy.planning.baselines import BASELINES, greedy_candidates
 from activepolicy.planning.policies import FixedEndpoints, RelativeWaypoints
+from activepolicy.planning.search import plan_in_run
 from activepolicy.runs import config, experiment, records
 from sims.costs import Cost, CostReport
 from sims.robot import (
@@ -240,12 +241,12 @@ def test_a_resumed_baseline_plan_reuses_its_logged_score(method):
     scenario = _two_landmarks()
     policy = _policies()[0]
     logged = []
-    first = plan(policy, _CountingCost(scenario), scenario.prior,
-                 OptimizerSettings(method=method), seed=3, on_evaluation=logged.append)
+    first = plan_in_run(policy, _CountingCost(scenario), scenario.prior,
+                        OptimizerSettings(method=method), seed=3, on_evaluation=logged.append)
     cache = {e.key: e.to_record() for e in logged}
     again = _CountingCost(scenario)
-    resumed = plan(policy, again, scenario.prior, OptimizerSettings(method=method), seed=3,
-                   cache=cache)
+    resumed = plan_in_run(policy, again, scenario.prior, OptimizerSettings(method=method), seed=3,
+                          cache=cache)
     assert again.calls == 0 and resumed.cost == first.cost
     np.testing.assert_array_equal(resumed.theta, first.theta)
 

@@ -18,6 +18,7 @@ from activepolicy.planning import (
     run_trial,
 )
 from activepolicy.planning.policies import FixedEndpoints, RelativeWaypoints
+from activepolicy.planning.search import plan_in_run
 from activepolicy.runs import config, experiment, records
 from sims.costs import AMSECost, Cost, CostReport
 from sims.world import fixed_horizon_world, random_exploration_map
@@ -56,7 +57,7 @@ def test_plan_finds_the_minimum_of_a_known_cost_and_records_every_evaluation(cho
     cost = _DistanceCost(scenario, target=[6.0, 3.0])
     seen = []
     settings = OptimizerSettings(n_calls=18, n_init=6, choose=choose)
-    record = plan(policy, cost, scenario.prior, settings, seed=1, on_evaluation=seen.append)
+    record = plan_in_run(policy, cost, scenario.prior, settings, seed=1, on_evaluation=seen.append)
     assert [e.index for e in record.evaluations] == list(range(18))
     assert [e.key for e in seen] == [e.key for e in record.evaluations]
     costs = np.array([e.cost for e in record.evaluations])
@@ -412,8 +413,8 @@ def test_the_held_out_score_is_its_own_logged_evaluation_and_leaves_the_choice_a
     settings = OptimizerSettings(n_calls=8, n_init=4, final_candidates=3)
     costs = [_NoisyCost(scenario, seed) for seed in (1, 2, 3)]
     seen = []
-    record = plan(policy, costs[0], scenario.prior, settings, seed=4, final_cost=costs[1],
-                  held_out_cost=costs[2], on_evaluation=seen.append)
+    record = plan_in_run(policy, costs[0], scenario.prior, settings, seed=4, final_cost=costs[1],
+                         held_out_cost=costs[2], on_evaluation=seen.append)
     alone = plan(policy, _NoisyCost(scenario, 1), scenario.prior, settings, seed=4,
                  final_cost=_NoisyCost(scenario, 2))
     np.testing.assert_array_equal(record.theta, alone.theta)  # the choice is unchanged
@@ -429,8 +430,8 @@ def test_the_held_out_score_is_its_own_logged_evaluation_and_leaves_the_choice_a
     # a resumed plan reuses the logged score instead of scoring again
     cache = {e.key: e.to_record() for e in record.evaluations}
     again = [_NoisyCost(scenario, seed) for seed in (1, 2, 3)]
-    resumed = plan(policy, again[0], scenario.prior, settings, seed=4, final_cost=again[1],
-                   held_out_cost=again[2], cache=cache)
+    resumed = plan_in_run(policy, again[0], scenario.prior, settings, seed=4, final_cost=again[1],
+                          held_out_cost=again[2], cache=cache)
     assert [c.calls for c in again] == [0, 0, 0] and resumed.cost == record.cost
 
 

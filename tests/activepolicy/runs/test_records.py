@@ -472,3 +472,28 @@ def test_a_log_record_with_the_wrong_fields_names_its_line(tmp_path):
         path.write_text(f"{good}\n{bad}\n", encoding="utf-8")
         with pytest.raises(RecordsError, match=f"line 2 is not an evaluation record .*{problem}"):
             read_evaluations(path, check=True)
+
+
+def _logged(trial, plan, role, index, status, cost):
+    return {"trial": trial, "plan": plan, "role": role, "index": index, "status": status,
+            "cost": cost, "seconds": 0.1}
+
+
+def test_latest_keeps_the_last_try_of_each_logged_evaluation(tmp_path):
+    log = records.EvaluationLog(tmp_path / records.EVALUATIONS_FILE)
+    written = [_logged(0, 0, "search", 0, "error", None), _logged(0, 0, "search", 1, "ok", 2.0),
+               _logged(1, 0, "search", 0, "ok", 5.0), _logged(0, 0, "final", 0, "ok", 3.0),
+               _logged(0, 0, "search", 0, "ok", 1.0),  # the retry, on resume
+               _logged(0, 1, "search", 0, "error", None)]
+    for record in written:
+        log.append(record)
+    read = records.read_evaluations(log.path, check=True)
+    kept = records.latest(read)
+    assert list(kept) == [(0, 0, "search", 0), (0, 0, "search", 1), (1, 0, "search", 0),
+                          (0, 0, "final", 0), (0, 1, "search", 0)]  # first-seen order
+    assert kept[(0, 0, "search", 0)]["status"] == "ok" and kept[(0, 0, "search", 0)]["cost"] == 1.0
+    one_plan = records.latest(read, trial=0, plan=0, role="search")
+    assert [(k[3], e["cost"]) for k, e in sorted(one_plan.items())] == [(0, 1.0), (1, 2.0)]
+    assert list(records.latest(read, role="final")) == [(0, 0, "final", 0)]
+    assert records.latest([]) == {}
+    assert records.evaluation_key(written[2]) == (1, 0, "search", 0)
