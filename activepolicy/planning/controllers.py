@@ -187,11 +187,17 @@ class TrialResult:
     covariances: np.ndarray  # (T+1, n, n)
     observed: np.ndarray  # (T, L) bool
     plans: tuple[PlanRecord, ...] = field(default_factory=tuple)
-    #: Evaluations made outside the plans' searches (yardsticks such as the straight path).
-    baselines: tuple[Evaluation, ...] = field(default_factory=tuple)
+    #: Evaluations made outside the plans' searches: the yardsticks of the first plan (role
+    #: "yardstick", the straight path) and their re-scores (role "validation").
+    yardsticks: tuple[Evaluation, ...] = field(default_factory=tuple)
     #: The real run's first step that met a wall: the step k (1 <= k <= T) whose move was not
     #: made, so that ``true_states[k]`` equals ``true_states[k - 1]``; None if it met none.
     collision_step: int | None = None
+
+    @property
+    def baselines(self) -> tuple[Evaluation, ...]:
+        """The old name of :attr:`yardsticks`."""
+        return self.yardsticks
 
 
 @dataclass

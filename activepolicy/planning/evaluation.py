@@ -15,7 +15,17 @@ import numpy as np
 
 from sims.world import Belief
 
-__all__ = ["Evaluation", "PlanRecord", "COST_KINDS", "PlanningError", "EvaluationFailedWarning"]
+__all__ = ["Evaluation", "PlanRecord", "COST_KINDS", "ROLES", "YARDSTICK", "PlanningError",
+           "EvaluationFailedWarning"]
+
+#: The straight path and the best point of the initial design, re-scored after a trial for its
+#: first plan: yardsticks a plan is measured against. ("Baseline" is the word for the planners
+#: that do not search, :mod:`activepolicy.planning.baselines`.)
+YARDSTICK = "yardstick"
+#: The roles of an evaluation (:attr:`Evaluation.role`): asked by the search, re-scored by the
+#: final stage, the held-out score of the chosen plan, a yardstick, and the re-scores of the
+#: first plan and its yardsticks on fresh journeys.
+ROLES = ("search", "final", "held_out", YARDSTICK, "validation")
 
 
 class PlanningError(RuntimeError):
@@ -55,7 +65,7 @@ class Evaluation:
     trial: int
     plan: int
     index: int
-    role: str  # "search" (asked by the optimiser), "final", "held_out", "baseline", "validation"
+    role: str  # one of ROLES: "search", "final", "held_out", "yardstick", "validation"
     theta: np.ndarray
     waypoints: np.ndarray
     cost: float  # NaN when the evaluation failed
@@ -66,7 +76,7 @@ class Evaluation:
     status: str  # "ok" or "error"
     error: str | None = None
     #: What the evaluation is, in words: "initial design", "search", "final stage",
-    #: "baseline: straight path", "validation: chosen plan", ...
+    #: "yardstick: straight path", "validation: chosen plan", ...
     label: str = ""
     #: The per-journey values of the cost, kept where a scorer is asked to (the validation of
     #: the first plan, so that its ratios get a standard error); None elsewhere.
@@ -147,18 +157,21 @@ class PlanRecord:
 
     ``cost`` is the chosen plan's recorded cost, and ``cost_kind`` (a key of
     :data:`COST_KINDS`) says what that number is: a held-out score after a final stage or for a
-    baseline, else the selected minimum it is.
+    baseline planner, else the selected minimum it is.
 
     Examples
     --------
+    A record made by hand (:func:`activepolicy.planning.plan` returns them):
+
+    >>> import numpy as np
     >>> import activepolicy as ap
     >>> import sims
     >>> world = sims.fixed_horizon_world()
-    >>> record = ap.plan(ap.FixedEndpoints([0.0, 0.0], [20.0, 0.0], n_waypoints=1),
-    ...                  sims.AMSECost(world, n_samples=5, seed=1), world.prior,
-    ...                  ap.OptimizerSettings(n_calls=3, n_init=3, final_candidates=0), seed=0)
-    >>> record.cost == min(e.cost for e in record.evaluations), record.theta.shape
-    (True, (2,))
+    >>> record = ap.PlanRecord(plan=0, step=0, belief=world.prior, evaluations=(),
+    ...                        theta=np.zeros(2), waypoints=np.array([[10.0, 0.0], [20.0, 0.0]]),
+    ...                        cost=1.5, cost_kind="held-out")
+    >>> record.cost_kind in ap.planning.planner.COST_KINDS, record.waypoints.shape
+    (True, (2, 2))
     """
 
     plan: int

@@ -51,28 +51,14 @@ def plan_in_run(
 ) -> PlanRecord:
     """One plan inside a run: :func:`activepolicy.planning.plan` with the run's plumbing.
 
-    ``settings.method`` picks the search: Bayesian optimisation ("bayesopt") or random search
-    ("random") of ``budget`` evaluations, ``budget = settings.n_calls``, or
-    ``settings.n_calls_per_dim * d`` when that is set (d = the plan's search dimension,
-    ``policy.bounds.shape[0]``), with an initial design of ``min(settings.n_init, budget)``
-    points (:meth:`OptimizerSettings.budget`). Or a baseline
-    (:mod:`activepolicy.planning.baselines`: "blind", "greedy", "nearest_uncertain"), which
-    chooses theta without evaluating the cost; its theta is then scored once, role "final"
-    and label "score of the chosen plan", with ``final_cost`` if given (fresh journeys, as a
-    searched plan's final stage) else ``cost``, so that its plan has a cost like any other. That
-    score never changes the choice. "greedy" reads the scenario from ``cost.scenario``.
+    The search, its final stage, its held-out score and the baseline planners are those of
+    :func:`activepolicy.planning.plan`, which documents them; this entry point adds what a run
+    needs.
 
     Parameters
     ----------
-    policy : Policy
-        The search space; its way-points are built from the belief's mean pose.
-    cost : Cost
-        ``cost(waypoints, belief=belief)`` returns a :class:`sims.costs.CostReport`.
-    belief : Belief
-        Where the robot thinks it is, and its map.
-    settings : OptimizerSettings
-    seed : int
-        Seed of the optimiser (initial design, GP restarts); the cost carries its own.
+    policy, cost, belief, settings, seed, final_cost, held_out_cost
+        As for :func:`activepolicy.planning.plan`.
     trial, plan_index, step : int
         Labels for the records.
     cache : mapping, optional
@@ -83,18 +69,6 @@ def plan_in_run(
     batch_evaluator : callable, optional
         ``batch_evaluator(fun, thetas) -> list``: evaluates the q points of a batch (in parallel,
         say); the default is a serial loop.
-    final_cost : Cost, optional
-        The same cost on fresh journeys (another seed, ``settings.final_samples`` journeys):
-        the ``settings.final_candidates`` best candidates are re-scored with it and the best of
-        those is the plan. Without it, or with ``final_candidates = 0``, the plan is chosen from
-        the search alone (``settings.choose``) and its cost is the selected search cost
-        (``cost_kind`` "search minimum" or "search score").
-    held_out_cost : Cost, optional
-        The same cost on journeys of their own (a third seed): after the final stage the chosen
-        plan alone is scored with it (role ``"held_out"``), and that score, which took no part
-        in the choice, is the plan's cost (``cost_kind`` "held-out"). Without it the plan's
-        cost is the lowest final-stage score ("final-stage minimum"), which the choice makes
-        optimistic (the winner's curse once more).
     previous : ndarray of shape (d,), optional
         The warm start "previous" of ``settings.start``: the previous plan shifted into this
         one's parameters (the controller makes it); without it that start is skipped.
@@ -102,14 +76,14 @@ def plan_in_run(
     Returns
     -------
     PlanRecord
-        Its ``evaluations`` are the search's, then the final stage's (role ``"final"``), then
-        the held-out score of the chosen plan (role ``"held_out"``); a baseline's, the one score
-        of its theta (role ``"final"``).
+        As :func:`activepolicy.planning.plan`'s; an evaluation taken from ``cache`` is the
+        logged one.
 
     Raises
     ------
-    ValueError
-        For "greedy" with a cost that has no ``scenario``.
+    PlanningError
+        If a logged evaluation of ``cache`` was made at another theta than this run asks (the
+        log belongs to a different run).
 
     Examples
     --------
@@ -241,7 +215,7 @@ def make_search(bounds: np.ndarray, settings: OptimizerSettings, seed: int) -> A
     Raises
     ------
     ValueError
-        For a baseline method, which has no ask/tell search.
+        For the method of a baseline planner, which has no ask/tell search.
     """
     if settings.method not in SEARCHES:
         raise ValueError(f"method {settings.method!r} has no ask/tell search; make_search "

@@ -58,13 +58,13 @@ class OptimizerSettings:
         enters the search with a stand-in value, so it is not proposed again).
     method : {"bayesopt", "random", "blind", "greedy", "nearest_uncertain"}
         The search: Bayesian optimisation, or random search with the same budget (the same
-        initial design, then uniform draws) as a baseline that isolates what the GP adds; or a
-        baseline that chooses theta without searching the cost
+        initial design, then uniform draws) as a control that isolates what the GP adds; or a
+        baseline planner that chooses theta without searching the cost
         (:mod:`activepolicy.planning.baselines`): "blind" one uniform draw, "greedy"
         next-best-view by expected information gain, "nearest_uncertain" the landmarks of
-        largest covariance trace. A baseline's theta is then scored once with the cost (role
-        "final", label "score of the chosen plan"); that score does not influence the choice,
-        and the budget keys, the GP keys and the final stage do not apply.
+        largest covariance trace. A baseline planner's theta is then scored once with the cost
+        (role "final", label "score of the chosen plan"); that score does not influence the
+        choice, and the budget keys, the GP keys and the final stage do not apply.
     output_transform : {"none", "log", "yeo-johnson", "auto"}
         Applied to the costs before the GP is fitted (for heavy-tailed Monte Carlo costs); the
         acquisition works on that scale, the records keep the raw costs. "none" is the default

@@ -228,7 +228,7 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
 # ----------------------------------------------------------------------------------------------
 def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: TrialResult,
                cache: Mapping, record: Any) -> list[Evaluation]:
-    """Fixed-horizon yardsticks for the first plan, logged as roles "baseline"/"validation".
+    """Fixed-horizon yardsticks for the first plan, logged as roles "yardstick"/"validation".
 
     The straight path is scored with the plan's own cost (same noise); then the chosen plan,
     the straight path and the best point of the initial design are re-scored with fresh noise
@@ -246,7 +246,7 @@ def _baselines(cfg: RunConfig, scenario: Scenario, policy: Policy, result: Trial
     seed = real_run_seed(cfg.seed, result.trial, cfg.controller.real_run)  # the journey's
     plan_cost = build_cost(cfg, scenario, derive_seed(seed, result.trial, STREAM_COST, 0))
     scorer = Scorer(policy, plan_cost, first.belief, result.trial, 0, cache, record)
-    keep(scorer.compute(policy.straight(), "baseline", 0, "baseline: straight path"))
+    keep(scorer.compute(policy.straight(), "yardstick", 0, "yardstick: straight path"))
     n_val = cfg.cost.validation_samples
     if n_val <= 0:
         return made
@@ -326,7 +326,7 @@ def run_one_trial(cfg: RunConfig, trial: int, out: str | Path | None,
                                                 cfg.optimizer.final_samples or None),
     )
     result = replace(result,
-                     baselines=tuple(_baselines(cfg, scenario, policy, result, cache or {},
+                     yardsticks=tuple(_baselines(cfg, scenario, policy, result, cache or {},
                                                 on_evaluation)))
     wall = time.perf_counter() - start
     if out is not None:
@@ -497,7 +497,7 @@ def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
                 "best_cost_evaluation": int(best["index"]),
             }
             for e in evals:
-                if e["plan"] == 0 and e["role"] == "baseline":
+                if e["plan"] == 0 and e["role"] == "yardstick":
                     entry["first_plan"]["straight_cost"] = e["cost"]
                 if e["plan"] == 0 and e["role"] == "validation":
                     name = ("chosen", "straight", "best_initial_design")[int(e["index"])]

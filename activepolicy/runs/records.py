@@ -52,6 +52,7 @@ __all__ = [
     "write_json",
     "read_json",
     "read_evaluations",
+    "OLD_ROLES",
     "evaluation_key",
     "latest",
     "read_summary",
@@ -71,6 +72,12 @@ EVALUATIONS_FILE = "evaluations.jsonl"
 SUMMARY_FILE = "summary.json"
 TIMING_FILE = "timing.json"
 TRIALS_DIR = "trials"
+
+
+#: Roles of the evaluation log under their old names, read under the new ones: the straight
+#: path's score was role "baseline", the word now kept for the planners that do not search.
+OLD_ROLES = {"baseline": "yardstick"}
+OLD_LABELS = {"baseline: straight path": "yardstick: straight path"}
 
 
 class RecordsError(ValueError):
@@ -246,6 +253,9 @@ def read_evaluations(path: str | os.PathLike, repair: bool = False,
     ``plan`` and ``index``, string ``role`` and ``status``, a number or null ``cost``), else
     :class:`RecordsError` names the line: what the run, its summary and its views rely on.
 
+    A role under its old name (:data:`OLD_ROLES`: the logs of older runs) is read under its
+    new one, so that every reader of the log, resume included, sees one name.
+
     A last line without its newline (the write was cut by a kill) is dropped with a
     :class:`TornRecordWarning`; with ``repair=True`` it is also cut from the file so that new
     records start on a line of their own. A malformed line anywhere else is corruption and
@@ -285,6 +295,9 @@ def read_evaluations(path: str | os.PathLike, repair: bool = False,
         problem = _record_problem(record) if check else None
         if problem is not None:
             raise RecordsError(f"{path}: line {line_no} is not an evaluation record ({problem})")
+        if record.get("role") in OLD_ROLES:  # a log written before the role was renamed
+            record["label"] = OLD_LABELS.get(record.get("label"), record.get("label"))
+            record["role"] = OLD_ROLES[record["role"]]
         records.append(record)
     return records
 

@@ -156,7 +156,7 @@ def chosen_evaluation(search: list[dict], theta: np.ndarray) -> int | None:
 def straight_cost_of(evaluations: list[dict], trial: int = 0) -> float | None:
     """The straight path's cost on the first plan's journeys (fixed-horizon runs), or None."""
     for e in evaluations:
-        if (e["trial"] == trial and e["plan"] == 0 and e["role"] == "baseline"
+        if (e["trial"] == trial and e["plan"] == 0 and e["role"] == "yardstick"
                 and e["status"] == "ok"):
             return float(e["cost"])
     return None

@@ -8,7 +8,7 @@ The recording has two timelines:
 
 - ``step``: the real robot's steps, 0 to T, in each trial;
 - ``evaluation``: the cost evaluations of a trial, counted across its re-plans (each plan's
-  search and final stage in plan order, then the first plan's baseline and validation scores,
+  search and final stage in plan order, then the first plan's yardstick and validation scores,
   if any).
 
 Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
@@ -37,7 +37,7 @@ Entities, for each trial ``k`` (``TTT`` is ``k`` on three digits)::
     cost/trial_TTT/final                     final-stage re-scores of each plan   (evaluation, step)
     cost/trial_TTT/best                      best cost so far within its plan     (evaluation)
     cost/trial_TTT/chosen                    cost of the chosen plan              (step)
-    cost/trial_TTT/baseline, .../validation  yardsticks of the first plan, if any (evaluation, step)
+    cost/trial_TTT/yardstick, .../validation yardsticks of the first plan, if any (evaluation, step)
     uncertainty/filter_trace/trial_TTT       trace(W P_t) of the filter           (step)
     uncertainty/squared_error/trial_TTT      true squared error e_t' W e_t        (step)
 
@@ -90,9 +90,9 @@ TIMELINE_STEP = "step"
 TIMELINE_EVALUATION = "evaluation"
 PROBABILITY = 0.95
 ELLIPSE_POINTS = 48
-ROLES = ("search", "final", "held_out", "baseline", "validation")
+ROLES = ("search", "final", "held_out", "yardstick", "validation")
 #: The roles scored after the trial, on the first plan: yardsticks, not part of a search.
-YARDSTICKS = ("baseline", "validation")
+YARDSTICKS = ("yardstick", "validation")
 
 # Colours (RGBA) for the viewer's dark theme.
 _TRUE = (235, 235, 235, 255)
@@ -174,7 +174,7 @@ def ordered_evaluations(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, l
     """Each trial's evaluations in the order of the ``evaluation`` timeline.
 
     Plan by plan, each plan's search in the order the optimiser asked it and then its final
-    stage; then the baseline and validation scores (which are made after the trial). The order
+    stage; then the yardstick and validation scores (which are made after the trial). The order
     does not depend on how the records of parallel trials interleave in the log.
     """
     by_trial: dict[int, list[dict]] = defaultdict(list)
@@ -471,7 +471,7 @@ class _Writer:
             return int(trial.plan_steps[plan]) if plan < n_plans else 0
 
         for role, marker, size in (("search", "circle", 2.5), ("final", "up", 5.0),
-                                   ("held_out", "cross", 5.0), ("baseline", "diamond", 5.0),
+                                   ("held_out", "cross", 5.0), ("yardstick", "diamond", 5.0),
                                    ("validation", "square", 5.0)):
             rows = [(i, e) for i, e in enumerate(evaluations)
                     if e["role"] == role and math.isfinite(_cost(e))]

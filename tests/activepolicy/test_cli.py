@@ -84,7 +84,7 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
     OLC with an approaching horizon plans once and drives the whole plan (planning.run_trial),
     so each trial has one plan of ``n_calls`` search evaluations, its final stage and the
     held-out score of the chosen plan; experiment._baselines then
-    scores the straight path once ("baseline") and, with validation samples, re-scores the
+    scores the straight path once ("yardstick") and, with validation samples, re-scores the
     chosen plan, the straight path and the best initial-design point ("validation").
     """
     assert cfg.controller.kind == "olc" and cfg.policy.kind == "fixed_endpoints"
@@ -92,7 +92,7 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
         "search": cfg.optimizer.n_calls,
         "final": cfg.optimizer.final_candidates,
         "held_out": 1 if cfg.optimizer.final_candidates > 0 else 0,
-        "baseline": 1,
+        "yardstick": 1,
         "validation": 3 if cfg.cost.validation_samples > 0 else 0,
     }
     return {role: n * cfg.trials for role, n in per_trial.items()}
@@ -167,7 +167,7 @@ def test_summary_agrees_with_the_log(finished_run):
     search_costs = [r["cost"] for r in rows if r["role"] == "search"]
     assert trial["first_plan"]["best_cost"] == min(search_costs)
     assert trial["first_plan"]["best_initial_design_cost"] == min(search_costs[:3])
-    straight = [r["cost"] for r in rows if r["role"] == "baseline"]
+    straight = [r["cost"] for r in rows if r["role"] == "yardstick"]
     assert trial["first_plan"]["straight_cost"] == straight[0]
     assert summary["aggregate"]["steps"]["mean"] == trial["steps"] > 0
 
@@ -485,7 +485,7 @@ def test_verbose_prints_a_line_per_evaluation(quiet_config, tmp_path):
     roles = [re.search(r"\((.*)\): cost", ln).group(1) for ln in lines]
     assert roles == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
                      + ["final stage"] * 3 + ["held-out score of the chosen plan"]
-                     + ["baseline: straight path", "validation: chosen plan",
+                     + ["yardstick: straight path", "validation: chosen plan",
                         "validation: straight path", "validation: best initial design"])
 
 
@@ -525,7 +525,7 @@ def test_every_log_row_says_what_it_is(finished_run):
     labels = [r["label"] for r in rows]
     assert labels == (["initial design"] * 3 + ["search"] * (N_CALLS - 3)
                       + ["final stage"] * 3 + ["held-out score of the chosen plan"]
-                     + ["baseline: straight path", "validation: chosen plan",
+                     + ["yardstick: straight path", "validation: chosen plan",
                          "validation: straight path", "validation: best initial design"])
 
 

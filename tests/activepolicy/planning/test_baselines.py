@@ -397,7 +397,7 @@ def test_a_config_runs_greedy_end_to_end(tmp_path):
     assert cfg.optimizer.method == "greedy"
     result = experiment.run(cfg, out=tmp_path)
     rows = [r for r in records.read_evaluations(tmp_path / records.EVALUATIONS_FILE)
-            if r["role"] != "baseline"]
+            if r["role"] != "yardstick"]
     plans = sorted({r["plan"] for r in rows})
     assert len(plans) >= 2
     assert [(r["role"], r["label"]) for r in rows] == [("final", "score of the chosen plan")] * \

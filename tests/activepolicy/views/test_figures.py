@@ -73,9 +73,9 @@ def test_the_cost_figure_marks_the_design_the_straight_path_and_the_chosen_plan(
     assert np.all(np.asarray(design.get_xdata()) == n_init - 0.5)
     # the design is the records labelled so in the log
     assert sum(e["label"] == "initial design" for e in search) == n_init
-    baseline = next(e for e in fixed.log if e["role"] == "baseline")
+    yardstick = next(e for e in fixed.log if e["role"] == "yardstick")
     straight = next(ln for ln in ax.get_lines() if ln.get_label().startswith("straight path"))
-    assert np.all(np.asarray(straight.get_ydata()) == baseline["cost"])
+    assert np.all(np.asarray(straight.get_ydata()) == yardstick["cost"])
     # without a final stage the chosen plan is the search's best: the summary's evaluation
     chosen = next(e for e in search if np.allclose(e["theta"], fixed.trial.plan_thetas[0]))
     best = fixed.summary["trials"][0]["first_plan"]["best_cost_evaluation"]

@@ -177,7 +177,7 @@ def test_logged_values_are_the_records(run_dir: Path) -> None:
         np.testing.assert_allclose([error[t][0] for t in range(T + 1)], entry["squared_error"])
         # every cost of the log, each at its place on the evaluation timeline
         evaluations = by_trial[trial.trial]
-        for role in ("search", "final", "held_out", "baseline", "validation"):
+        for role in ("search", "final", "held_out", "yardstick", "validation"):
             expected = {i: e["cost"] for i, e in enumerate(evaluations)
                         if e["role"] == role and e["status"] == "ok"}
             if not expected:
