@@ -136,7 +136,8 @@ class _Node(dict):
     ("sims.maps.load_map", {}, True),
     ("sims.rollout.SampleNoise", {}, True),
     ("loop_centreline", {"py:module": "sims.scenarios"}, True),
-    ("resolve", {"refdoc": "api/generated/activepolicy.RunConfig"}, True),
+    # a name of the module that defines RunConfig (activepolicy.runs.sections)
+    ("typed", {"refdoc": "api/generated/activepolicy.RunConfig"}, True),
     ("resolve", {"refdoc": "api/activepolicy"}, True),
     ("resolve", {"refdoc": "api/sims"}, False),
     ("sims.Rollout.collided", {}, True),

@@ -2,8 +2,9 @@
 
 A boolean is an ``int`` to Python (``isinstance(True, int)``), so "an integer" and "a number"
 each need two tests; they are said once here. The settings dataclasses keep their choice lists
-in their fields' metadata (:func:`choice_field`), which is also where the config schema reads
-them: each list has one home.
+in their fields' metadata (:func:`choice_field`), and the lowest value of an integer field
+(:func:`integer_field`), which is also where the config schema reads them: each list and each
+bound has one home.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["is_integer", "is_number", "check_integer", "check_choices", "choice_field",
-           "choices_of"]
+           "choices_of", "integer_field", "lowest", "check_integers"]
 
 
 def is_integer(value: Any, numpy: bool = False) -> bool:
@@ -105,3 +106,37 @@ def check_choices(settings: Any, skip: tuple[str, ...] = ()) -> None:
         value = getattr(settings, f.name)
         if value not in choices:
             raise ValueError(f"{f.name} must be one of {choices}, got {value!r}")
+
+
+def integer_field(default: int, low: int) -> Any:
+    """A dataclass field that must be an integer >= ``low`` (kept in its metadata)."""
+    return dataclasses.field(default=default, metadata={"low": int(low)})
+
+
+def lowest(cls: type, name: str) -> int | None:
+    """The lowest value field ``name`` of dataclass ``cls`` takes (None if it says none).
+
+    Examples
+    --------
+    >>> from activepolicy.planning import OptimizerSettings
+    >>> from activepolicy.planning.checks import lowest
+    >>> lowest(OptimizerSettings, "n_init"), lowest(OptimizerSettings, "xi")
+    (1, None)
+    """
+    for f in dataclasses.fields(cls):
+        if f.name == name:
+            return f.metadata.get("low")
+    raise KeyError(f"{cls.__name__} has no field {name!r}")
+
+
+def check_integers(settings: Any) -> None:
+    """Check every :func:`integer_field` of a settings dataclass against its lowest value.
+
+    Raises
+    ------
+    ValueError
+        ``"NAME must be an integer >= LOW, got VALUE"`` for the first field that is not.
+    """
+    for f in dataclasses.fields(settings):
+        if "low" in f.metadata:
+            check_integer(f.name, getattr(settings, f.name), low=f.metadata["low"])

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activepolicy.planning.checks import check_choices, check_integer, choice_field
+from activepolicy.planning.checks import check_choices, check_integers, choice_field, integer_field
 from activepolicy.planning.evaluation import Evaluation, PlanRecord
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 from activepolicy.planning.scoring import BatchEvaluator, EvaluationCache
@@ -83,13 +83,13 @@ class ControllerSettings:
     kind: str = choice_field("olfc", CONTROLLERS)
     horizon: str = choice_field("receding", HORIZONS)
     total_steps: int = 70
-    real_run: int = 0
+    real_run: int = integer_field(0, low=0)
 
     def __post_init__(self) -> None:
         check_choices(self)
         if self.total_steps < 1:
             raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
-        check_integer("real_run", self.real_run, low=0)
+        check_integers(self)  # real_run
 
 
 def real_run_seed(seed: int, trial: int, real_run: int) -> int:

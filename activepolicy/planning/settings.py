@@ -10,7 +10,13 @@ import math
 from dataclasses import dataclass
 
 from activepolicy.planning.baselines import BASELINES
-from activepolicy.planning.checks import check_choices, check_integer, choice_field
+from activepolicy.planning.checks import (
+    check_choices,
+    check_integer,
+    check_integers,
+    choice_field,
+    integer_field,
+)
 
 __all__ = ["OptimizerSettings", "ACQUISITIONS", "SEARCHES", "METHODS", "STARTS",
            "OUTPUT_TRANSFORMS", "INCUMBENTS", "CHOOSE", "ON_ERROR", "NUS"]
@@ -111,20 +117,20 @@ class OptimizerSettings:
     """
 
     n_calls: int = 40
-    n_init: int = 10
+    n_init: int = integer_field(10, low=1)
     acquisition: str = choice_field("ei", ACQUISITIONS)
     xi: float = 0.0
     kappa: float = 2.0
-    q: int = 1
+    q: int = integer_field(1, low=1)
     nu: float = 2.5
     choose: str = choice_field("best", CHOOSE)
     on_error: str = choice_field("skip", ON_ERROR)
     method: str = choice_field("bayesopt", METHODS)
     output_transform: str = choice_field("none", OUTPUT_TRANSFORMS)
     incumbent: str = choice_field("observed", INCUMBENTS)
-    final_candidates: int = 3
-    final_samples: int = 0
-    n_calls_per_dim: int = 0
+    final_candidates: int = integer_field(3, low=0)
+    final_samples: int = integer_field(0, low=0)
+    n_calls_per_dim: int = integer_field(0, low=0)
     start: str | tuple[str, ...] = choice_field("design", STARTS)
 
     def __post_init__(self) -> None:
@@ -135,20 +141,13 @@ class OptimizerSettings:
                     or len(set(self.start)) != len(self.start):
                 raise ValueError(f"start must be one of {STARTS} or a list of distinct ones, "
                                  f"got {list(self.start)!r}")
-        for name in ("n_calls", "n_init", "q"):
-            check_integer(name, getattr(self, name))
-        if self.n_init < 1:
-            raise ValueError(f"n_init must be >= 1, got {self.n_init}")
-        check_integer("n_calls_per_dim", self.n_calls_per_dim, low=0)
+        check_integer("n_calls", self.n_calls)
+        check_integers(self)  # n_init, q, final_candidates, final_samples, n_calls_per_dim
         if self.n_calls_per_dim == 0 and self.n_calls < self.n_init:
             raise ValueError(f"n_calls must be >= n_init ({self.n_init}), got {self.n_calls}")
         check_choices(self, skip=("start",) if isinstance(self.start, tuple) else ())
-        if self.q < 1:
-            raise ValueError(f"q must be >= 1, got {self.q}")
         if self.nu not in NUS:
             raise ValueError(f"nu must be 0.5, 1.5 or 2.5, got {self.nu}")
-        for name in ("final_candidates", "final_samples"):
-            check_integer(name, getattr(self, name), low=0)
         if not (self.xi >= 0.0 and math.isfinite(self.xi)):
             raise ValueError(f"xi must be finite and >= 0, got {self.xi}")
         if not (self.kappa >= 0.0 and math.isfinite(self.kappa)):

@@ -49,6 +49,7 @@ from activepolicy.runs.schema import (
     ROBOT_PRIOR,
     SCENARIO_KINDS,
     SCHEMA_DOC,
+    SECTION_CAPS,
     SECTION_CHECKS,
     SECTIONS,
     SENSOR_FLOOR_WHY,
@@ -110,12 +111,12 @@ __all__ = [
 #: Names kept importable from here for code written before the config was split into modules
 #: (the private helpers under their old names; their public names are in the modules above).
 _KEPT = (Key, COST_KINDS, MAP_BOX_MARGIN, MAX_CALLS, MAX_ITERATIONS, MAX_NOISE, MAX_TRIALS,
-         MAX_WAYPOINTS, MIN_SENSOR_STD, POLICY_KINDS, ROBOT_PRIOR, SCENARIO_KINDS, SECTION_CHECKS,
-         SECTIONS, SENSOR_FLOOR_WHY, SETTINGS_CHECKS, SETTINGS_SECTIONS, TOP_LEVEL, INT_RANGE,
-         MAX_LENGTH, STD_RANGE, _MapOrigins, _check_map, _map_box, _resolve_map, _from_dataclass,
-         _settings_keys, _typed, _resolve, _float, _at_least, _at_most, _between, _check_settings,
-         _coerce, _describe, _in_unit_interval, _key_text, _kinded, _length, _path_component,
-         _resolve_table, _std, _merge)
+         MAX_WAYPOINTS, MIN_SENSOR_STD, POLICY_KINDS, ROBOT_PRIOR, SCENARIO_KINDS, SECTION_CAPS,
+         SECTION_CHECKS, SECTIONS, SENSOR_FLOOR_WHY, SETTINGS_CHECKS, SETTINGS_SECTIONS,
+         TOP_LEVEL, INT_RANGE, MAX_LENGTH, STD_RANGE, _MapOrigins, _check_map, _map_box,
+         _resolve_map, _from_dataclass, _settings_keys, _typed, _resolve, _float, _at_least,
+         _at_most, _between, _check_settings, _coerce, _describe, _in_unit_interval, _key_text,
+         _kinded, _length, _path_component, _resolve_table, _std, _merge)
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:

@@ -33,6 +33,7 @@ from sims.costs.pcrb import VARIANTS as PCRB_VARIANTS
 from sims.world import FilterSettings, RobotSettings, SensorSettings
 
 __all__ = ["TOP_LEVEL", "SCENARIO_KINDS", "POLICY_KINDS", "COST_KINDS", "SECTIONS",
+           "SECTION_CAPS", "SECTION_CHECKS",
            "SETTINGS_SECTIONS", "SETTINGS_CHECKS", "ROBOT_PRIOR", "settings_keys",
            "from_dataclass", "SCHEMA_DOC", "MAX_CONFIG_BYTES", "MIN_SENSOR_STD",
            "SENSOR_FLOOR_WHY", "MAX_NOISE", "MAX_TRIALS", "MAX_CALLS", "MAX_WAYPOINTS",
@@ -75,12 +76,16 @@ _WAYPOINTS_WHY = "a plan searches two parameters per way-point"
 
 
 def from_dataclass(cls: type, checks: Mapping[str, Callable[[Any], str | None]] | None = None,
-                   kinds: Mapping[str, str] | None = None) -> dict[str, Key]:
+                   kinds: Mapping[str, str] | None = None,
+                   caps: Mapping[str, tuple[float, str]] | None = None) -> dict[str, Key]:
     """Keys for every field of a settings dataclass: its default, its type, its choice list.
 
     The type is read from the default (bool, int, float or str) unless ``kinds`` names it; the
-    choices from the field's metadata (:func:`activepolicy.planning.checks.choice_field`);
-    ``checks`` adds a key's bounds. The dataclass itself checks its ranges when it is made.
+    choices and an integer's lowest value from the field's metadata
+    (:func:`activepolicy.planning.checks.choice_field`, :func:`~activepolicy.planning.checks.
+    integer_field`), with the highest value of ``caps`` (``(high, why)``) if it gives one;
+    ``checks`` gives the check of a key outright. The dataclass itself checks its other ranges
+    when it is made.
     """
     keys = {}
     for f in dataclasses.fields(cls):
@@ -90,9 +95,12 @@ def from_dataclass(cls: type, checks: Mapping[str, Callable[[Any], str | None]] 
             kind = "str"
         if isinstance(default, bool):
             kind = "bool"
+        check = (checks or {}).get(f.name)
+        low, cap = f.metadata.get("low"), (caps or {}).get(f.name)
+        if check is None and low is not None:
+            check = between(low, *cap) if cap else at_least(low)
         keys[f.name] = Key(default, (kinds or {}).get(f.name, kind),
-                           choices=f.metadata.get("choices"),
-                           check=(checks or {}).get(f.name))
+                           choices=f.metadata.get("choices"), check=check)
     return keys
 
 
@@ -219,23 +227,23 @@ COST_KINDS: dict[str, dict[str, Key]] = {
                                   check=_miss_patterns)},
 }
 
-#: The bounds of the ``[optimizer]`` and ``[controller]`` keys beyond what their dataclasses
-#: check (what one plan can afford); their choice lists are the dataclasses' own.
+#: The bounds of the ``[optimizer]`` keys beyond what their dataclass checks: what one plan can
+#: afford (the dataclasses' own lowest values and choice lists are read from their fields).
+SECTION_CAPS: dict[str, dict[str, tuple[float, str]]] = {
+    "optimizer": {name: (MAX_CALLS, _CALLS_WHY)
+                  for name in ("n_init", "q", "final_candidates", "n_calls_per_dim")},
+}
+#: ... and the checks of keys whose dataclass says no lowest value (n_calls must be >= n_init,
+#: or anything when n_calls_per_dim is set; a config's is >= 1 either way).
 SECTION_CHECKS: dict[str, dict[str, Callable[[Any], str | None]]] = {
-    "optimizer": {
-        **{name: between(1, MAX_CALLS, _CALLS_WHY) for name in ("n_calls", "n_init", "q")},
-        **{name: between(0, MAX_CALLS, _CALLS_WHY)
-           for name in ("final_candidates", "n_calls_per_dim")},
-        "final_samples": at_least(0),
-    },
-    "controller": {"real_run": at_least(0)},
+    "optimizer": {"n_calls": between(1, MAX_CALLS, _CALLS_WHY)},
 }
 
 SECTIONS: dict[str, dict[str, Key]] = {
     # optimizer.start is one start or a list of them
     "optimizer": from_dataclass(OptimizerSettings, SECTION_CHECKS["optimizer"],
-                                kinds={"start": "str or strs"}),
-    "controller": from_dataclass(ControllerSettings, SECTION_CHECKS["controller"]),
+                                kinds={"start": "str or strs"}, caps=SECTION_CAPS["optimizer"]),
+    "controller": from_dataclass(ControllerSettings),
     "output": {
         "figures": Key(True, "bool", "write the PNG figures"),
         "replay": Key(True, "bool", "write the rerun recording replay.rrd"),

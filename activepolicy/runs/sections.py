@@ -167,11 +167,14 @@ class OutputSettings:
 
 @dataclass(frozen=True)
 class RunConfig:
-    """A resolved config, typed: what :func:`resolve` and :func:`load` return.
+    """A resolved config, typed: what :func:`activepolicy.resolve_config` returns.
+
+    :func:`activepolicy.load_config` returns one too.
 
     Change it with :func:`dataclasses.replace` (``replace(cfg, trials=4)``, or a section:
     ``replace(cfg, cost=replace(cfg.cost, n_samples=50))``); :func:`activepolicy.run` checks it
-    again before it runs. :meth:`to_dict` is the resolved mapping that :func:`dumps` writes.
+    again before it runs. :meth:`to_dict` is the resolved mapping that
+    :func:`~activepolicy.runs.config.dumps` writes.
 
     Examples
     --------

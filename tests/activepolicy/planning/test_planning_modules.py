@@ -97,3 +97,21 @@ def test_the_settings_keep_their_messages_through_the_shared_checks():
     with pytest.raises(ValueError, match=r"^dimension must be an integer >= 1, got 0$"):
         OptimizerSettings().budget(0)
     assert OptimizerSettings(n_calls_per_dim=2).budget(np.int64(3)) == (6, 6)
+
+
+@pytest.mark.parametrize("cls, section", [(OptimizerSettings, "optimizer"),
+                                          (ControllerSettings, "controller")])
+def test_each_lowest_value_has_one_home_read_by_both_the_settings_and_the_config(cls, section):
+    fields = [f for f in dataclasses.fields(cls) if "low" in f.metadata]
+    assert fields
+    for f in fields:
+        low = checks.lowest(cls, f.name)
+        below = {f.name: low - 1}
+        if f.name == "n_init":
+            below["n_calls"] = 40
+        with pytest.raises(ValueError, match=rf"^{f.name} must be an integer >= {low}, got "):
+            cls(**below)
+        with pytest.raises(config.ConfigError,
+                           match=rf"^{section}\.{f.name}: must be >= {low}, got {low - 1}$"):
+            config.resolve({section: below})
+        assert config.SECTIONS[section][f.name].check(low) is None
