@@ -1,8 +1,14 @@
 """Planning: policies (theta to way-points), one plan by Bayesian optimisation, OLC and OLFC.
 
 - :mod:`activepolicy.planning.policies`: :class:`FixedEndpoints`, :class:`RelativeWaypoints`;
-- :mod:`activepolicy.planning.planner`: :func:`plan`, :class:`OptimizerSettings`, the records
-  of a plan (:class:`Evaluation`, :class:`PlanRecord`);
+- :mod:`activepolicy.planning.planner`: :func:`plan`, the public entry point of one plan; its
+  parts are :mod:`~activepolicy.planning.settings` (:class:`OptimizerSettings`),
+  :mod:`~activepolicy.planning.evaluation` (the records of a plan, :class:`Evaluation` and
+  :class:`PlanRecord`), :mod:`~activepolicy.planning.scoring` (:class:`Scorer`: the resume
+  cache and the log) and :mod:`~activepolicy.planning.search` (the search, and
+  ``plan_in_run``, the entry point of the controllers and the run layer);
+- :mod:`activepolicy.planning.checks`: the checks of settings values the dataclasses and the
+  config schema share (choice lists and lowest values in field metadata);
 - :mod:`activepolicy.planning.baselines`: planners that do not search the cost (``blind``,
   ``greedy`` next-best-view, ``nearest_uncertain``), selected by ``OptimizerSettings.method``;
 - :mod:`activepolicy.planning.controllers`: :func:`run_trial`, :class:`ControllerSettings`,

@@ -12,11 +12,11 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from numbers import Real
 from typing import Any
 
 import numpy as np
 
+from activepolicy.planning.checks import is_number
 from activepolicy.planning.evaluation import Evaluation, EvaluationFailedWarning, PlanningError
 from activepolicy.planning.policies import Policy
 from activepolicy.planning.settings import OptimizerSettings
@@ -46,7 +46,7 @@ def as_report(returned: Any, seconds: float = math.nan) -> CostReport:
     """
     if isinstance(returned, CostReport):
         return returned
-    if isinstance(returned, Real) and not isinstance(returned, bool):  # numpy's too
+    if is_number(returned):  # numpy's too
         return CostReport(value=float(returned), filter_trace=math.nan, n_seen=math.nan,
                           path_length=math.nan, seconds=float(seconds))
     raise TypeError(f"a cost must return a CostReport or a real number, got "
