@@ -17,46 +17,24 @@ folder, then rename), so a killed run never leaves a half-written summary or fig
 append-only: each record is one ``os.write`` of one line on a file opened with ``O_APPEND``, so
 records from several worker processes never interleave, and a record torn by a kill is a last
 line without its newline, which :func:`read_evaluations` detects and drops.
-
-The atomic writes are :mod:`activepolicy.runs.atomic`, the evaluation log
-:mod:`activepolicy.runs.evaluation_log`; this module holds the trials and the summary, and keeps
-every name of the three importable from here.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
+import math
 import os
+import secrets
 import warnings
 import zipfile
 import zlib
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-
-# The run directory's atomic writes and its evaluation log, importable from here as before.
-from activepolicy.runs.atomic import (
-    RecordsError,
-    _create_temporary,
-    _jsonable,
-    _naming,
-    atomic_write_bytes,
-    atomic_write_text,
-    dumps,
-    fsync_folder,
-    read_json,
-    write_json,
-)
-from activepolicy.runs.evaluation_log import (
-    OLD_LABELS,
-    OLD_ROLES,
-    EvaluationLog,
-    TornRecordWarning,
-    _record_problem,
-    evaluation_key,
-    latest,
-    read_evaluations,
-)
 
 __all__ = [
     "trial_curves",
@@ -89,9 +67,6 @@ __all__ = [
     "ForeignTrialWarning",
 ]
 
-_fsync_folder = fsync_folder
-_KEPT = (_create_temporary, _jsonable, _naming, _record_problem, OLD_LABELS, dumps)
-
 CONFIG_FILE = "config.toml"
 EVALUATIONS_FILE = "evaluations.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -99,8 +74,300 @@ TIMING_FILE = "timing.json"
 TRIALS_DIR = "trials"
 
 
+#: Roles of the evaluation log under their old names, read under the new ones: the straight
+#: path's score was role "baseline", the word now kept for the planners that do not search.
+OLD_ROLES = {"baseline": "yardstick"}
+OLD_LABELS = {"baseline: straight path": "yardstick: straight path"}
+
+
+class RecordsError(ValueError):
+    """A run directory's files are missing, corrupt, or belong to another run."""
+
+
 class ForeignTrialWarning(UserWarning):
     """A trial file that does not belong to the run in its directory, and is ignored."""
+
+
+class TornRecordWarning(UserWarning):
+    """The last line of the evaluation log was cut short by a kill and has been dropped."""
+
+
+# --------------------------------------------------------------------------------------------
+# Atomic writes
+# --------------------------------------------------------------------------------------------
+def _create_temporary(folder: Path, name: str) -> tuple[int, Path]:
+    """Open a new file beside ``name`` for writing; its mode follows the umask like open()'s.
+
+    ``tempfile.mkstemp`` would make it 0600, and the rename would carry that mode over to the
+    record, unlike the evaluation log beside it.
+    """
+    for _ in range(100):
+        tmp = folder / f".{name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:  # pragma: no cover - a 48-bit name collision
+            continue
+    raise FileExistsError(f"{folder}: no free temporary name for {name}")  # pragma: no cover
+
+
+@contextlib.contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """An OSError without a file name (a full disk: ENOSPC, EDQUOT) is re-raised naming ``path``."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename is not None or err.errno is None:
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = _create_temporary(path.parent, path.name)
+    try:
+        with _naming(path):
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(data)
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def _jsonable(value: Any) -> Any:
+    """Numpy scalars and arrays to plain Python; non-finite floats to None (JSON has no NaN)."""
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def dumps(obj: Any) -> str:
+    """Canonical JSON: sorted keys, exact float repr, no NaN."""
+    return json.dumps(_jsonable(obj), sort_keys=True, allow_nan=False)
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> None:
+    """Atomically write ``obj`` as indented, key-sorted JSON."""
+    text = json.dumps(_jsonable(obj), sort_keys=True, indent=2, allow_nan=False) + "\n"
+    atomic_write_text(path, text)
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RecordsError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise RecordsError(f"{path}: is a directory, not a JSON file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise RecordsError(f"{path}: not valid JSON ({err})") from None
+
+
+# --------------------------------------------------------------------------------------------
+# The evaluation log
+# --------------------------------------------------------------------------------------------
+class EvaluationLog:
+    """Append-only JSON-lines log of cost evaluations, safe across processes.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``evaluations.jsonl`` file; created if missing.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+
+    def append(self, record: Mapping[str, Any]) -> None:
+        """Append one record as one line with a single ``write`` (atomic with ``O_APPEND``)."""
+        line = (dumps(record) + "\n").encode("utf-8")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            with _naming(self.path):
+                written = os.write(fd, line)
+            if written != len(line):  # pragma: no cover - only on a full disk
+                raise OSError(f"{self.path}: short write ({written} of {len(line)} bytes)")
+        finally:
+            os.close(fd)
+
+    def sync(self) -> None:
+        """Make every record appended so far durable (``fsync`` of the log and its folder).
+
+        Called before a trial file is written, so that after an OS crash a trial on disk never
+        outlives the log records it was made from.
+        """
+        if not self.path.exists():
+            return
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        _fsync_folder(self.path.parent)
+
+    def __iter__(self) -> Iterator[dict]:
+        return iter(read_evaluations(self.path))
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Make a file's creation or rename in ``folder`` durable."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - a folder we may write but not open
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover - some file systems refuse fsync on a directory
+        pass
+    finally:
+        os.close(fd)
+
+
+def read_evaluations(path: str | os.PathLike, repair: bool = False,
+                     check: bool = False) -> list[dict]:
+    """Read the evaluation log, dropping a torn last line.
+
+    With ``check=True`` each record must also be an evaluation record (integer ``trial``,
+    ``plan`` and ``index``, string ``role`` and ``status``, a number or null ``cost``), else
+    :class:`RecordsError` names the line: what the run, its summary and its views rely on.
+
+    A role under its old name (:data:`OLD_ROLES`: the logs of older runs) is read under its
+    new one, so that every reader of the log, resume included, sees one name.
+
+    A last line without its newline (the write was cut by a kill) is dropped with a
+    :class:`TornRecordWarning`; with ``repair=True`` it is also cut from the file so that new
+    records start on a line of their own. A malformed line anywhere else is corruption and
+    raises :class:`RecordsError`: it is never skipped silently.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    records: list[dict] = []
+    start = 0
+    line_no = 0
+    while start < len(data):
+        end = data.find(b"\n", start)
+        line_no += 1
+        if end == -1:
+            warnings.warn(
+                f"{path}: dropped a torn last record (line {line_no}, {len(data) - start} bytes "
+                "without a newline)",
+                TornRecordWarning,
+                stacklevel=2,
+            )
+            if repair:
+                with open(path, "r+b") as handle:
+                    handle.truncate(start)
+            break
+        line = data[start:end]
+        start = end + 1
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise RecordsError(f"{path}: line {line_no} is not valid JSON ({err})") from None
+        if not isinstance(record, dict):
+            raise RecordsError(f"{path}: line {line_no} is not a JSON object")
+        problem = _record_problem(record) if check else None
+        if problem is not None:
+            raise RecordsError(f"{path}: line {line_no} is not an evaluation record ({problem})")
+        if record.get("role") in OLD_ROLES:  # a log written before the role was renamed
+            record["label"] = OLD_LABELS.get(record.get("label"), record.get("label"))
+            record["role"] = OLD_ROLES[record["role"]]
+        records.append(record)
+    return records
+
+
+def evaluation_key(record: Mapping[str, Any]) -> tuple[int, int, str, int]:
+    """What identifies an evaluation record: ``(trial, plan, role, index)``.
+
+    The key of :attr:`activepolicy.planning.Evaluation.key`, and of a run's resume cache.
+    """
+    return (int(record["trial"]), int(record["plan"]), str(record["role"]),
+            int(record["index"]))
+
+
+def latest(evaluations: Iterable[Mapping[str, Any]], trial: int | None = None,
+           plan: int | None = None, role: str | None = None
+           ) -> dict[tuple[int, int, str, int], Mapping[str, Any]]:
+    """The last record of each logged evaluation, by :func:`evaluation_key`.
+
+    An evaluation that failed is tried again when its run is resumed, and logged again: of the
+    records of one key the last (the last try) is the one that counts, for the summary, the
+    figures and the replay alike. ``trial``, ``plan`` and ``role`` keep only the records that
+    have them.
+
+    Parameters
+    ----------
+    evaluations : iterable of mapping
+        Evaluation records in log order (:func:`read_evaluations`).
+    trial, plan : int, optional
+    role : str, optional
+
+    Returns
+    -------
+    dict
+        Key ``(trial, plan, role, index)`` to its last record, keys in the order of their first
+        record; ``sorted(result)`` orders them by trial, plan, role and index.
+
+    Examples
+    --------
+    >>> from activepolicy.runs.records import latest
+    >>> log = [{"trial": 0, "plan": 0, "role": "search", "index": 0, "status": "error"},
+    ...        {"trial": 0, "plan": 0, "role": "search", "index": 1, "status": "ok"},
+    ...        {"trial": 0, "plan": 0, "role": "search", "index": 0, "status": "ok"}]
+    >>> [(key[3], e["status"]) for key, e in latest(log).items()]
+    [(0, 'ok'), (1, 'ok')]
+    """
+    out: dict[tuple[int, int, str, int], Mapping[str, Any]] = {}
+    for e in evaluations:
+        key = evaluation_key(e)
+        if ((trial is None or key[0] == trial) and (plan is None or key[1] == plan)
+                and (role is None or key[2] == role)):
+            out[key] = e
+    return out
+
+
+def _record_problem(record: Mapping[str, Any]) -> str | None:
+    """What is wrong with a log record that parsed as a JSON object, or None."""
+    for key in ("trial", "plan", "index"):
+        value = record.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            return f"{key!r} must be an integer >= 0, got {value!r}"
+    for key in ("role", "status"):
+        if not isinstance(record.get(key), str):
+            return f"{key!r} must be a string, got {record.get(key)!r}"
+    for key in ("cost", "seconds"):
+        value = record.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            return f"{key!r} must be a number or null, got {value!r}"
+    if record["status"] == "ok" and record.get("cost") is None:
+        return "a record with status 'ok' must have a cost"
+    return None
 
 
 def read_summary(path: str | os.PathLike) -> dict:
