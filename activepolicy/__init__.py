@@ -49,7 +49,7 @@ _EXPORTS: dict[str, str] = {
     "TrialResult": "activepolicy.planning",
     "PlanningError": "activepolicy.planning",
     # runs
-    "run": "activepolicy.runs.experiment",
+    "run": "activepolicy.api",
     "RunResult": "activepolicy.runs.experiment",
     "RunConfig": "activepolicy.runs.config",
     "ConfigError": "activepolicy.runs.config",

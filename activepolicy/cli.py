@@ -212,14 +212,12 @@ def _add_figures(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from activepolicy.runs import reference as runs_reference
-    from activepolicy.views import reference
+    from activepolicy import api
 
-    runs_reference.run_reference(args.out, trials=args.trials, jobs=args.jobs,
-                                 config_dir=args.configs, progress="auto", force=args.force,
-                                 dim=args.dim)
+    api.run_reference(args.out, trials=args.trials, jobs=args.jobs, config_dir=args.configs,
+                      progress="auto", force=args.force, dim=args.dim)
     try:
-        drawn = reference.draw_reference(args.out, dim=args.dim)
+        drawn = api.draw_reference(args.out, dim=args.dim)
     except records.RecordsError:
         raise
     except ValueError as err:  # a --dim the policy does not have
@@ -230,8 +228,9 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from activepolicy import api
     from activepolicy.runs import config as config_module
-    from activepolicy.runs import experiment
+    from activepolicy.views.files import COMPARISON_FILES
 
     raw = _read_raw(args.config)
     if args.seed is not None:
@@ -248,18 +247,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if variants is not None:
         name = raw.get("name", args.config.stem)
         out = args.out if args.out is not None else Path("runs") / str(name)
-        experiment.run_variants(variants, out, **options)
-        table = out / "comparison.md"
+        api.run_variants(variants, out, **options)
+        table, figure = (out / name for name in COMPARISON_FILES)
         if args.quiet:
             print(out)
             return 0
         print(f"{len(variants)} variants written to {out}/{{{','.join(n for n, _ in variants)}}}")
         print(table.read_text(encoding="utf-8"))
-        print(f"wrote {table} and {out / 'comparison.png'}")
+        print(f"wrote {table} and {figure}")
         return 0
     cfg = config_module.resolve(raw)
     out = args.out if args.out is not None else Path("runs") / cfg.name
-    result = experiment.run(cfg, out=out, **options)
+    result = api.run(cfg, out=out, **options)
     if args.quiet:
         print(out)
         return 0
@@ -282,23 +281,24 @@ def _cluster_address(args: argparse.Namespace) -> str | None:
 
 
 def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from activepolicy import api
     from activepolicy.runs import benchmark
+    from activepolicy.views import files
 
     # Every cell is resolved before anything runs.
     suite = benchmark.load_suite(args.suite, seed=args.seed, trials=args.trials)
     out = args.out if args.out is not None else Path("runs") / suite.name
     quiet = args.quiet or args.no_progress
     address = _cluster_address(args)
-    benchmark.run_benchmark(suite, out, jobs=args.jobs, backend=args.backend, address=address,
-                            resume=args.resume, force=args.force,
-                            progress="quiet" if quiet else "auto",
-                            on_cell=None if quiet else benchmark.print_cell)
+    api.run_benchmark(suite, out, jobs=args.jobs, backend=args.backend, address=address,
+                      resume=args.resume, force=args.force, progress="quiet" if quiet else "auto",
+                      on_cell=None if quiet else benchmark.print_cell)
     if args.quiet:
         print(out)
         return 0
-    print((out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8"))
-    print(f"wrote {out / benchmark.LEADERBOARD_MD}, {out / benchmark.LEADERBOARD_PNG} and "
-          f"{out / benchmark.LEADERBOARD_JSON}")
+    print((out / files.LEADERBOARD_MD).read_text(encoding="utf-8"))
+    print(f"wrote {out / files.LEADERBOARD_MD}, {out / files.LEADERBOARD_PNG} and "
+          f"{out / files.LEADERBOARD_JSON}")
     return 0
 
 
@@ -320,10 +320,11 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     _check_run_dir(args.run_dir)
     from activepolicy.runs import rundir
     from activepolicy.views import figures
+    from activepolicy.views.files import FIGURE_FILES
 
     # The run's lock: a live run may be writing these files, and its records are not complete.
     with rundir.locked(args.run_dir, hint=rundir.BUSY_HINT):
-        rundir.claim(args.run_dir, rundir.FIGURE_FILES, "plot", create=False)
+        rundir.claim(args.run_dir, FIGURE_FILES, "plot", create=False)
         missing = rundir.missing_log(args.run_dir, "the figures are drawn")
         drawn = figures.make_figures(args.run_dir)
     if missing:  # once they are drawn: an error would be the one line otherwise

@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     records.write_json(args.out / benchmark.LEADERBOARD_JSON, board)
     leaderboard_view.write_leaderboard(args.out)
-    print((args.out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8"))
+    print((args.out / leaderboard_view.LEADERBOARD_MD).read_text(encoding="utf-8"))
     return 0
 
 

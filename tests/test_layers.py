@@ -43,7 +43,14 @@ def test_the_contracts_hold_on_the_tree(tmp_path):
     ("activepolicy/optimize/acquisition.py", "import sims.world", "knows nothing of robots"),
     ("sims/geometry.py", "import activepolicy.seeds", "knows nothing of optimisation"),
     ("activepolicy/views/compare.py", "from activepolicy.planning import plan",
-     "never live objects"),
+     "views import no planner or optimiser"),
+    # The run layer draws nothing: no exception in the contract lets it import a view.
+    ("activepolicy/runs/experiment.py", "from activepolicy.views import draw_run",
+     "activepolicy layers"),
+    ("activepolicy/runs/benchmark.py", "from activepolicy.views import leaderboard",
+     "activepolicy layers"),
+    ("activepolicy/views/reference.py", "from activepolicy.analysis import gp_slice",
+     "activepolicy layers"),
     ("sims/world.py", "from sims import rollout", "sims is layered"),
 ])
 def test_a_wrong_import_breaks_its_contract(tmp_path, module, line, contract):
@@ -54,3 +61,29 @@ def test_a_wrong_import_breaks_its_contract(tmp_path, module, line, contract):
     assert done.returncode != 0
     broken = [ln for ln in done.stdout.splitlines() if " BROKEN" in ln]
     assert any(contract in ln for ln in broken), done.stdout
+
+
+def test_the_layers_contract_has_no_exceptions():
+    import tomllib
+
+    table = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contracts = table["tool"]["importlinter"]["contracts"]
+    assert all("ignore_imports" not in c for c in contracts)
+    live = next(c for c in contracts if "never live objects" in c["name"])
+    assert live["allow_indirect_imports"] is False
+
+
+def test_a_view_reaching_a_runner_through_another_module_breaks_its_contract(tmp_path):
+    # A throwaway module of the run layer that imports the experiment runner, and a view that
+    # imports only that module: no direct import of a forbidden module, yet the view reaches it.
+    folder = _copy(tmp_path)
+    (folder / "activepolicy/runs/_throwaway.py").write_text(
+        "from activepolicy.runs import experiment  # noqa: F401\n", encoding="utf-8")
+    path = folder / "activepolicy/views/compare.py"
+    path.write_text(path.read_text(encoding="utf-8")
+                    + "\nfrom activepolicy.runs import _throwaway  # noqa\n", encoding="utf-8")
+    done = _lint(folder)
+    assert done.returncode != 0
+    broken = [ln for ln in done.stdout.splitlines() if " BROKEN" in ln]
+    assert any("never live objects" in ln for ln in broken), done.stdout
+    assert "activepolicy.runs._throwaway -> activepolicy.runs.experiment" in done.stdout

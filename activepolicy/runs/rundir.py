@@ -8,8 +8,8 @@ dies, however it dies, so a killed run never leaves a stale lock behind.
 ``DIR/manifest.json`` lists the files the tool has written in the directory: a name is added
 (:func:`claim`) before its file is first created, so that a kill at any moment leaves a manifest
 that lists every file of the tool present, and nothing the tool never wrote. A directory that
-holds a file the run would write (``summary.json``, ``cost.png``, a trial...) which its manifest
-does not list, or holds one and has no manifest at all, is refused before anything is written
+holds a file the run would write (``summary.json``, a trial, a figure...) which its manifest does
+not list, or holds one and has no manifest at all, is refused before anything is written
 (:func:`check_free`): that file is somebody else's. ``--force`` deletes only the files the
 manifest lists. It deletes ``config.toml`` first, so that a kill inside the clean-up leaves
 either a directory that ``--resume`` refuses (a log without its config) or one whose remaining
@@ -43,6 +43,8 @@ __all__ = [
     "check_out",
     "check_free",
     "claim",
+    "record_written",
+    "prepare",
     "locked",
     "exclusive",
     "read_manifest",
@@ -59,21 +61,14 @@ LOCK_FILE = ".lock"
 MANIFEST_FILE = "manifest.json"
 TOOL = "activepolicy"
 
-#: The figures of :func:`activepolicy.views.figures.make_figures` and the recording.
-FIGURE_FILES = ("cost.png", "world.png", "uncertainty.png")
-RECORDING_FILE = "replay.rrd"
-
-#: The files a run may write besides its trials (figures of :mod:`activepolicy.views.figures`).
+#: The files every run writes besides its trials. What a caller's step at the end of a run
+#: writes (the figures, say) it names itself (:mod:`activepolicy.runs.finish`).
 FIXED_FILES = (
     records.CONFIG_FILE,
     records.EVALUATIONS_FILE,
     records.SUMMARY_FILE,
     records.TIMING_FILE,
     "provenance.json",
-    "cost.png",
-    "world.png",
-    "uncertainty.png",
-    "replay.rrd",
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -208,14 +203,14 @@ def watch_owner(owner: int, interval: float = 0.5) -> None:
 # ----------------------------------------------------------------------------------------------
 # The manifest
 # ----------------------------------------------------------------------------------------------
-def run_files(trials: int, figures: bool = True, replay: bool = True) -> list[str]:
+def run_files(trials: int, extra: Iterable[str] = ()) -> list[str]:
     """Every file (relative to the run directory) a run of ``trials`` trials may write.
 
-    Without ``figures`` (or ``replay``) the figures (or the recording) are left out: such a run
-    does not write them, so a file of that name beside it is left alone.
+    ``extra`` are the files of the caller's step at the end of the run (its figures, say:
+    :meth:`activepolicy.runs.finish.Finish.files`); a file of another name beside the run is
+    left alone.
     """
-    skip = {*(() if figures else FIGURE_FILES), *(() if replay else (RECORDING_FILE,))}
-    names = [name for name in FIXED_FILES if name not in skip]
+    names = [*FIXED_FILES, *(name for name in extra if name not in FIXED_FILES)]
     for k in range(trials):
         names.append(f"{records.TRIALS_DIR}/trial_{k:03d}.npz")
         names.append(f"{records.TRIALS_DIR}/timing_{k:03d}.json")
@@ -335,6 +330,22 @@ def claim(out: str | os.PathLike, names: Iterable[str], what: str = "run",
         write_manifest(out, {*have, *names})
 
 
+def record_written(out: str | os.PathLike, names: Iterable[str]) -> None:
+    """Add to ``DIR/manifest.json`` the names of files this process has just written there.
+
+    For files a caller's step wrote without naming them first (:func:`claim` is the rule: a
+    name is listed before its file is made); they were written under the run's lock, so they
+    are the tool's, and ``--force`` removes them.
+    """
+    out = Path(out)
+    names = list(names)
+    with _manifest_lock(out):
+        listed = read_manifest(out)
+        if listed is not None and set(listed).issuperset(names):
+            return
+        write_manifest(out, {*(listed or ()), *names})
+
+
 def remove_run_files(out: str | os.PathLike, first: str = records.CONFIG_FILE) -> None:
     """Delete the files the manifest lists, ``first`` (the config) first.
 
@@ -391,3 +402,56 @@ def remove_temporaries(out: str | os.PathLike) -> None:
                 with contextlib.suppress(FileNotFoundError):
                     path.unlink()
 
+
+def prepare(out: Path, text: str, resume: bool, force: bool, trials: int = 1,
+            names: list[str] | None = None) -> None:
+    """Make ``out`` ready for a run of the config ``text`` (the caller holds its lock).
+
+    ``names`` are the files the run may write (default :func:`run_files` of ``trials``): one of
+    them present and not listed in the manifest is somebody else's and refused. A directory of
+    another config, or of this one without ``resume``, is refused unless ``force``, which
+    deletes the files its manifest lists; then the manifest and ``config.toml`` are written.
+
+    Raises
+    ------
+    RunDirectoryError
+        Saying why, and what to pass instead.
+    """
+    config_path = out / records.CONFIG_FILE
+    if out.exists() and not out.is_dir():
+        raise RunDirectoryError(f"{out}: exists and is not a directory")
+    remove_temporaries(out)
+    listed = read_manifest(out) if out.is_dir() else None
+    if listed is None and resume and config_path.is_file() and \
+            config_path.read_bytes() == text.encode("utf-8"):
+        # A run of this very config without a manifest (an older version's, or one put together
+        # from its files): its config and log, checked record by record, are taken as the run's.
+        listed = [records.CONFIG_FILE, records.EVALUATIONS_FILE]
+    # Before anything else: a file this run would write that the tool did not write.
+    check_free(out, run_files(trials) if names is None else names, listed)
+    has_results = config_path.exists() or (out / records.EVALUATIONS_FILE).exists()
+    if has_results and not force and not config_path.exists():
+        raise RunDirectoryError(
+            f"{out}: holds an evaluation log without its {records.CONFIG_FILE}, so it cannot be "
+            "checked against this config; choose another --out, or pass --force to replace it"
+        )
+    if has_results and not force:
+        old = config_path.read_text(encoding="utf-8") if config_path.exists() else None
+        if old is not None and old != text:
+            raise RunDirectoryError(
+                f"{out}: holds the results of a different config; choose another --out, "
+                "or pass --force to replace them"
+            )
+        if not resume:
+            raise RunDirectoryError(
+                f"{out}: already holds results of this config; pass --resume to continue "
+                "them, or --force to start again"
+            )
+    if force and (has_results or listed is not None):
+        remove_run_files(out)
+        listed = None
+    out.mkdir(parents=True, exist_ok=True)
+    # The manifest lists each file before it is first written (claim), so that a later
+    # --force may always remove them, and never a file the run did not write.
+    write_manifest(out, {*(listed or ()), records.CONFIG_FILE})
+    records.atomic_write_text(config_path, text)

@@ -36,6 +36,7 @@ from scipy import stats
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
+from activepolicy.views.files import FIGURE_FILES
 from sims.geometry import ellipse_points
 from sims.world import SensorSettings
 
@@ -499,11 +500,11 @@ def make_figures(run_dir: str | Path) -> list[Path]:
     evaluations = records.read_evaluations(run_dir / records.EVALUATIONS_FILE, check=True)
     first = trials[0]
     written = [
-        plot_cost(evaluations, run_dir / "cost.png",
+        plot_cost(evaluations, run_dir / FIGURE_FILES[0],
                   f"{cfg.name}: cost against evaluation (trial {first.trial}, first plan)",
                   cfg.optimizer.n_init, first),
-        plot_world(first, evaluations, run_dir / "world.png", cfg.scenario.sensor,
+        plot_world(first, evaluations, run_dir / FIGURE_FILES[1], cfg.scenario.sensor,
                    f"{cfg.name}: trial {first.trial}", walls_of(cfg), goal_of(cfg, first)),
-        plot_uncertainty({cfg.name: run_curves(run_dir)}, run_dir / "uncertainty.png"),
+        plot_uncertainty({cfg.name: run_curves(run_dir)}, run_dir / FIGURE_FILES[2]),
     ]
     return written

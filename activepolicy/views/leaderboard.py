@@ -1,18 +1,18 @@
 """The leaderboard of a benchmark: a Markdown table and a figure, from ``leaderboard.json`` alone.
 
 ``activepolicy benchmark`` writes ``DIR/leaderboard.json``
-(:func:`activepolicy.runs.benchmark.leaderboard`); :func:`write_leaderboard` turns it into
+(:func:`activepolicy.runs.ranking.leaderboard`); :func:`write_leaderboard` turns it into
 ``DIR/leaderboard.md`` (per scenario, the planners ranked by mean final squared error with the
-trials that hit a wall charged (:func:`activepolicy.runs.benchmark.charge_crashes`), each
-measure with its 95% interval, each planner's crash count and rate, the paired differences
-against the best baseline, marked ``*`` when the paired t-test rejects a zero difference at 5%
-(the t-interval excludes 0) and ``**`` when it still does after Holm's correction across the
-comparisons of the table, and the wall time per plan), ``DIR/leaderboard.png`` (per scenario,
-each planner's mean and interval of final squared error and landmarks seen),
-``DIR/cost_vs_error.png`` (per scenario, each planner's final squared error against its seconds
-per plan, planners that differ only in budget joined by a line) and, for a suite with
-``[[sweep]]`` tables, ``DIR/sweep.png`` (the first planner's paired differences against each
-other planner along each swept key).
+trials that hit a wall charged (:func:`activepolicy.runs.stats.charge_crashes`), each measure
+with its 95% interval, each planner's crash count and rate, the paired differences against the
+best comparator (of the planners the others are compared with), marked ``*`` when the paired
+t-test rejects a zero difference at 5% (the t-interval excludes 0) and ``**`` when it still
+does after Holm's correction across the comparisons of the table, and the wall time per plan),
+``DIR/leaderboard.png`` (per scenario, each planner's mean and interval of final squared error
+and landmarks seen), ``DIR/cost_vs_error.png`` (per scenario, each planner's final squared
+error against its seconds per plan, planners that differ only in budget joined by a line) and,
+for a suite with ``[[sweep]]`` tables, ``DIR/sweep.png`` (the first planner's paired
+differences against each other planner along each swept key).
 """
 
 from __future__ import annotations
@@ -26,12 +26,18 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from activepolicy.runs import records
+from activepolicy.views.files import (
+    COST_PNG,
+    LEADERBOARD_JSON,
+    LEADERBOARD_MD,
+    LEADERBOARD_PNG,
+    SWEEP_PNG,
+)
 
-__all__ = ["LEADERBOARD_JSON", "leaderboard_table", "plot_leaderboard", "plot_cost",
+__all__ = ["LEADERBOARD_JSON", "LEADERBOARD_MD", "LEADERBOARD_PNG", "COST_PNG", "SWEEP_PNG",
+           "leaderboard_table", "plot_leaderboard", "plot_cost",
            "plot_sweeps", "stars", "write_leaderboard"]
 
-#: The file the benchmark writes and these views read (runs.benchmark.LEADERBOARD_JSON).
-LEADERBOARD_JSON = "leaderboard.json"
 
 
 def _number(value: float | None) -> str:
@@ -83,6 +89,16 @@ def _crash_table(rows: list[Mapping[str, Any]]) -> list[str]:
     return lines
 
 
+def _best_comparator(scenario: Mapping[str, Any]) -> str | None:
+    """A scenario's best comparator (``best_baseline`` in a leaderboard of an older version)."""
+    return scenario.get("best_comparator", scenario.get("best_baseline"))
+
+
+def _is_comparator(row: Mapping[str, Any]) -> bool:
+    """Whether a planner's row is a comparator's (``baseline`` in an older leaderboard)."""
+    return bool(row.get("comparator", row.get("baseline", False)))
+
+
 def leaderboard_table(board: Mapping[str, Any]) -> str:
     """The leaderboard as Markdown: one table per scenario, planners ranked by final error."""
     level = f"{100 * board['confidence']:.0f}%"
@@ -97,7 +113,7 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
         "over trials." + per_trial + " Final squared error: e_T^T W e_T of the real run (W: "
         "the scenario's cost weights); mean squared error: its mean over the steps of the run; "
         "filter trace: trace(W P_T), what the filter believes of that error. Differences are "
-        "paired over the same maps against the best baseline (lowest mean final squared "
+        "paired over the same maps against the best comparator (lowest mean final squared "
         f"error). * marks a paired t-test significant at {alpha} (|mean| > t_(0.975, n-1) "
         "standard errors, n the number of trials: the interval excludes 0); ** a difference "
         f"still significant at {alpha} after Holm's step-down correction across the "
@@ -113,11 +129,11 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
         "that got through on its map, and no planner ranks above itself with a crash removed.",
     ]
     for scenario in board["scenarios"]:
-        best = scenario["best_baseline"]
-        against = f"Δ vs {best}" if best else "Δ vs best baseline"
+        best = _best_comparator(scenario)
+        against = f"Δ vs {best}" if best else "Δ vs best comparator"
         lines += [
             "",
-            f"## {scenario['name']}" + (f" (best baseline: {best})" if best else ""),
+            f"## {scenario['name']}" + (f" (best comparator: {best})" if best else ""),
             "",
             f"| rank | planner | final squared error | {against} | mean squared error "
             f"| {against} | final filter trace | landmarks seen | {against} | seconds per plan |",
@@ -125,7 +141,7 @@ def leaderboard_table(board: Mapping[str, Any]) -> str:
         ]
         for row in scenario["planners"]:
             diff = row.get("difference") or {}
-            name = row["name"] + (" (baseline)" if row["baseline"] else "")
+            name = row["name"] + (" (comparator)" if _is_comparator(row) else "")
             per_plan = (row.get("wall") or {}).get("seconds_per_plan")
             lines.append(
                 f"| {row['rank'] if row['rank'] is not None else '-'} | {name} "
@@ -187,7 +203,7 @@ def _errorbars(ax: Any, rows: list[Mapping[str, Any]], key: str, title: str) -> 
         hi = stats["high"] if stats.get("high") is not None else stats["mean"]
         low.append(stats["mean"] - lo)
         high.append(hi - stats["mean"])
-        colours.append("tab:grey" if row["baseline"] else "tab:blue")
+        colours.append("tab:grey" if _is_comparator(row) else "tab:blue")
     positions = list(range(len(names)))[::-1]  # the best on top
     for y, m, lo, hi, c in zip(positions, means, low, high, colours, strict=True):
         ax.errorbar([m], [y], xerr=[[lo], [hi]], fmt="o", color=c, capsize=4)
@@ -200,7 +216,7 @@ def _errorbars(ax: Any, rows: list[Mapping[str, Any]], key: str, title: str) -> 
 def plot_leaderboard(board: Mapping[str, Any], path: str | Path) -> Path:
     """Per scenario, each planner's mean and interval of final squared error and landmarks seen.
 
-    Baselines are drawn in grey, the other planners in blue; planners are in rank order.
+    Comparators are drawn in grey, the other planners in blue; planners are in rank order.
     """
     scenarios = board["scenarios"]
     height = sum(1.2 + 0.35 * len(s["planners"]) for s in scenarios)
@@ -215,7 +231,7 @@ def plot_leaderboard(board: Mapping[str, Any], path: str | Path) -> Path:
                    f"{scenario['name']}: final squared error (mean, {level} interval)")
         _errorbars(right, rows, "landmarks_seen", f"{scenario['name']}: landmarks seen")
     fig.suptitle(f"{board['suite']}: {board['trials']} trials per cell "
-                 "(grey: baselines)", fontsize=11)
+                 "(grey: comparators)", fontsize=11)
     # leave the suptitle its own 0.45 inch at the top, clear of the first row's titles
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.45 / fig.get_figheight()))
     buffer = io.BytesIO()
@@ -337,9 +353,9 @@ def write_leaderboard(out: str | Path) -> tuple[Path, ...]:
     board = records.read_json(out / LEADERBOARD_JSON)
     if not isinstance(board, dict) or not isinstance(board.get("scenarios"), list):
         raise records.RecordsError(f"{out / LEADERBOARD_JSON}: not a leaderboard")
-    table = out / "leaderboard.md"
+    table = out / LEADERBOARD_MD
     records.atomic_write_text(table, leaderboard_table(board))
-    written = [table, plot_leaderboard(board, out / "leaderboard.png"),
-               plot_cost(board, out / "cost_vs_error.png")]
-    sweep = plot_sweeps(board, out / "sweep.png")
+    written = [table, plot_leaderboard(board, out / LEADERBOARD_PNG),
+               plot_cost(board, out / COST_PNG)]
+    sweep = plot_sweeps(board, out / SWEEP_PNG)
     return tuple([*written, *([sweep] if sweep else [])])

@@ -4,28 +4,29 @@
   evaluation, one half-way to the best, the best) on the map; the Monte Carlo AMSE against
   evaluation with the same three marked; and the Gaussian-process posterior mean and +-2 sd
   along one parameter, a slice through the chosen theta, of the GP refitted on the logged
-  evaluations of that plan (:func:`activepolicy.runs.reference.gp_slice`).
+  evaluations of that plan (:func:`activepolicy.analysis.gp_slice`, computed by the caller:
+  the views build no model).
 - ``fig7.png`` (receding-horizon exploration): OLC1, OLC3 and OLFC3 side by side on the same
   map (trial 0 of each) — true and estimated landmarks with 95% ellipses, the robot's 95%
   ellipses along its path, the field of view at intervals — and the filter's uncertainty
   trace(W P_t) against steps for the three, the mean over trials with a 95% interval.
 
 The runs are made by :func:`activepolicy.runs.reference.run_reference` (``activepolicy figures
-reference DIR``); :func:`draw_reference` draws both figures from ``DIR``.
+reference DIR``); :func:`draw_reference` draws both figures from their run directories, and
+:func:`activepolicy.api.draw_reference` finds those in ``DIR`` and refits the slice.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
-from activepolicy.runs import reference as runs_reference
-from activepolicy.runs.reference import EXPLORATION, FIXED_HORIZON, GPSlice
 from activepolicy.views import figures
 
 __all__ = ["parameter_name", "fig6_figure", "fig7_figure", "draw_reference", "LABELS"]
@@ -43,8 +44,12 @@ def parameter_name(policy_kind: str, dim: int) -> str:
     return f"theta[{dim}]: {what} of way-point {k + 1}"
 
 
-def fig6_figure(run_dir: str | Path, slice_: GPSlice, trial: int = 0) -> Figure:
-    """Fig. 6: three paths of one optimisation, the cost against evaluation, the GP slice."""
+def fig6_figure(run_dir: str | Path, slice_: Any, trial: int = 0) -> Figure:
+    """Fig. 6: three paths of one optimisation, the cost against evaluation, the GP slice.
+
+    ``slice_`` is an :class:`activepolicy.analysis.GPSlice` of the run (its ``grid``, ``mean``,
+    ``std``, ``thetas``, ``costs``, ``center`` and ``dim`` are drawn).
+    """
     run_dir = Path(run_dir)
     cfg = config_module.load(run_dir / records.CONFIG_FILE)
     record = {t.trial: t for t in records.list_trials(run_dir)}.get(trial)
@@ -168,15 +173,20 @@ def fig7_figure(run_dirs: Mapping[str, str | Path], trial: int = 0, n_ellipses: 
     return fig
 
 
-def draw_reference(out: str | Path, dim: int | None = None, trial: int = 0) -> list[Path]:
-    """Draw ``out/fig6.png`` and ``out/fig7.png`` from the runs in ``out`` (see module doc).
+def draw_reference(out: str | Path, slice_: Any, fixed: str | Path,
+                   exploration: Mapping[str, str | Path], trial: int = 0) -> list[Path]:
+    """Draw ``out/fig6.png`` and ``out/fig7.png`` (see the module's docstring).
 
     Parameters
     ----------
     out : path
-        The reference folder of :func:`activepolicy.runs.reference.run_reference`.
-    dim : int, optional
-        The parameter of Fig. 6's GP slice (default: the one of shortest length scale).
+        The folder the figures are written to.
+    slice_ : GPSlice
+        Fig. 6's GP slice of the ``fixed`` run (:func:`activepolicy.analysis.gp_slice`).
+    fixed : path
+        The fixed-horizon run of Fig. 6.
+    exploration : mapping of label to path
+        The runs of Fig. 7, in the order drawn.
     trial : int
         The trial drawn.
 
@@ -186,13 +196,6 @@ def draw_reference(out: str | Path, dim: int | None = None, trial: int = 0) -> l
         ``[fig6.png, fig7.png]``.
     """
     out = Path(out)
-    for name in (FIXED_HORIZON, *EXPLORATION):
-        if not (out / name / records.CONFIG_FILE).is_file():
-            raise records.RecordsError(f"{out / name}: no run there; make it with: activepolicy "
-                                       f"figures reference {out}")
-    fixed = out / FIXED_HORIZON
-    slice_ = runs_reference.gp_slice(fixed, trial=trial, plan=0, dim=dim)
     fig6 = figures.save(fig6_figure(fixed, slice_, trial), out / "fig6.png")
-    fig7 = figures.save(fig7_figure({name: out / name for name in EXPLORATION}, trial),
-                        out / "fig7.png")
+    fig7 = figures.save(fig7_figure(dict(exploration), trial), out / "fig7.png")
     return [fig6, fig7]

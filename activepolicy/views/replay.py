@@ -67,6 +67,7 @@ import numpy as np
 
 from activepolicy.runs import config as config_module
 from activepolicy.runs import records
+from activepolicy.views.files import RECORDING_FILE
 from sims.geometry import covariance_ellipse, rotation
 from sims.world import SensorSettings
 
@@ -84,7 +85,6 @@ __all__ = [
     "check_recording",
 ]
 
-RECORDING_FILE = "replay.rrd"
 APPLICATION_ID = "activepolicy"
 TIMELINE_STEP = "step"
 TIMELINE_EVALUATION = "evaluation"

@@ -29,21 +29,20 @@ runs = {
     "greedy": ap.run({**base, "optimizer": {**base["optimizer"], "method": "greedy"}}),
 }
 for label, result in runs.items():
-    t = result.summary["trials"][0]
-    print(f"{label:32} landmarks seen {t['landmarks_seen']:2d}   "
-          f"final filter trace {t['final_filter_trace']:6.2f} m²   "
-          f"final squared error {t['final_squared_error']:6.2f} m²")
+    t = result.trials[0]  # summary.json's numbers as attributes
+    print(f"{label:32} landmarks seen {t.landmarks_seen:2d}   "
+          f"final filter trace {t.final_filter_trace:6.2f} m²   "
+          f"final squared error {t.final_squared_error:6.2f} m²")
 
 # %%
 # The true paths on the map, and the filter's uncertainty trace(W P) along the steps.
 fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
-first = next(iter(runs.values())).trials[0]
+first = next(iter(runs.values())).records[0]  # the trial's arrays
 left.scatter(*first.true_landmarks.T, marker="*", s=120, color="black", label="landmarks")
 for (label, result), colour in zip(runs.items(), ("tab:orange", "tab:green"), strict=True):
-    trial = result.trials[0]
+    trial = result.records[0]
     left.plot(trial.true_states[:, 0], trial.true_states[:, 1], color=colour, label=label)
-    right.plot(np.asarray(result.summary["trials"][0]["filter_trace"]), color=colour,
-               label=label)
+    right.plot(np.asarray(result.trials[0].filter_trace), color=colour, label=label)
 left.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title="true paths")
 left.legend(fontsize=8, loc="upper left")
 right.set(xlabel="step", ylabel="filter trace(W P) [m²]", yscale="log",

@@ -9,8 +9,9 @@ small budget) so that it runs in seconds; ``benchmarks/suites/planners.toml`` is
 
 How to read the leaderboard: per scenario, each planner's mean **final squared error** of the
 real run (robot position and every landmark) and **landmarks seen**, each with its 95%
-Student-t interval over trials; **Δ vs the best baseline** is the paired difference against the
-baseline of lowest mean error, with its 95% interval, and ``*`` marks a mean difference more
+Student-t interval over trials; **Δ vs the best comparator** is the paired difference against
+the comparator (a planner marked ``comparator = true``, here the greedy baseline planner) of
+lowest mean error, with its 95% interval, and ``*`` marks a mean difference more
 than two standard errors from zero. With four trials the intervals are wide: read them first.
 """
 
@@ -19,7 +20,8 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from activepolicy.runs.benchmark import load_suite, run_benchmark
+from activepolicy.api import run_benchmark
+from activepolicy.runs.benchmark import load_suite
 from activepolicy.views.leaderboard import leaderboard_table
 
 SUITE = """
@@ -42,7 +44,7 @@ optimizer.method = "bayesopt"
 
 [[planners]]
 name = "greedy"
-baseline = true
+comparator = true
 optimizer.method = "greedy"
 """
 

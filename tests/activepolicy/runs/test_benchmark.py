@@ -16,8 +16,9 @@ import scipy.stats
 import tomli_w
 from killing import kill_when
 
-from activepolicy import cli
+from activepolicy import api, cli
 from activepolicy.runs import benchmark, config, experiment, records, rundir
+from activepolicy.views import files
 from activepolicy.views import leaderboard as leaderboard_view
 
 ROOT = Path(__file__).parents[3]
@@ -59,7 +60,7 @@ def suite_raw(**changes) -> dict:
 # Validation
 # ----------------------------------------------------------------------------------------------
 def _with(path: str, value) -> dict:
-    """suite_raw() with one entry changed: path "suite.trials", "planners[1].baseline", ..."""
+    """suite_raw() with one entry changed: path "suite.trials", "planners[1].comparator", ..."""
     raw = suite_raw()
     target = raw
     parts = path.replace("]", "").replace("[", ".").split(".")
@@ -90,6 +91,7 @@ _DELETE = object()
     ("scenarios[1].name", "map", "scenarios[1].name: 'map' is used twice"),
     ("planners[0].name", _DELETE, "planners[0].name: missing"),
     ("planners[2].name", "../x", "planners[2].name: must be one path component"),
+    ("planners[1].comparator", "yes", "planners[1].comparator: expected true or false"),
     ("planners[1].baseline", "yes", "planners[1].baseline: expected true or false"),
     ("planners[0].scenario", {"n_landmarks": 3},
      "planners[0].scenario: not allowed here; a planner may not change the scenario, so that"),
@@ -131,7 +133,7 @@ def test_a_missing_or_multiple_config_and_a_lone_planner_are_refused(tmp_path):
                                                  r"\[\[variants\]\]"):
         benchmark.resolve_suite(raw)
     with pytest.raises(config.ConfigError, match="^planners: a suite of one planner has no "
-                                                 "baseline"):
+                                                 "comparator"):
         benchmark.resolve_suite(suite_raw(planners=[{"name": "bo"}]))
 
 
@@ -155,10 +157,10 @@ def test_cells_merge_the_scenario_then_the_planner_and_the_suite_sets_seed_and_t
     assert cfg.controller.kind == "olfc"  # from the file, untouched
     assert not cfg.output.figures and not cfg.output.replay
     assert suite.cell("map", "bo").config.cost.n_samples == 4
-    # Without baseline = true anywhere, every planner but the first; with it, those marked.
-    assert suite.baselines == ("rs", "rs1")
-    raw["planners"][0]["baseline"] = True
-    assert benchmark.resolve_suite(raw, base=tmp_path).baselines == ("bo",)
+    # Without comparator = true anywhere, every planner but the first; with it, those marked.
+    assert suite.comparators == ("rs", "rs1")
+    raw["planners"][0]["comparator"] = True
+    assert benchmark.resolve_suite(raw, base=tmp_path).comparators == ("bo",)
 
 
 def test_every_planner_of_a_scenario_meets_the_same_maps():
@@ -237,7 +239,7 @@ def finished(tmp_path_factory) -> dict:
     """One small benchmark, run once: 2 scenarios x 3 planners x 3 trials."""
     out = tmp_path_factory.mktemp("bench") / "out"
     suite = benchmark.resolve_suite(suite_raw())
-    board = benchmark.run_benchmark(suite, out)
+    board = api.run_benchmark(suite, out)
     return {"suite": suite, "out": out, "board": board}
 
 
@@ -274,11 +276,11 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
                 else:
                     assert got["low"] == got["high"] == x[0]
             means[planner] = np.mean([v[0] for v in direct[planner]])
-        # Ranked by mean final squared error; the best baseline is the baselines' lowest mean.
+        # Ranked by mean final squared error; the best comparator is the comparators' lowest.
         assert [r["name"] for r in scenario["planners"]] == sorted(means, key=means.get)
         assert [r["rank"] for r in scenario["planners"]] == [1, 2, 3]
-        best = min(suite.baselines, key=means.get)
-        assert scenario["best_baseline"] == best
+        best = min(suite.comparators, key=means.get)
+        assert scenario["best_comparator"] == best
         for planner, row in rows.items():
             if planner == best:
                 assert row["difference"] is None
@@ -310,7 +312,7 @@ def test_the_leaderboard_is_the_t_interval_of_the_records(finished):
             assert got["mean"] == pytest.approx(d.mean(), rel=1e-9, abs=1e-12)
             critical = scipy.stats.t.ppf(0.975, d.size - 1)
             assert got["significant"] is bool(abs(d.mean()) > critical * scipy.stats.sem(d))
-    table = (out / benchmark.LEADERBOARD_MD).read_text()
+    table = (out / files.LEADERBOARD_MD).read_text()
     assert f"{suite.planners[0]} against each planner" in table
 
 
@@ -335,24 +337,24 @@ def test_the_fixed_horizon_plans_are_set_against_the_straight_path(finished):
 def test_the_markdown_and_the_figure_are_written_from_the_json(finished):
     out, board = finished["out"], finished["board"]
     assert leaderboard_view.LEADERBOARD_JSON == benchmark.LEADERBOARD_JSON
-    table = (out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8")
+    table = (out / files.LEADERBOARD_MD).read_text(encoding="utf-8")
     assert table == leaderboard_view.leaderboard_table(board)
     sections = table.split("\n## ")[1:]
     assert len(sections) == len(board["scenarios"])
     for scenario, section in zip(board["scenarios"], sections, strict=True):
-        assert section.startswith(f"{scenario['name']} (best baseline: "
-                                  f"{scenario['best_baseline']})")
+        assert section.startswith(f"{scenario['name']} (best comparator: "
+                                  f"{scenario['best_comparator']})")
         for row in scenario["planners"]:
             stats = row["final_squared_error"]
             cell = f"{stats['mean']:.3g} [{stats['low']:.3g}, {stats['high']:.3g}]"
-            name = row["name"] + (" (baseline)" if row["baseline"] else "")
+            name = row["name"] + (" (comparator)" if row["comparator"] else "")
             line = next(x for x in section.splitlines()
                         if x.startswith(f"| {row['rank']} | {name} |"))
             assert cell in line
             diff = (row["difference"] or {}).get("final_squared_error")
             assert (diff is not None and diff["significant"]) == (
                 line.split("|")[4].strip().endswith("*"))
-    png = (out / benchmark.LEADERBOARD_PNG).read_bytes()
+    png = (out / files.LEADERBOARD_PNG).read_bytes()
     assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000
 
 
@@ -360,15 +362,15 @@ def test_a_finished_benchmark_needs_resume_another_suite_needs_force(finished, t
     suite, out = finished["suite"], tmp_path / "copy"
     shutil.copytree(finished["out"], out)
     with pytest.raises(experiment.RunDirectoryError, match="already holds results of this suite"):
-        benchmark.run_benchmark(suite, out)
+        api.run_benchmark(suite, out)
     # Resumed, a finished benchmark computes nothing and gives the same leaderboard.
-    again = benchmark.run_benchmark(suite, out, resume=True)
+    again = api.run_benchmark(suite, out, resume=True)
     assert _without_wall(again) == _without_wall(finished["board"])
     smaller = benchmark.resolve_suite(suite_raw(scenarios=[copy.deepcopy(MAP)],
                                                 planners=copy.deepcopy(PLANNERS[1:])))
     with pytest.raises(experiment.RunDirectoryError, match="holds the results of a different"):
-        benchmark.run_benchmark(smaller, out, resume=True)
-    board = benchmark.run_benchmark(smaller, out, force=True)
+        api.run_benchmark(smaller, out, resume=True)
+    board = api.run_benchmark(smaller, out, force=True)
     # The cells the new suite dropped are gone; those it keeps were run again, to the same end.
     assert not (out / "fixed").exists() and not (out / "map" / "bo").exists()
     assert sorted(p.name for p in (out / "map").iterdir()) == ["rs", "rs1"]
@@ -422,7 +424,7 @@ KILL_SUITE = {
     "suite": {"name": "killed", "seed": 2, "trials": 2},
     "scenarios": [copy.deepcopy(MAP)],
     "planners": [{"name": "rs", "optimizer": {"method": "random"}},
-                 {"name": "bo", "baseline": True}],
+                 {"name": "bo", "comparator": True}],
 }
 
 
@@ -430,7 +432,7 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
     suite_path = tmp_path / "suite.toml"
     suite_path.write_text(tomli_w.dumps(KILL_SUITE), encoding="utf-8")
     reference = tmp_path / "reference"
-    benchmark.run_benchmark(benchmark.load_suite(suite_path), reference)
+    api.run_benchmark(benchmark.load_suite(suite_path), reference)
 
     out = tmp_path / "out"
     watched = out / "map" / "bo" / records.EVALUATIONS_FILE  # the second cell's log
@@ -449,11 +451,11 @@ def test_the_command_resumes_to_the_same_leaderboard_after_sigkill(tmp_path, cap
                          "--resume")
     assert cli.main(["benchmark", str(suite_path), "--out", str(out), "--resume",
                      "--no-progress"]) == 0
-    assert "## map (best baseline: bo)" in capsys.readouterr().out
+    assert "## map (best comparator: bo)" in capsys.readouterr().out
     resumed = records.read_json(out / benchmark.LEADERBOARD_JSON)
     assert _without_wall(resumed) == _without_wall(
         records.read_json(reference / benchmark.LEADERBOARD_JSON))
-    assert (out / benchmark.LEADERBOARD_MD).exists() and (out / benchmark.LEADERBOARD_PNG).exists()
+    assert (out / files.LEADERBOARD_MD).exists() and (out / files.LEADERBOARD_PNG).exists()
 
     other = copy.deepcopy(KILL_SUITE)
     other["suite"]["seed"] = 3
@@ -543,7 +545,7 @@ def test_the_leaderboard_counts_and_charges_the_crashes_of_its_cells(tmp_path):
 
     suite = SimpleNamespace(
         name="crashes", seed=0, trials=3, scenarios=["walls"], planners=list(cells),
-        baselines=["careful"], real_runs=1, sweeps=[],
+        comparators=["careful"], real_runs=1, sweeps=[],
         weights={"walls": {"position_weight": 1.0, "heading_weight": 0.0,
                            "landmark_weight": 0.0}},
         cell=cell, journeys=lambda scenario, planner: [cell(scenario, planner)])
@@ -568,7 +570,7 @@ ONE_CELL = {
     "scenarios": [{**copy.deepcopy(MAP), "controller": {"total_steps": 4},
                    "optimizer": {"n_calls": 3, "n_init": 2, "final_candidates": 1}}],
     "planners": [{"name": "rs", "optimizer": {"method": "random"}},
-                 {"name": "rs1", "optimizer": {"method": "random"}, "baseline": True}],
+                 {"name": "rs1", "optimizer": {"method": "random"}, "comparator": True}],
 }
 
 
@@ -578,10 +580,10 @@ def test_a_users_leaderboard_in_out_is_refused_before_anything_runs(tmp_path, ex
     suite_path.write_text(tomli_w.dumps(ONE_CELL), encoding="utf-8")
     out = tmp_path / "out"
     out.mkdir()
-    (out / benchmark.LEADERBOARD_MD).write_text("my notes\n", encoding="utf-8")
+    (out / files.LEADERBOARD_MD).write_text("my notes\n", encoding="utf-8")
     proc = _command("benchmark", suite_path, "--out", out, "--no-progress", *extra, cwd=tmp_path)
-    _one_line_error(proc, str(out), benchmark.LEADERBOARD_MD, "manifest.json", "move it away")
-    assert (out / benchmark.LEADERBOARD_MD).read_text(encoding="utf-8") == "my notes\n"
+    _one_line_error(proc, str(out), files.LEADERBOARD_MD, "manifest.json", "move it away")
+    assert (out / files.LEADERBOARD_MD).read_text(encoding="utf-8") == "my notes\n"
     assert not (out / "map").exists()
 
 
@@ -600,7 +602,7 @@ def test_a_suite_kept_inside_its_own_out_is_never_written_over(tmp_path):
 
 def test_a_config_a_cell_would_write_is_refused_as_a_scenarios_config(tmp_path):
     out = tmp_path / "out"
-    benchmark.run_benchmark(benchmark.resolve_suite(copy.deepcopy(ONE_CELL)), out)
+    api.run_benchmark(benchmark.resolve_suite(copy.deepcopy(ONE_CELL)), out)
     cell_config = out / "map" / "rs" / records.CONFIG_FILE
     text = cell_config.read_text(encoding="utf-8")
     raw = copy.deepcopy(ONE_CELL)
@@ -616,15 +618,15 @@ def test_a_config_a_cell_would_write_is_refused_as_a_scenarios_config(tmp_path):
 def test_force_deletes_only_the_benchmark_files_its_manifest_lists(tmp_path):
     out = tmp_path / "out"
     suite = benchmark.resolve_suite(copy.deepcopy(ONE_CELL))
-    benchmark.run_benchmark(suite, out)
+    api.run_benchmark(suite, out)
     listed = set(rundir.read_manifest(out))
-    assert {benchmark.SUITE_FILE, benchmark.LEADERBOARD_JSON, benchmark.LEADERBOARD_MD,
-            benchmark.LEADERBOARD_PNG} <= listed
+    assert {benchmark.SUITE_FILE, benchmark.LEADERBOARD_JSON, files.LEADERBOARD_MD,
+            files.LEADERBOARD_PNG} <= listed
     assert all((out / name).is_file() for name in listed)
     (out / "notes.md").write_text("mine\n", encoding="utf-8")
     other = copy.deepcopy(ONE_CELL)
     other["suite"]["seed"] = 2
-    benchmark.run_benchmark(benchmark.resolve_suite(other), out, force=True)
+    api.run_benchmark(benchmark.resolve_suite(other), out, force=True)
     assert (out / "notes.md").read_text(encoding="utf-8") == "mine\n"
     assert "seed = 2" in (out / benchmark.SUITE_FILE).read_text(encoding="utf-8")
 
@@ -653,7 +655,7 @@ def test_an_inline_landmarks_file_is_read_from_the_suites_folder(tmp_path, monke
     assert (Path("suites") / "maps" / "office.json") in suite.sources
 
 
-@pytest.mark.parametrize("name", [benchmark.SUITE_FILE, benchmark.LEADERBOARD_MD,
+@pytest.mark.parametrize("name", [benchmark.SUITE_FILE, files.LEADERBOARD_MD,
                                   benchmark.LEADERBOARD_JSON, "manifest.json"])
 def test_a_scenario_named_as_a_file_of_the_benchmark_is_refused(name, tmp_path):
     raw = copy.deepcopy(ONE_CELL)

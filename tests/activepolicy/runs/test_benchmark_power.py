@@ -13,8 +13,9 @@ import scipy.stats
 import tomli_w
 from killing import kill_when
 
-from activepolicy import cli
-from activepolicy.runs import benchmark, config, experiment, records
+from activepolicy import api, cli
+from activepolicy.runs import benchmark, config, records
+from activepolicy.views import files
 from activepolicy.views import leaderboard as leaderboard_view
 
 ROOT = Path(__file__).parents[3]
@@ -84,7 +85,7 @@ def small(tmp_path_factory) -> dict:
     suite = benchmark.load_suite(path)
     out = base / "out"
     return {"path": path, "suite": suite, "out": out,
-            "board": benchmark.run_benchmark(suite, out)}
+            "board": api.run_benchmark(suite, out)}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -95,12 +96,12 @@ def test_one_journey_keeps_the_records_of_an_ordinary_run(tmp_path):
     del raw["suite"]["real_runs"]
     suite = benchmark.resolve_suite(raw)
     assert suite.real_runs == 1 and len(suite.cells) == 2
-    board = benchmark.run_benchmark(suite, tmp_path / "bench")
+    board = api.run_benchmark(suite, tmp_path / "bench")
     assert "real_runs" not in board
     assert "real_runs" not in (tmp_path / "bench" / benchmark.SUITE_FILE).read_text()
     for cell in suite.cells:
         # the cell's run is what `activepolicy run` of its config writes, stream for stream
-        reference = experiment.run(cell.config, out=tmp_path / "ref" / cell.planner)
+        reference = api.run(cell.config, out=tmp_path / "ref" / cell.planner)
         assert "real_run" not in (tmp_path / "bench" / cell.path / "config.toml").read_text()
         _same_records(tmp_path / "bench" / cell.path, reference.out)
 
@@ -166,7 +167,7 @@ def test_on_a_dask_cluster_the_results_are_those_of_one_job(small, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(processes=False, n_workers=2, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
-        board = benchmark.run_benchmark(small["suite"], tmp_path / "dask", jobs=2,
+        board = api.run_benchmark(small["suite"], tmp_path / "dask", jobs=2,
                                         backend="dask", address=cluster.scheduler_address)
     assert _without_wall(board) == _without_wall(small["board"])
     for cell in small["suite"].cells:
@@ -298,8 +299,8 @@ def test_budget_families_and_the_figures(small, tmp_path):
     assert fam["bo"] == fam["bo_big"] != fam["bo_olc"] != fam["greedy"]
     rows = {r["name"]: r for r in small["board"]["scenarios"][0]["planners"]}
     assert rows["bo"]["family"] == "bo" and rows["greedy"]["family"] == "greedy"
-    assert (small["out"] / benchmark.COST_PNG).stat().st_size > 0
-    assert not (small["out"] / benchmark.SWEEP_PNG).exists()
+    assert (small["out"] / files.COST_PNG).stat().st_size > 0
+    assert not (small["out"] / files.SWEEP_PNG).exists()
     # a constructed sweep: the figure is drawn from the leaderboard's pairs alone
     board = copy.deepcopy(small["board"])
     twin = copy.deepcopy(board["scenarios"][0])
@@ -309,8 +310,8 @@ def test_budget_families_and_the_figures(small, tmp_path):
                         "scenarios": ["map", "map.n_landmarks-8"]}]
     records.write_json(tmp_path / benchmark.LEADERBOARD_JSON, board)
     written = leaderboard_view.write_leaderboard(tmp_path)
-    assert tmp_path / benchmark.SWEEP_PNG in written
-    assert (tmp_path / benchmark.SWEEP_PNG).stat().st_size > 0
+    assert tmp_path / files.SWEEP_PNG in written
+    assert (tmp_path / files.SWEEP_PNG).stat().st_size > 0
 
 
 def test_the_shipped_lookahead_suites_resolve():

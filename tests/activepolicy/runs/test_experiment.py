@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from activepolicy import api
 from activepolicy.runs.experiment import paired_ratio
 
 
@@ -48,10 +49,10 @@ def _walled(walls: list) -> dict:
 
 
 def test_a_real_run_that_meets_a_wall_records_where_and_that_it_fell_short():
-    from activepolicy.runs import config, experiment, records
+    from activepolicy.runs import config, records
     from activepolicy.views import terminal
 
-    result = experiment.run(config.resolve(_walled([BARRIER])))
+    result = api.run(config.resolve(_walled([BARRIER])))
     (trial,) = result.trials
     assert trial.collided and trial.reached_goal is False
     # independently: the step whose true pose repeats exactly, before the wall
@@ -71,7 +72,7 @@ def test_a_real_run_that_meets_a_wall_records_where_and_that_it_fell_short():
     assert entry["first_plan"]["chosen_cost_kind"] == "held-out"
     assert entry["held_out_evaluations"] == 1
 
-    free = experiment.run(config.resolve(_walled([])))
+    free = api.run(config.resolve(_walled([])))
     (trial,) = free.trials
     assert not trial.collided and trial.collision_step is None
     assert records.blocked_steps(trial.true_states).size == 0

@@ -19,6 +19,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from activepolicy import api
 from activepolicy.runs import config, limits
 from activepolicy.runs.config import ConfigError
 
@@ -91,7 +92,6 @@ def test_a_suite_of_too_many_trials_is_refused_at_once():
 def test_the_real_drive_completes_at_the_floor_of_the_sensor_noise():
     # Below the floor (1e-9) the quick start planned, then its real drive failed: the robot's
     # covariance lost positive definiteness. At the floor the whole run completes.
-    from activepolicy.runs import experiment
 
     floor = config.MIN_SENSOR_STD
     raw = tomllib.loads((Path(__file__).parents[3] / "configs" / "quickstart.toml")
@@ -100,7 +100,7 @@ def test_the_real_drive_completes_at_the_floor_of_the_sensor_noise():
     raw["optimizer"].update(n_calls=6, n_init=4, final_candidates=0)
     raw["cost"].update(n_samples=4, validation_samples=0)
     raw["output"] = {"figures": False, "replay": False}
-    result = experiment.run(config.resolve(raw))
+    result = api.run(config.resolve(raw))
     (trial,) = result.trials
     assert trial.true_states.shape[0] > 100  # the approaching drive, well past the failure
     assert np.all(np.isfinite(trial.covariances[-1]))

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from killing import kill_when
 
+from activepolicy import api
 from activepolicy.planning import EvaluationFailedWarning, PlanningError
 from activepolicy.runs import config, experiment, records
 from sims.costs import Cost, CostReport
@@ -67,7 +68,7 @@ def small_config(tmp_path_factory) -> Path:
 def reference(small_config, tmp_path_factory) -> Path:
     """An uninterrupted serial run."""
     out = tmp_path_factory.mktemp("reference") / "run"
-    experiment.run(config.load(small_config), out=out, jobs=1)
+    api.run(config.load(small_config), out=out, jobs=1)
     return out
 
 
@@ -161,12 +162,12 @@ def test_resume_refuses_a_log_from_another_run(small_config, reference, tmp_path
     first["theta"] = [t + 0.125 for t in first["theta"]]
     (out / records.EVALUATIONS_FILE).write_text(json.dumps(first) + "\n", encoding="utf-8")
     with pytest.raises(PlanningError, match="different run"):
-        experiment.run(config.load(small_config), out=out, resume=True)
+        api.run(config.load(small_config), out=out, resume=True)
 
 
 def test_two_workers_give_the_same_results_as_one(small_config, reference, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(small_config), out=out, jobs=2)
+    api.run(config.load(small_config), out=out, jobs=2)
     assert _summary(out) == _summary(reference)
     assert _evaluations_without_times(out) == _evaluations_without_times(reference)
 
@@ -176,7 +177,7 @@ def test_dask_backend_on_a_local_client_gives_the_same_results(small_config, ref
     distributed = pytest.importorskip("distributed")
     out = tmp_path / "run"
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2) as client:
-        experiment.run(config.load(small_config), out=out, jobs=2, backend="dask",
+        api.run(config.load(small_config), out=out, jobs=2, backend="dask",
                        address=client.scheduler.address)
     assert _summary(out) == _summary(reference)
     assert _evaluations_without_times(out) == _evaluations_without_times(reference)
@@ -185,8 +186,8 @@ def test_dask_backend_on_a_local_client_gives_the_same_results(small_config, ref
 def test_batch_proposal_through_joblib_matches_a_serial_batch(small_config, tmp_path):
     cfg = config.load(small_config)
     cfg = replace(cfg, trials=1, optimizer=replace(cfg.optimizer, q=2))
-    experiment.run(cfg, out=tmp_path / "serial", jobs=1)
-    experiment.run(cfg, out=tmp_path / "parallel", jobs=2)
+    api.run(cfg, out=tmp_path / "serial", jobs=1)
+    api.run(cfg, out=tmp_path / "parallel", jobs=2)
     assert _summary(tmp_path / "serial") == _summary(tmp_path / "parallel")
     assert (_evaluations_without_times(tmp_path / "serial")
             == _evaluations_without_times(tmp_path / "parallel"))
@@ -224,7 +225,7 @@ def test_failing_cost_is_skipped_with_a_warning_and_logged(small_config, tmp_pat
                                                            faulty_cost):
     cfg = config.load(small_config)
     with pytest.warns(EvaluationFailedWarning, match="failed and is skipped"):
-        result = experiment.run(cfg, out=tmp_path / "run")
+        result = api.run(cfg, out=tmp_path / "run")
     evals = records.read_evaluations(tmp_path / "run" / records.EVALUATIONS_FILE)
     failed = [e for e in evals if e["status"] != "ok"]
     assert [e["error"].splitlines()[0] for e in failed] == [
@@ -243,7 +244,7 @@ def test_failing_cost_in_stop_mode_stops_and_keeps_the_log(small_config, tmp_pat
     with warnings.catch_warnings():
         warnings.simplefilter("error", EvaluationFailedWarning)
         with pytest.raises(PlanningError, match="evaluation 2 failed: LinAlgError"):
-            experiment.run(config.resolve(cfg), out=tmp_path / "run")
+            api.run(config.resolve(cfg), out=tmp_path / "run")
     evals = records.read_evaluations(tmp_path / "run" / records.EVALUATIONS_FILE)
     assert [e["status"] for e in evals] == ["ok", "ok", "error"]
 

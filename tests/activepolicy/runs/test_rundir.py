@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from activepolicy.runs import config, experiment, records, rundir
+from activepolicy import api
+from activepolicy.runs import config, records, rundir
 
 TINY = """
 name = "tiny"
@@ -70,7 +71,7 @@ def references(configs, tmp_path_factory) -> dict[str, bytes]:
     out = {}
     for key, path in configs.items():
         run_dir = tmp_path_factory.mktemp(f"reference_{key}") / "run"
-        experiment.run(config.load(path), out=run_dir)
+        api.run(config.load(path), out=run_dir)
         out[key] = (run_dir / records.SUMMARY_FILE).read_bytes()
     return out
 
@@ -101,31 +102,31 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 def test_trials_of_an_old_config_left_by_a_kill_are_not_taken(configs, references, tmp_path):
     """config.toml and the log gone, the old config's trials left: --resume computes anew."""
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     for name in (records.CONFIG_FILE, records.EVALUATIONS_FILE, records.SUMMARY_FILE):
         (out / name).unlink()
     with pytest.warns(records.ForeignTrialWarning, match="another run"):
-        experiment.run(config.load(configs["b"]), out=out, resume=True)
+        api.run(config.load(configs["b"]), out=out, resume=True)
     assert (out / records.SUMMARY_FILE).read_bytes() == references["b"]
 
 
 def test_a_stray_copy_of_a_trial_is_not_taken_twice(configs, references, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     shutil.copy(records.trial_path(out, 0), records.trial_path(out, 7))
     shutil.copy(records.trial_path(out, 0), records.trial_path(out, 2))
     (out / records.SUMMARY_FILE).unlink()
     with pytest.warns(records.ForeignTrialWarning, match="holds trial 0"):
-        result = experiment.run(config.load(configs["a"]), out=out, resume=True)
+        result = api.run(config.load(configs["a"]), out=out, resume=True)
     assert [t["trial"] for t in result.summary["trials"]] == [0, 1, 2]
     assert (out / records.SUMMARY_FILE).read_bytes() == references["a"]
 
 
 def test_the_summary_lists_exactly_the_trials_of_the_config(configs, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     fewer = _config(tmp_path, 1, trials=2)
-    result = experiment.run(config.load(fewer), out=out, force=True)
+    result = api.run(config.load(fewer), out=out, force=True)
     assert [t["trial"] for t in result.summary["trials"]] == [0, 1]
     assert not records.trial_path(out, 2).exists()
 
@@ -148,7 +149,7 @@ sys.exit(cli.main(sys.argv[2:]))
 def test_sigkill_inside_force_then_resume_is_right_or_refused(configs, references, tmp_path):
     """A real SIGKILL at a seeded random file of --force's clean-up, then --resume."""
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     n_files = len([p for p in out.rglob("*") if p.is_file()])
     kill_at = int(np.random.default_rng(20261216).integers(0, n_files - 2))
     killed = subprocess.run(
@@ -170,7 +171,7 @@ def test_sigkill_inside_force_then_resume_is_right_or_refused(configs, reference
 # ----------------------------------------------------------------------------------------------
 def test_a_second_run_on_a_locked_directory_is_refused_naming_the_holder(configs, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     before = _snapshot(out)
     with rundir.locked(out):
         for extra in ((), ("--force",)):
@@ -230,13 +231,13 @@ def test_the_log_is_synced_before_a_trial_is_written(tmp_path, monkeypatch):
 
 def test_a_trial_whose_log_tail_was_lost_is_run_again(configs, references, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     log = out / records.EVALUATIONS_FILE
     lines = log.read_bytes().splitlines(keepends=True)
     log.write_bytes(b"".join(lines[:-2]))  # an OS crash lost the log's tail, not the trial
     (out / records.SUMMARY_FILE).unlink()
     with pytest.warns(UserWarning, match="records are missing"):
-        experiment.run(config.load(configs["a"]), out=out, resume=True)
+        api.run(config.load(configs["a"]), out=out, resume=True)
     assert (out / records.SUMMARY_FILE).read_bytes() == references["a"]
 
 
@@ -254,7 +255,7 @@ def test_an_empty_out_is_refused(configs, tmp_path):
         _assert_one_line_error(proc, "--out", "empty")
     assert _snapshot(tmp_path) == before
     with pytest.raises(rundir.RunDirectoryError, match="empty"):
-        experiment.run(config.load(configs["a"]), out="", force=True)
+        api.run(config.load(configs["a"]), out="", force=True)
     assert _snapshot(tmp_path) == before
 
 
@@ -272,7 +273,7 @@ def test_force_refuses_a_directory_without_a_manifest(configs, tmp_path):
 
 def test_force_deletes_only_the_files_its_manifest_lists(configs, references, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     mine = {"holiday.png": b"png", "notes.md": b"notes", "trials/data.csv": b"1,2"}
     for name, data in mine.items():
         (out / name).write_bytes(data)
@@ -285,7 +286,7 @@ def test_force_deletes_only_the_files_its_manifest_lists(configs, references, tm
 
 def test_a_kill_leaves_no_temporary_files_after_a_resume(configs, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     stale = [out / ".summary.json.0123456789ab.tmp",
              out / records.TRIALS_DIR / ".trial_001.npz.ba9876543210.tmp"]
     for path in stale:
@@ -293,7 +294,7 @@ def test_a_kill_leaves_no_temporary_files_after_a_resume(configs, tmp_path):
     (out / ".my.tmp").write_bytes(b"not the tool's")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        experiment.run(config.load(configs["a"]), out=out, resume=True)
+        api.run(config.load(configs["a"]), out=out, resume=True)
     assert not any(path.exists() for path in stale)
     assert (out / ".my.tmp").exists()
 
@@ -381,14 +382,14 @@ def test_files_named_as_the_run_writes_without_a_manifest_are_refused(configs, t
 
 def test_the_manifest_lists_exactly_the_files_written(configs, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out, jobs=2)  # workers claim their trials
+    api.run(config.load(configs["a"]), out=out, jobs=2)  # workers claim their trials
     assert _listed(out) == _files(out)
     assert not {"cost.png", "world.png", "replay.rrd"} & _listed(out)  # figures = false
 
 
 def test_force_keeps_a_file_the_run_never_wrote(configs, references, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)  # no figures: cost.png is not its own
+    api.run(config.load(configs["a"]), out=out)  # no figures: cost.png is not its own
     (out / "cost.png").write_bytes(b"my figure")
     proc = _cli("run", configs["b"], "--out", out, "--force", "--quiet")
     assert proc.returncode == 0, proc.stderr
@@ -399,11 +400,11 @@ def test_force_keeps_a_file_the_run_never_wrote(configs, references, tmp_path):
 
 def test_a_file_added_to_a_run_directory_is_not_overwritten_by_a_resume(configs, tmp_path):
     out = tmp_path / "run"
-    experiment.run(config.load(configs["a"]), out=out)
+    api.run(config.load(configs["a"]), out=out)
     (out / "world.png").write_bytes(b"my picture")
     (out / records.SUMMARY_FILE).unlink()
     with pytest.raises(rundir.RunDirectoryError, match=r"world\.png.*does not list"):
-        experiment.run(config.load(configs["a"]), out=out, resume=True, figures=True)
+        api.run(config.load(configs["a"]), out=out, resume=True, figures=True)
     assert (out / "world.png").read_bytes() == b"my picture"
 
 
@@ -476,5 +477,5 @@ def test_an_out_that_is_a_dangling_symbolic_link_is_refused_saying_so(configs, t
     link = tmp_path / "link"
     link.symlink_to(tmp_path / "nowhere")
     with pytest.raises(rundir.RunDirectoryError, match="symbolic link to .*nowhere"):
-        experiment.run(config.load(configs["a"]), out=link)
+        api.run(config.load(configs["a"]), out=link)
     assert link.is_symlink() and not (tmp_path / "nowhere").exists()

@@ -7,7 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from activepolicy.runs import config, experiment, records
+from activepolicy import api
+from activepolicy.runs import config, records
 from activepolicy.views import compare
 from activepolicy.views import figures as plots
 
@@ -49,7 +50,7 @@ def two_runs(tmp_path_factory):
     base = config.resolve(config.tomllib.loads(SMALL))
     dirs = []
     for seed in (2, 3):
-        experiment.run(dataclasses.replace(base, seed=seed), out=root / f"seed{seed}")
+        api.run(dataclasses.replace(base, seed=seed), out=root / f"seed{seed}")
         dirs.append(root / f"seed{seed}")
     return dirs
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from activepolicy import analysis, api
 from activepolicy.optimize.gp import GaussianProcess
 from activepolicy.runs import config, records
 from activepolicy.runs import reference as runs_reference
@@ -49,7 +50,7 @@ def test_repeating_the_runs_resumes_them_without_new_evaluations(reference_dir):
 def test_the_gp_slice_is_a_direct_prediction_of_the_refitted_gp(reference_dir):
     run_dir = reference_dir / "fixed_horizon"
     cfg = config.load(run_dir / records.CONFIG_FILE)
-    s = runs_reference.gp_slice(run_dir, n_grid=31)
+    s = analysis.gp_slice(run_dir, n_grid=31)
     # the data: trial 0, plan 0, role search, status ok, straight from the log
     rows = [e for e in _log(run_dir) if e["trial"] == 0 and e["plan"] == 0
             and e["role"] == "search" and e["status"] == "ok"]
@@ -71,14 +72,14 @@ def test_the_gp_slice_is_a_direct_prediction_of_the_refitted_gp(reference_dir):
     np.testing.assert_allclose(s.mean, mean, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(s.std, std, rtol=1e-10, atol=1e-12)
     # any parameter may be asked for; one the policy lacks is refused by name
-    assert runs_reference.gp_slice(run_dir, dim=3, n_grid=5).grid[0] == -8.0
+    assert analysis.gp_slice(run_dir, dim=3, n_grid=5).grid[0] == -8.0
     with pytest.raises(ValueError, match=r"dim must be in \[0, 4\)"):
-        runs_reference.gp_slice(run_dir, dim=4)
+        analysis.gp_slice(run_dir, dim=4)
 
 
 def test_fig6_draws_three_paths_the_cost_and_the_slice(reference_dir):
     run_dir = reference_dir / "fixed_horizon"
-    s = runs_reference.gp_slice(run_dir, n_grid=40)
+    s = analysis.gp_slice(run_dir, n_grid=40)
     fig = views_reference.fig6_figure(run_dir, s)
     ax_map, ax_cost, ax_gp = fig.axes
     log = [e for e in _log(run_dir) if e["plan"] == 0 and e["role"] == "search"]
@@ -151,7 +152,7 @@ def test_the_band_is_the_student_t_interval_of_the_mean():
 
 def test_drawing_without_the_runs_says_how_to_make_them(tmp_path):
     with pytest.raises(records.RecordsError, match="activepolicy figures reference"):
-        views_reference.draw_reference(tmp_path)
+        api.draw_reference(tmp_path)
 
 
 def test_the_command_reports_bad_input_on_one_line(reference_dir, tmp_path, capsys):

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from activepolicy.runs import config, experiment, records
+from activepolicy import api
+from activepolicy.runs import config, records
 from activepolicy.runs.config import tomllib
 from activepolicy.views import replay
 from sims.geometry import ellipse_points
@@ -49,7 +50,7 @@ def exploration_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
                 optimizer={"n_calls": 4, "n_init": 3},
                 controller={"total_steps": 16})
     out = tmp_path_factory.mktemp("exploration") / "run"
-    experiment.run(cfg, out=out)
+    api.run(cfg, out=out)
     return out
 
 
@@ -59,7 +60,7 @@ def fixed_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cfg = _tiny("quickstart", cost={"n_samples": 4, "validation_samples": 5},
                 optimizer={"n_calls": 4, "n_init": 3})
     out = tmp_path_factory.mktemp("fixed") / "run"
-    experiment.run(cfg, out=out)
+    api.run(cfg, out=out)
     return out
 
 

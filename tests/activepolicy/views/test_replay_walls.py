@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from activepolicy.runs import config, experiment, records
+from activepolicy import api
+from activepolicy.runs import config, records
 from activepolicy.views import replay
 
 pytest.importorskip("rerun")
@@ -30,7 +31,7 @@ def walled_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "output": {"figures": False},
     })
     out = tmp_path_factory.mktemp("walled") / "run"
-    experiment.run(cfg, out=out)
+    api.run(cfg, out=out)
     return out
 
 
