@@ -655,8 +655,10 @@ def test_an_inline_landmarks_file_is_read_from_the_suites_folder(tmp_path, monke
     assert (Path("suites") / "maps" / "office.json") in suite.sources
 
 
-@pytest.mark.parametrize("name", [benchmark.SUITE_FILE, files.LEADERBOARD_MD,
-                                  benchmark.LEADERBOARD_JSON, "manifest.json"])
+# A drawing's name (leaderboard.md) is refused by the run, which learns it from its finish
+# step: test_finish.py.
+@pytest.mark.parametrize("name", [benchmark.SUITE_FILE, benchmark.LEADERBOARD_JSON,
+                                  "manifest.json"])
 def test_a_scenario_named_as_a_file_of_the_benchmark_is_refused(name, tmp_path):
     raw = copy.deepcopy(ONE_CELL)
     raw["scenarios"][0]["name"] = name

@@ -1,8 +1,9 @@
-"""The run layer writes records only; a caller's finish step runs in the lock, listed in the manifest."""
+"""The run layer writes records only; a caller's finish step runs in the lock, in the manifest."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import warnings
 
 import numpy as np
@@ -80,7 +81,8 @@ def test_a_file_the_step_declares_that_the_tool_did_not_write_is_refused_first(t
 def test_the_trials_are_typed_records_of_the_summary_with_their_arrays(noted):
     out, _, result = noted
     on_disk = records.read_summary(out / records.SUMMARY_FILE)
-    assert on_disk == result.summary  # the dicts written unchanged
+    # The dicts written unchanged (in memory the curves are arrays, on disk lists).
+    assert on_disk == json.loads(json.dumps(result.summary, default=lambda a: a.tolist()))
     (trial,) = result.trials
     entry = on_disk["trials"][0]
     assert isinstance(trial, TrialSummary) and isinstance(trial.first_plan, FirstPlan)
