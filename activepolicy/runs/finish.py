@@ -31,7 +31,7 @@ A step that writes one note beside the records:
 >>> result = experiment.run({"cost": {"n_samples": 5}, "optimizer": {"n_calls": 3, "n_init": 3,
 ...                          "final_candidates": 0}}, out=out, finish=Note())
 >>> (out / "note.txt").read_text(), "note.txt" in rundir.read_manifest(out)
-('experiment', True)
+('run', True)
 """
 
 from __future__ import annotations

@@ -82,7 +82,7 @@ def test_a_suite_of_too_many_trials_is_refused_at_once():
 
     raw = {"suite": {"name": "s", "trials": 10**11},
            "scenarios": [{"name": "a", "cost": {"n_samples": 2}}],
-           "planners": [{"name": "p"}, {"name": "q", "baseline": True}]}
+           "planners": [{"name": "p"}, {"name": "q", "comparator": True}]}
     start = time.perf_counter()
     with pytest.raises(ConfigError, match=r"trials: must be <= 10000 \(.*\), got 100000000000$"):
         benchmark.resolve_suite(raw, base=".")
