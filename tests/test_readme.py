@@ -106,6 +106,7 @@ def test_the_quick_start_prints_the_table_the_getting_started_page_shows(tmp_pat
     done = subprocess.run([sys.executable, "-m", "activepolicy", *argv[1:]], cwd=tmp_path,
                           capture_output=True, text=True, timeout=600, env=env)
     assert done.returncode == 0, done.stderr
-    wall = re.compile(r"^(\w+: \d+ trials? in )[0-9.]+( s,)", re.M)
+    # The wall time apart, in seconds or (on a loaded machine) minutes and seconds.
+    wall = re.compile(r"^(\w+: \d+ trials? in )(?:\d+ min )?[0-9.]+( s,)", re.M)
     assert wall.search(shown), shown
     assert wall.sub(r"\1T\2", done.stdout) == wall.sub(r"\1T\2", shown), done.stdout
