@@ -10,9 +10,10 @@ The public API, one import away::
 
 The packages underneath name the layers: :mod:`activepolicy.optimize` (the generic optimiser:
 GP, acquisition, ask/tell), :mod:`activepolicy.planning` (policies, one plan, the OLC/OLFC
-controllers), :mod:`activepolicy.runs` (configs, experiments, records) and
-:mod:`activepolicy.views` (figures, replay, comparison); the simulator and its costs are the
-separate package :mod:`sims`.
+controllers), :mod:`activepolicy.runs` (configs, experiments, records: no figures),
+:mod:`activepolicy.views` (figures, replay, comparison, from the records) and
+:mod:`activepolicy.api`, which runs with the views' drawing (:func:`run` is its ``run``); the
+simulator and its costs are the separate package :mod:`sims`.
 
 Names are imported when first used, so that ``import activepolicy`` (and the command line's
 ``--help``) costs nothing until the optimiser is needed.
