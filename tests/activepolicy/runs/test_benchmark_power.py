@@ -14,7 +14,7 @@ import tomli_w
 from killing import kill_when
 
 from activepolicy import api, cli
-from activepolicy.runs import benchmark, config, records
+from activepolicy.runs import benchmark, config, ranking, records
 from activepolicy.views import files
 from activepolicy.views import leaderboard as leaderboard_view
 
@@ -208,7 +208,7 @@ def test_stars_follow_the_t_critical_value_and_holm_across_a_scenario(monkeypatc
                 "seconds_per_plan": {}, "validation": {"chosen": {}, "straight": {}},
                 "collided": {k: False for k in values}, "reached_goal": {}}
 
-    monkeypatch.setattr(benchmark, "_cell_numbers", constructed)
+    monkeypatch.setattr(ranking, "_cell_numbers", constructed)  # where the leaderboard reads
     board = benchmark.leaderboard(suite, Path("unused"))
     rows = {r["against"]: r["final_squared_error"]
             for r in board["scenarios"][0]["first_against_each"]["rows"]}

@@ -19,7 +19,7 @@ from killing import kill_when
 
 from activepolicy import api
 from activepolicy.planning import EvaluationFailedWarning, PlanningError
-from activepolicy.runs import config, experiment, records
+from activepolicy.runs import config, records
 from sims.costs import Cost, CostReport
 
 SMALL = """
@@ -215,9 +215,11 @@ class _Faulty(Cost):
 
 @pytest.fixture
 def faulty_cost(monkeypatch):
-    real = experiment.build_cost
+    from activepolicy.runs import trial  # where a trial builds its costs
+
+    real = trial.build_cost
     _Faulty.calls = 0
-    monkeypatch.setattr(experiment, "build_cost",
+    monkeypatch.setattr(trial, "build_cost",
                         lambda *args, **kwargs: _Faulty(real(*args, **kwargs)))
 
 
