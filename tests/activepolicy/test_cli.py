@@ -92,7 +92,7 @@ def expected_evaluations(cfg: RunConfig) -> dict[str, int]:
 
     OLC with an approaching horizon plans once and drives the whole plan (planning.run_trial),
     so each trial has one plan of ``n_calls`` search evaluations, its final stage and the
-    held-out score of the chosen plan; experiment._baselines then
+    held-out score of the chosen plan; the run layer then
     scores the straight path once ("yardstick") and, with validation samples, re-scores the
     chosen plan, the straight path and the best initial-design point ("validation").
     """
