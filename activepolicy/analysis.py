@@ -26,11 +26,9 @@ __all__ = ["GPSlice", "plan_evaluations", "gp_slice"]
 
 def plan_evaluations(evaluations: list[dict], trial: int = 0, plan: int = 0) -> list[dict]:
     """The successful search evaluations of one plan, in the order of their log index."""
-    latest = {}
-    for e in evaluations:  # a failure retried on resume: the last record of an index counts
-        if e["trial"] == trial and e["plan"] == plan and e["role"] == "search":
-            latest[int(e["index"])] = e
-    return [latest[i] for i in sorted(latest) if latest[i]["status"] == "ok"]
+    # a failure retried on resume: the last record of an index counts
+    latest = records.latest(evaluations, trial=trial, plan=plan, role="search")
+    return [latest[key] for key in sorted(latest) if latest[key]["status"] == "ok"]
 
 
 @dataclass(frozen=True)

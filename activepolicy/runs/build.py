@@ -15,10 +15,16 @@ import numpy as np
 from activepolicy.planning import FixedEndpoints, Policy, RelativeWaypoints
 from activepolicy.runs.config import RunConfig
 from activepolicy.seeds import STREAM_MAP, STREAM_TRUTH, derive_seed
-from sims.costs import AMSECost, Cost, PCRBCost
+from sims.costs import AMSECost, Cost, CostSettings, PCRBCost
 from sims.geometry import wrap_angle
 from sims.scenarios import loop, sparse, two_rooms
-from sims.world import Scenario, fixed_horizon_world, from_map, random_exploration_map
+from sims.world import (
+    RobotPrior,
+    Scenario,
+    fixed_horizon_world,
+    from_map,
+    random_exploration_map,
+)
 
 __all__ = ["build_scenario", "real_world", "build_policy", "build_cost", "theta_bounds"]
 
@@ -27,12 +33,11 @@ def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
     """The scenario of trial ``trial``: random maps (``random_map``, ``two_rooms``, ``loop``,
     ``sparse``) are drawn from ``(seed, trial)``'s map stream, and their truth is kept."""
     sc = cfg.scenario
+    robot_prior = RobotPrior(position_std=sc.robot_position_std,
+                             heading_std=sc.robot_heading_std)
     if sc.kind == "fixed_horizon":
-        scenario = fixed_horizon_world(
-            landmark_prior_std=sc.landmark_prior_std,
-            robot_position_std=sc.robot_position_std,
-            robot_heading_std=sc.robot_heading_std,
-        )
+        scenario = fixed_horizon_world(landmark_prior_std=sc.landmark_prior_std,
+                                       robot_prior=robot_prior)
     elif sc.kind == "map":
         scenario = from_map(
             sc.landmarks,
@@ -41,35 +46,32 @@ def build_scenario(cfg: RunConfig, trial: int = 0) -> Scenario:
             walls=sc.walls,
             landmark_prior_std=sc.landmark_prior_std,
             landmark_prior_stds=sc.landmark_prior_stds or None,
-            robot_position_std=sc.robot_position_std,
-            robot_heading_std=sc.robot_heading_std,
+            robot_prior=robot_prior,
         )
     else:
         rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_MAP, 0))
-        robot_prior = {"robot_position_std": sc.robot_position_std,
-                       "robot_heading_std": sc.robot_heading_std}
         if sc.kind == "two_rooms":
             reach = cfg.policy.max_distance if cfg.policy.kind == "relative" else None
             scenario = two_rooms(
                 rng, n_landmarks=sc.n_landmarks, room_size=sc.room_size, gap=sc.gap,
                 map_prior_std=sc.map_prior_std, unknown=sc.unknown,
-                **({} if reach is None else {"reach": reach}), **robot_prior,
+                **({} if reach is None else {"reach": reach}), robot_prior=robot_prior,
             )
         elif sc.kind == "loop":
             scenario = loop(
                 rng, n_landmarks=sc.n_landmarks, size=sc.size, corridor_width=sc.corridor_width,
-                map_prior_std=sc.map_prior_std, unknown=sc.unknown, **robot_prior,
+                map_prior_std=sc.map_prior_std, unknown=sc.unknown, robot_prior=robot_prior,
             )
         elif sc.kind == "sparse":
             scenario = sparse(rng, n_landmarks=sc.n_landmarks, area=sc.area,
-                              map_prior_std=sc.map_prior_std, **robot_prior)
+                              map_prior_std=sc.map_prior_std, robot_prior=robot_prior)
         else:
             scenario = random_exploration_map(
                 rng,
                 n_landmarks=sc.n_landmarks,
                 area=sc.area,
                 map_prior_std=sc.map_prior_std,
-                **robot_prior,
+                robot_prior=robot_prior,
             )
     return replace(scenario, robot=sc.robot, sensor=sc.sensor, filter=sc.filter)
 
@@ -114,7 +116,7 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
                n_samples: int | None = None) -> Cost:
     """The planning cost of a config, with the given seed (and, optionally, sample count)."""
     c = cfg.cost
-    common = dict(
+    settings = CostSettings(
         n_samples=c.n_samples if n_samples is None else n_samples,
         seed=seed,
         discount=None if c.measure == "final" else c.discount,
@@ -128,8 +130,8 @@ def build_cost(cfg: RunConfig, scenario: Scenario, seed: int,
         clearance_weight=c.clearance_weight,
     )
     if c.kind == "amse":
-        return AMSECost(scenario, **common)
-    return PCRBCost(scenario, variant=c.variant, miss_patterns=c.miss_patterns, **common)
+        return AMSECost(scenario, settings)
+    return PCRBCost(scenario, variant=c.variant, settings=settings, miss_patterns=c.miss_patterns)
 
 
 def theta_bounds(cfg: RunConfig) -> np.ndarray:

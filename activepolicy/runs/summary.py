@@ -34,9 +34,8 @@ def stats(values: list[float]) -> dict[str, float]:
     }
 
 
-def evaluation_key(e: Mapping[str, Any]) -> tuple[int, int, str, int]:
-    """The identity of a logged evaluation: (trial, plan, role, index)."""
-    return (int(e["trial"]), int(e["plan"]), str(e["role"]), int(e["index"]))
+#: The identity of a logged evaluation, (trial, plan, role, index): :func:`records.evaluation_key`.
+evaluation_key = records.evaluation_key
 
 
 def paired_ratio(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -76,9 +75,8 @@ def _validation_ratios(rows: list[dict]) -> dict[str, float]:
 def summarise(cfg: RunConfig, trials: list[records.TrialRecord],
               evaluations: list[dict]) -> dict[str, Any]:
     """The run's ``summary.json``: per-trial and aggregate results, from the records alone."""
-    latest = {evaluation_key(e): e for e in evaluations}  # a retried failure: the last try
     by_trial: dict[int, list[dict]] = defaultdict(list)
-    for e in latest.values():
+    for e in records.latest(evaluations).values():  # a retried failure: the last try
         by_trial[int(e["trial"])].append(e)
     for evals in by_trial.values():
         evals.sort(key=lambda e: (int(e["plan"]), e["role"], int(e["index"])))

@@ -108,11 +108,8 @@ def search_evaluations(evaluations: list[dict], trial: int = 0, plan: int = 0) -
     Failed evaluations are kept (their cost is None), so that position i of the list is
     evaluation i of the log.
     """
-    latest: dict[int, dict] = {}
-    for e in evaluations:
-        if e["trial"] == trial and e["plan"] == plan and e["role"] == "search":
-            latest[int(e["index"])] = e
-    return [latest[i] for i in sorted(latest)]
+    latest = records.latest(evaluations, trial=trial, plan=plan, role="search")
+    return [latest[key] for key in sorted(latest)]
 
 
 def _costs(search: list[dict]) -> np.ndarray:

@@ -179,9 +179,7 @@ def ordered_evaluations(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, l
     """
     by_trial: dict[int, list[dict]] = defaultdict(list)
     # A key logged twice (a failure retried on resume): the last try, as in the summary.
-    latest = {(int(e["trial"]), int(e["plan"]), str(e["role"]), int(e["index"])): e
-              for e in evaluations}
-    for e in latest.values():
+    for e in records.latest(evaluations).values():
         by_trial[int(e["trial"])].append(dict(e))
 
     def key(e: Mapping[str, Any]) -> tuple[int, int, int, int]:
