@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from activepolicy.planning.checks import check_integer
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
+from activepolicy.planning.settings import BASELINES
 from sims import ekf
 from sims.geometry import wrap_angle
 from sims.robot import follower_controls
@@ -43,7 +44,6 @@ __all__ = [
 ]
 
 #: The ``optimizer.method`` values served by this module.
-BASELINES = ("blind", "greedy", "nearest_uncertain")
 
 #: Default candidate grid of ``greedy``: headings (odd, so that straight on is one of them) and
 #: distances for :class:`RelativeWaypoints`; points per side of the box for :class:`FixedEndpoints`.

@@ -25,12 +25,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from activepolicy.planning.checks import check_choices, check_integers, choice_field, integer_field
 from activepolicy.planning.evaluation import Evaluation, PlanRecord
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 from activepolicy.planning.scoring import BatchEvaluator, EvaluationCache
 from activepolicy.planning.search import plan_in_run
-from activepolicy.planning.settings import OptimizerSettings
+from activepolicy.planning.settings import (
+    CONTROLLERS,
+    HORIZONS,
+    ControllerSettings,
+    OptimizerSettings,
+)
 from activepolicy.seeds import (
     STREAM_COST,
     STREAM_FINAL,
@@ -47,50 +51,6 @@ from sims.world import Belief, Scenario
 
 __all__ = ["ControllerSettings", "TrialResult", "run_trial", "shifted_theta", "real_run_seed",
            "CONTROLLERS", "HORIZONS"]
-
-#: The controllers (``controller.kind``) and their horizons (``controller.horizon``).
-CONTROLLERS = ("olc", "olfc")
-HORIZONS = ("receding", "approaching")
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """How plans alternate with driving (the ``[controller]`` section of a config).
-
-    Attributes
-    ----------
-    kind : {"olc", "olfc"}
-        OLC drives every way-point of a plan; OLFC drives the first and re-plans.
-    horizon : {"receding", "approaching"}
-        Receding: every plan has the policy's K way-points, until ``total_steps`` are driven.
-        Approaching: the end is fixed; each plan has one free way-point fewer than the last.
-    total_steps : int
-        The real robot's step budget (a cap for approaching horizons too).
-    real_run : int >= 0
-        Which journey of the real robot through the trial's map this is: 0 (the default) has
-        the trial's own streams; r > 0 an independent journey through the same map, every
-        stream of the trial derived from
-        :func:`~activepolicy.planning.controllers.real_run_seed` (a benchmark's
-        ``[suite] real_runs``).
-
-    Examples
-    --------
-    >>> import activepolicy as ap
-    >>> ap.ControllerSettings(kind="olfc", horizon="receding", total_steps=70).kind
-    'olfc'
-    """
-
-    kind: str = choice_field("olfc", CONTROLLERS)
-    horizon: str = choice_field("receding", HORIZONS)
-    total_steps: int = 70
-    real_run: int = integer_field(0, low=0)
-
-    def __post_init__(self) -> None:
-        check_choices(self)
-        if self.total_steps < 1:
-            raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
-        check_integers(self)  # real_run
-
 
 def real_run_seed(seed: int, trial: int, real_run: int) -> int:
     """The seed every stream of journey ``real_run`` of trial ``trial`` is derived from.

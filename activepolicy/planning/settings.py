@@ -1,4 +1,5 @@
-"""The settings of one plan's search: the ``[optimizer]`` section of a config.
+"""The settings of a plan's search and of its controller: the ``[optimizer]`` and
+``[controller]`` sections of a config, with nothing live (the config layer imports them).
 
 The choice lists of its fields (:data:`ACQUISITIONS`, :data:`METHODS`, ...) live here, in the
 fields' metadata, and the config schema reads them from there.
@@ -9,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from activepolicy.planning.baselines import BASELINES
 from activepolicy.planning.checks import (
     check_choices,
     check_integer,
@@ -19,8 +19,12 @@ from activepolicy.planning.checks import (
 )
 
 __all__ = ["OptimizerSettings", "ACQUISITIONS", "SEARCHES", "METHODS", "STARTS",
-           "OUTPUT_TRANSFORMS", "INCUMBENTS", "CHOOSE", "ON_ERROR", "NUS"]
+           "OUTPUT_TRANSFORMS", "INCUMBENTS", "CHOOSE", "ON_ERROR", "NUS", "BASELINES",
+           "ControllerSettings", "CONTROLLERS", "HORIZONS"]
 
+#: The planners that choose theta without searching the cost
+#: (:mod:`activepolicy.planning.baselines`).
+BASELINES = ("blind", "greedy", "nearest_uncertain")
 ACQUISITIONS = ("ei", "pi", "lcb")
 #: The ask/tell searches of :func:`activepolicy.planning.search.make_search`, then the baseline
 #: planners (which search nothing).
@@ -170,3 +174,47 @@ class OptimizerSettings:
             return self.n_calls, self.n_init
         n_calls = self.n_calls_per_dim * int(dimension)
         return n_calls, min(self.n_init, n_calls)
+
+
+#: The controllers (``controller.kind``) and their horizons (``controller.horizon``).
+CONTROLLERS = ("olc", "olfc")
+HORIZONS = ("receding", "approaching")
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """How plans alternate with driving (the ``[controller]`` section of a config).
+
+    Attributes
+    ----------
+    kind : {"olc", "olfc"}
+        OLC drives every way-point of a plan; OLFC drives the first and re-plans.
+    horizon : {"receding", "approaching"}
+        Receding: every plan has the policy's K way-points, until ``total_steps`` are driven.
+        Approaching: the end is fixed; each plan has one free way-point fewer than the last.
+    total_steps : int
+        The real robot's step budget (a cap for approaching horizons too).
+    real_run : int >= 0
+        Which journey of the real robot through the trial's map this is: 0 (the default) has
+        the trial's own streams; r > 0 an independent journey through the same map, every
+        stream of the trial derived from
+        :func:`~activepolicy.planning.controllers.real_run_seed` (a benchmark's
+        ``[suite] real_runs``).
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> ap.ControllerSettings(kind="olfc", horizon="receding", total_steps=70).kind
+    'olfc'
+    """
+
+    kind: str = choice_field("olfc", CONTROLLERS)
+    horizon: str = choice_field("receding", HORIZONS)
+    total_steps: int = 70
+    real_run: int = integer_field(0, low=0)
+
+    def __post_init__(self) -> None:
+        check_choices(self)
+        if self.total_steps < 1:
+            raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
+        check_integers(self)  # real_run

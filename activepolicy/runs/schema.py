@@ -16,8 +16,8 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from activepolicy.planning import ControllerSettings, OptimizerSettings
 from activepolicy.planning.policies import DEFAULT_BOX
+from activepolicy.planning.settings import ControllerSettings, OptimizerSettings
 from activepolicy.runs.values import (
     Key,
     at_least,

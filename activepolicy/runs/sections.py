@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from activepolicy.planning import ControllerSettings, OptimizerSettings
+from activepolicy.planning.settings import ControllerSettings, OptimizerSettings
 from activepolicy.runs.schema import COST_KINDS, POLICY_KINDS, SCENARIO_KINDS, SETTINGS_SECTIONS
 from activepolicy.runs.values import Key
 from sims.costs import state_weights

@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from activepolicy.planning import ControllerSettings, OptimizerSettings
+from activepolicy.planning.settings import ControllerSettings, OptimizerSettings
 from activepolicy.runs.map_scenario import check_map, map_box, resolve_map
 from activepolicy.runs.schema import (
     COST_KINDS,
