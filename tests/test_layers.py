@@ -69,8 +69,9 @@ def test_the_layers_contract_has_no_exceptions():
     table = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
     contracts = table["tool"]["importlinter"]["contracts"]
     assert all("ignore_imports" not in c for c in contracts)
-    live = next(c for c in contracts if "never live objects" in c["name"])
-    assert live["allow_indirect_imports"] is False
+    for name in ("never live objects", "no planner or optimiser"):
+        views = next(c for c in contracts if name in c["name"])
+        assert views["allow_indirect_imports"] is False, name
 
 
 def test_a_view_reaching_a_runner_through_another_module_breaks_its_contract(tmp_path):
@@ -87,3 +88,17 @@ def test_a_view_reaching_a_runner_through_another_module_breaks_its_contract(tmp
     broken = [ln for ln in done.stdout.splitlines() if " BROKEN" in ln]
     assert any("never live objects" in ln for ln in broken), done.stdout
     assert "activepolicy.runs._throwaway -> activepolicy.runs.experiment" in done.stdout
+
+
+def test_a_view_reaching_the_optimiser_through_the_config_layer_breaks_its_contract(tmp_path):
+    # The config layer may hold the planner's settings; if one of its modules imported the
+    # optimiser, a view reading a config would reach a live object through it.
+    folder = _copy(tmp_path)
+    path = folder / "activepolicy/runs/sections.py"
+    path.write_text(path.read_text(encoding="utf-8")
+                    + "\nfrom activepolicy.optimize import bayesopt  # noqa: F401,E402\n",
+                    encoding="utf-8")
+    done = _lint(folder)
+    assert done.returncode != 0
+    broken = [ln for ln in done.stdout.splitlines() if " BROKEN" in ln]
+    assert any("no planner or optimiser" in ln for ln in broken), done.stdout
