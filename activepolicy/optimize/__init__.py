@@ -3,8 +3,10 @@
 - :mod:`activepolicy.optimize.gp`: :class:`GaussianProcess`, the Matérn surrogate;
 - :mod:`activepolicy.optimize.acquisition`: expected improvement, probability of improvement,
   lower confidence bound;
-- :mod:`activepolicy.optimize.bayesopt`: :class:`BayesianOptimizer` (ask/tell) and
-  :func:`minimize` (the whole loop);
+- :mod:`activepolicy.optimize.bayesopt`: :class:`BayesianOptimizer` (ask/tell: its state and
+  fits), with its infill search in :mod:`activepolicy.optimize.infill`;
+- :mod:`activepolicy.optimize.loop`: :func:`minimize` (the whole loop);
+- :mod:`activepolicy.optimize.result`: :class:`OptimizeResult`, the record of a search;
 - :mod:`activepolicy.optimize.transforms`: monotone output transforms of heavy-tailed costs;
 - :mod:`activepolicy.optimize.random_search`: :class:`RandomSearch`, the baseline with the same
   ask/tell interface;
@@ -17,9 +19,11 @@ from activepolicy.optimize.acquisition import (
     lower_confidence_bound,
     probability_of_improvement,
 )
-from activepolicy.optimize.bayesopt import BayesianOptimizer, OptimizeResult, minimize
+from activepolicy.optimize.bayesopt import BayesianOptimizer
 from activepolicy.optimize.gp import GaussianProcess
+from activepolicy.optimize.loop import minimize
 from activepolicy.optimize.random_search import RandomSearch
+from activepolicy.optimize.result import OptimizeResult
 from activepolicy.optimize.transforms import (
     AutoTransform,
     IdentityTransform,

@@ -27,48 +27,41 @@ fits and infills on at most :data:`SINGLE_THREAD_MAX_N` points run with one BLAS
 100 x 100 Cholesky is slower on several threads than on one).
 
 Determinism: every random draw comes from a ``numpy.random.SeedSequence`` made of the optimiser's
-``seed`` and the number of costs told so far, and the warm start is a function of the sequence of
-tells (the chain of fits is recomputed from the last full fit when it is missing), so
+``random_state`` and the number of costs told so far, and the warm start is a function of the
+sequence of tells (the chain of fits is recomputed from the last full fit when it is missing), so
 :meth:`BayesianOptimizer.ask` is a pure function of the seed and the sequence of tells: replaying
 the same tells gives the same next point, bit for bit. This module knows nothing of robots.
 """
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import inspect
-import math
 import warnings
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_triangular
-from scipy.stats import qmc
-from threadpoolctl import ThreadpoolController
 
 from activepolicy.exceptions import NonFiniteCostWarning
-from activepolicy.optimize import _compiled
-from activepolicy.optimize.acquisition import (
-    _log_h_scalar,
-    _log_ndtr_scalar,
-    log_expected_improvement,
-    log_probability_of_improvement,
-    lower_confidence_bound,
+from activepolicy.optimize._blas import SINGLE_THREAD_MAX_N, _blas_controller, _blas_threads
+from activepolicy.optimize._checks import (
+    _positive_int,
+    _validate_bounds,
+    _validate_seed,
+    _validate_tell,
+    real_cost,
+    resolve_random_state,
 )
 from activepolicy.optimize.design import (
     STREAM_GP,
-    STREAM_INFILL,
     STREAM_NOISY,
     initial_design,
     seed_sequence,
     uniform_points,
 )
 from activepolicy.optimize.gp import GaussianProcess, cholesky_with_jitter
+from activepolicy.optimize.infill import DESCENT_STEPS, INFILL, INFILLS, InfillSearch
+from activepolicy.optimize.result import OptimizeResult, _check_told, search_result
 from activepolicy.optimize.transforms import TRANSFORMS, OutputTransform, make_transform
 
 __all__ = [
@@ -81,20 +74,16 @@ __all__ = [
     "SINGLE_THREAD_MAX_N",
     "BayesianOptimizer",
     "OptimizeResult",
-    "minimize",
+    "minimize",  # noqa: F822 - from activepolicy.optimize.loop, by __getattr__ below
 ]
+# Names of this module before the infill, the loop, the record and the checks had their own
+# modules, kept importable from here.
+_MOVED = (DESCENT_STEPS, _blas_controller, _blas_threads, _positive_int, _validate_bounds,
+          _validate_seed, _validate_tell, _check_told, real_cost)
 
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
 INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
-INFILLS = ("direct", "sobol", "mix", "compiled")
-# The default infill: DIRECT. The compiled search was level with it on Branin, Hartmann-6 and
-# the fixed-horizon plans and cheaper per call, but did not lower the optimiser's share of a
-# planning trial (the fit is the cost) and made the quick start's one plan worse
-# (BENCHMARKS.md), so the shipped numbers stay.
-INFILL = "direct"
-# Descent steps per start of the compiled infill.
-DESCENT_STEPS = 100
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
 # refit at every iteration. 0.1 was level with it with the compiled infill (BENCHMARKS.md) but
 # is not measured with DIRECT, where 0.5 made Hartmann-6 and the fixed-horizon plans worse.
@@ -106,140 +95,6 @@ NOISY_SAMPLES, NOISY_POINTS = 64, 16
 NUGGET_NEGLIGIBLE = 1e-4
 # Default period of the full multi-start hyper-parameter fit in the loop.
 FULL_FIT_EVERY = 5
-# Largest training set fitted and searched with one BLAS thread.
-SINGLE_THREAD_MAX_N = 500
-# -log EI (or -log PI) where the posterior is a point mass without improvement is +inf; DIRECT
-# needs finite values, and any finite value above every attainable one keeps the ordering.
-_WORST = 1e300
-_SQRT3, _SQRT5 = math.sqrt(3.0), math.sqrt(5.0)
-
-
-class OptimizeResult(scipy.optimize.OptimizeResult):
-    """Result of a Bayesian optimisation, with attribute access like scipy and scikit-optimize.
-
-    Attributes
-    ----------
-    x : ndarray of shape (d,)
-        Evaluated point of lowest observed cost.
-    fun : float
-        Lowest observed cost.
-    x_iters : ndarray of shape (n, d)
-        Evaluated points with a finite cost, in the order told.
-    func_vals : ndarray of shape (n,)
-        Their costs (raw: never transformed).
-    nit : int
-        Number of ``tell`` calls (batches of evaluations).
-    nfev : int
-        Number of costs told, failed ones included.
-    model : GaussianProcess
-        The surrogate fitted to all costs (on the transformed scale, failed points at their
-        stand-in value). Absent from a :class:`~activepolicy.optimize.random_search.RandomSearch`.
-    output_transform : OutputTransform
-        The transform fitted to the finite costs, that the model's outputs are in.
-    x_mean : ndarray of shape (d,)
-        Evaluated point of lowest posterior mean: the answer to report when the cost is noisy.
-    fun_mean : float
-        The posterior mean at ``x_mean``, mapped back to cost units by the inverse transform
-        (with a transform, the posterior median of the cost there).
-    x_skipped : ndarray of shape (m, d)
-        Points whose cost was NaN or infinite (``skip_nonfinite=True``).
-    func_vals_skipped : ndarray of shape (m,)
-        Those costs.
-
-    Examples
-    --------
-    >>> import activepolicy as ap
-    >>> result = ap.minimize(lambda x: abs(x[0]), [(-1.0, 1.0)], n_calls=6, n_init=3, seed=0)
-    >>> bool(result.fun == min(result.func_vals)), len(result.x_iters)
-    (True, 6)
-    """
-
-
-@functools.cache
-def _blas_controller() -> ThreadpoolController:
-    # Inspecting the loaded libraries takes milliseconds: once per process.
-    return ThreadpoolController()
-
-
-def _blas_threads(n: int) -> contextlib.AbstractContextManager[Any]:
-    """One BLAS thread while fitting or searching a model of at most SINGLE_THREAD_MAX_N points."""
-    if n <= SINGLE_THREAD_MAX_N:
-        return _blas_controller().limit(limits=1, user_api="blas")
-    return contextlib.nullcontext()
-
-
-def _validate_bounds(bounds: ArrayLike) -> NDArray[np.float64]:
-    try:
-        box = np.array(bounds, dtype=float)  # a copy, kept by the optimiser
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"bounds must be a sequence of (low, high) pairs, got {bounds!r}"
-        ) from None
-    if box.ndim != 2 or box.shape[1] != 2 or box.shape[0] == 0:
-        raise ValueError(f"bounds must have shape (d, 2) with d >= 1, got shape {box.shape}")
-    if not np.all(np.isfinite(box)):
-        raise ValueError(f"bounds must be finite, got {box.tolist()}")
-    with np.errstate(over="ignore"):
-        wide = ~np.isfinite(box[:, 1] - box[:, 0])
-    if wide.any():
-        row = int(np.flatnonzero(wide)[0])
-        raise ValueError(f"bounds must have a finite width high - low, got row {row} = "
-                         f"{box[row].tolist()}")
-    bad = np.flatnonzero(box[:, 1] <= box[:, 0])
-    if bad.size:
-        raise ValueError(
-            f"bounds must have low < high in every row, got row {int(bad[0])} = {box[bad[0]]}"
-        )
-    return box
-
-
-def _positive_int(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
-
-
-def _validate_seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    return int(seed)
-
-
-def _validate_tell(
-    bounds: NDArray[np.float64], x: ArrayLike, y: ArrayLike, skip_nonfinite: bool
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Points of shape (k, d) and costs (k,) of a tell, or ValueError naming the bad input."""
-    d = bounds.shape[0]
-    X_arr = np.asarray(x, dtype=float)
-    y_raw = y if isinstance(y, np.ndarray) else np.asarray(y, dtype=object)
-    if y_raw.dtype.kind not in "iuf":
-        for value in y_raw.ravel():
-            real_cost(value)  # raises, naming the first value that is not a real number
-    y_arr = np.asarray(y_raw, dtype=float)
-    if X_arr.ndim == 1:
-        if X_arr.shape != (d,) or y_arr.ndim != 0:
-            raise ValueError(
-                f"a single point x must have shape ({d},) with a scalar y, got x of "
-                f"shape {X_arr.shape} and y of shape {y_arr.shape}"
-            )
-        X_arr, y_arr = X_arr[None, :], y_arr[None]
-    elif X_arr.ndim != 2 or X_arr.shape[1] != d or y_arr.shape != (X_arr.shape[0],):
-        raise ValueError(
-            f"x must have shape (k, {d}) and y shape (k,), got x of shape "
-            f"{X_arr.shape} and y of shape {y_arr.shape}"
-        )
-    lo, hi = bounds[:, 0], bounds[:, 1]
-    for xi_, yi in zip(X_arr, y_arr, strict=True):
-        if not np.all(np.isfinite(xi_)):
-            raise ValueError(f"x must be finite, got x = {xi_.tolist()}")
-        if np.any(xi_ < lo) or np.any(xi_ > hi):
-            raise ValueError(f"x = {xi_.tolist()} is outside bounds {bounds.tolist()}")
-        if not np.isfinite(yi) and not skip_nonfinite:
-            raise ValueError(
-                f"cost at x = {xi_.tolist()} is {yi}, not finite; pass skip_nonfinite=True "
-                "to skip such costs"
-            )
-    return X_arr, y_arr
 
 
 @dataclass(frozen=True)
@@ -255,7 +110,7 @@ class _Fit:
     full: bool  # a full multi-start fit (else warm-started)
 
 
-class BayesianOptimizer:
+class BayesianOptimizer(InfillSearch):
     """Ask/tell Bayesian optimiser of a cost over a box (minimisation).
 
     Parameters
@@ -269,8 +124,8 @@ class BayesianOptimizer:
         k >= ``n_init``.
     acquisition : {"ei", "pi", "lcb"}
         Expected improvement, probability of improvement or lower confidence bound.
-    seed : int
-        Seed (>= 0) of every random draw: design, hyper-parameter restarts, fallbacks.
+    random_state : int or None
+        Seed (>= 0) of every random draw: design, hyper-parameter restarts, fallbacks; default 0.
     xi : float
         Improvement margin of EI and PI, in cost units (>= 0). With an output transform it is
         converted to the transformed scale by the ratio std(transformed costs) / std(costs).
@@ -306,8 +161,8 @@ class BayesianOptimizer:
         calls every difference noise); else the observed minimum. "noisy": the incumbent is
         the posterior of the best value at the evaluated points, min_j f(x_j), sampled jointly
         at the ``NOISY_POINTS`` (16) points of lowest posterior mean with ``NOISY_SAMPLES``
-        (64) fixed base samples (seeded by ``seed`` and the number of costs told), and EI or PI
-        is averaged over the samples, as qLogNEI (Ament et al., 2023) does, with f(x) taken
+        (64) fixed base samples (seeded by ``random_state`` and the number of costs told), and
+        EI or PI is averaged over the samples, as qLogNEI (Ament et al., 2023) does, with f(x) taken
         independent of the incumbent (which keeps EI analytic per sample).
     full_fit_every : int
         Period of the full hyper-parameter fit in the loop. The first fit once the design is
@@ -334,13 +189,16 @@ class BayesianOptimizer:
         a 10% change of one length scale would gain at most about 0.01 nat at 0.1); else
         the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits; 0.1
         kept the regrets and the plans of 0 with ``infill="compiled"``, 0.5 made Branin worse.
+    seed : int or None
+        Deprecated alias of ``random_state`` (the same numbers, with a ``DeprecationWarning``);
+        giving both is a ``TypeError``.
 
     Examples
     --------
     Ask for a point, evaluate it anywhere, tell the optimiser what it cost:
 
     >>> import activepolicy as ap
-    >>> opt = ap.BayesianOptimizer([(-2.0, 2.0)], n_init=3, seed=0)
+    >>> opt = ap.BayesianOptimizer([(-2.0, 2.0)], n_init=3, random_state=0)
     >>> for _ in range(6):
     ...     x = opt.ask()
     ...     opt.tell(x, (x[0] - 1.0) ** 2)
@@ -353,7 +211,7 @@ class BayesianOptimizer:
         bounds: ArrayLike,
         n_init: int | None = None,
         acquisition: str = "ei",
-        seed: int = 0,
+        random_state: int | None = None,
         xi: float = 0.0,
         kappa: float = 2.0,
         gp: GaussianProcess | None = None,
@@ -366,6 +224,8 @@ class BayesianOptimizer:
         full_fit_every: int = FULL_FIT_EVERY,
         infill: str = INFILL,
         refit_tol: float = REFIT_TOL,
+        *,
+        seed: int | None = None,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
         d = self.bounds.shape[0]
@@ -373,7 +233,7 @@ class BayesianOptimizer:
         if acquisition not in _ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {_ACQUISITIONS}, got {acquisition!r}")
         self.acquisition = acquisition
-        self.seed = _validate_seed(seed)
+        self.random_state = resolve_random_state(random_state, seed)
         for name, value in (("xi", xi), ("kappa", kappa)):
             if not (np.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be a finite float >= 0, got {value!r}")
@@ -407,7 +267,7 @@ class BayesianOptimizer:
             raise ValueError(f"refit_tol must be a finite float >= 0, got {refit_tol!r}")
         self.refit_tol = float(refit_tol)
 
-        self._design = initial_design(self.bounds, self.n_init, self.seed)
+        self._design = initial_design(self.bounds, self.n_init, self.random_state)
         self._X_all: list[NDArray[np.float64]] = []  # every point told, in order
         self._y_all: list[float] = []  # its raw cost, non-finite ones included
         self._ends: list[int] = []  # number of costs told after each tell
@@ -418,6 +278,11 @@ class BayesianOptimizer:
     def dim(self) -> int:
         """Number of parameters d."""
         return int(self.bounds.shape[0])
+
+    @property
+    def seed(self) -> int:
+        """The deprecated name of :attr:`random_state`."""
+        return self.random_state
 
     def _finite_mask(self) -> NDArray[np.bool_]:
         return np.isfinite(np.array(self._y_all, dtype=float))
@@ -508,7 +373,7 @@ class BayesianOptimizer:
                         np.empty(0, dtype=bool), True)  # fmt: skip
         X, z, finite, transform = data
         full = self._is_full_fit(j) or previous is None or previous.model is None
-        random_state = int(seed_sequence(self.seed, STREAM_GP, n).generate_state(1)[0])
+        random_state = int(seed_sequence(self.random_state, STREAM_GP, n).generate_state(1)[0])
         params = {**self._gp_params, "bounds": self.bounds, "random_state": random_state}
         theta0 = None
         if not full and params["optimize"]:
@@ -585,7 +450,7 @@ class BayesianOptimizer:
         m, cov = fit.model.predict_joint(X[order])
         (L, _), _ = cholesky_with_jitter(cov, max_tries=8, warn=False)
         L = np.tril(L)
-        rng = np.random.default_rng(seed_sequence(self.seed, STREAM_NOISY, self.n_told))
+        rng = np.random.default_rng(seed_sequence(self.random_state, STREAM_NOISY, self.n_told))
         base = rng.standard_normal((NOISY_SAMPLES, order.size))
         samples = m[None, :] + base @ L.T
         return samples.min(axis=1)
@@ -627,7 +492,7 @@ class BayesianOptimizer:
         if fit is None or fit.model is None:
             # Nothing to model yet (no cost told, or every cost failed): seeded random points,
             # a new stream after each tell, so a failed point is not proposed again.
-            return list(uniform_points(self.bounds, k, self.seed, self.n_told))
+            return list(uniform_points(self.bounds, k, self.random_state, self.n_told))
         model = fit.model
         z_finite = fit.z[fit.finite]
         lie = {"min": np.min, "mean": np.mean, "max": np.max}[self.liar](z_finite)
@@ -643,258 +508,6 @@ class BayesianOptimizer:
                     model = self._refit_held(fit.model, X_all, z_all)
                 chosen.append(self._maximise(model, best, xi, stream=len(chosen)))
         return chosen
-
-    def _criterion(
-        self, model: GaussianProcess, best: float, xi: float | None = None
-    ) -> Callable[[np.ndarray], np.ndarray]:
-        """Vectorised criterion to minimise over unit-box points of shape (m, d).
-
-        ``best`` and ``xi`` are in the model's output units (the transformed costs); ``xi``
-        defaults to the optimiser's.
-        """
-        xi = self.xi if xi is None else xi
-        best_std = (best - model.y_mean_) / model.y_std_
-        xi_std = xi / model.y_std_
-
-        def criterion(U: np.ndarray) -> np.ndarray:
-            mean, std = model._predict_unit(U, return_std=True)
-            if self.acquisition == "lcb":
-                # y_mean + y_std (mean - kappa std): the same minimiser in standardised units.
-                return lower_confidence_bound(mean, std, self.kappa)
-            log_acq = log_expected_improvement if self.acquisition == "ei" else (
-                log_probability_of_improvement)  # fmt: skip
-            value = -log_acq(mean, std, best_std, xi_std)
-            return np.minimum(value, _WORST)
-
-        return criterion
-
-    def _scalar_criterion(
-        self, model: GaussianProcess, best: float, xi: float | None = None
-    ) -> Callable[[np.ndarray], float]:
-        """The criterion at one unit-box point, as DIRECT and L-BFGS-B call it.
-
-        DIRECT evaluates one point at a time, hundreds of times per proposal, so the
-        array-validating path of :meth:`_criterion` costs more in overhead than in arithmetic.
-        This evaluates the same formulas with scalar arithmetic: the Matérn correlations as
-        scikit-learn's kernel computes them (distances of the inputs divided by the length
-        scales), a precomputed L^-1 (a matrix-vector product instead of a triangular solve
-        per call), and the scalar log-EI, log-PI or LCB of
-        :mod:`activepolicy.optimize.acquisition`, with no fallback to the array path: it is
-        equal to :meth:`_criterion` to rounding everywhere.
-        """
-        if not isinstance(model, GaussianProcess):
-            vector = self._criterion(model, best, xi)
-            return lambda u: float(vector(u[None, :])[0])
-        if model._backend == "numba":
-            batch = self._compiled_criterion(model, best, xi)
-            return lambda u: float(batch(np.asarray(u, dtype=float)[None, :])[0])
-        xi = self.xi if xi is None else xi
-        threshold = (best - model.y_mean_) / model.y_std_ - xi / model.y_std_
-        L_inv = solve_triangular(model.L_, np.eye(model.L_.shape[0]), lower=True,
-                                 check_finite=False)  # fmt: skip
-        length_scale = np.asarray(model.kernel_.length_scale, dtype=float)
-        X_scaled = model.X_train_ / length_scale
-        nu = model.kernel_.nu
-        alpha, mu = model.alpha_, model.mu_
-        nig = model.mean == "nig"
-        one = model.K_inv_one_ if nig else None
-        denom, sigma2 = (model.denom_ if nig else 1.0), model.sigma2_
-        acquisition, kappa = self.acquisition, self.kappa
-
-        def scalar(u: np.ndarray) -> float:
-            diff = X_scaled - u / length_scale
-            dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-            # sklearn.gaussian_process.kernels.Matern.__call__, term by term.
-            if nu == 0.5:
-                k = np.exp(-dist)
-            elif nu == 1.5:
-                r = dist * _SQRT3
-                k = (1.0 + r) * np.exp(-r)
-            else:
-                r = dist * _SQRT5
-                k = (1.0 + r + r**2 / 3.0) * np.exp(-r)
-            mean = mu + float(k @ alpha)  # (5.3)
-            v = L_inv @ k
-            var = 1.0 - float(v @ v)
-            if nig:
-                var += (1.0 - float(k @ one)) ** 2 / denom  # (5.4)
-            var = sigma2 * max(var, 0.0)
-            if not math.isfinite(mean):
-                return _WORST
-            std = math.sqrt(var)
-            if acquisition == "lcb":
-                return mean - kappa * std
-            if std > 0.0:
-                z = (threshold - mean) / std
-                log_acq = _log_h_scalar(z) + math.log(std) if acquisition == "ei" else (
-                    _log_ndtr_scalar(z))  # fmt: skip
-                return min(-log_acq, _WORST)
-            # A point mass: EI = max(threshold - mean, 0), PI = 1 or 0.
-            gap = threshold - mean
-            if gap <= 0.0:
-                return _WORST
-            return min(-math.log(gap), _WORST) if acquisition == "ei" else 0.0
-
-        return scalar
-
-    def _compiled_criterion(
-        self, model: GaussianProcess, best: float | NDArray[np.float64], xi: float | None = None
-    ) -> Callable[[np.ndarray], np.ndarray]:
-        """:meth:`_criterion` by the compiled kernel, reading :meth:`posterior_state`.
-
-        ``best`` may be an array of incumbents (the samples of the noisy incumbent): EI and PI
-        are then averaged over them before the log is taken.
-        """
-        xi = self.xi if xi is None else xi
-        st = model.posterior_state()
-        thresholds = np.ascontiguousarray(
-            (np.atleast_1d(np.asarray(best, dtype=float)) - st.y_mean) / st.y_std - xi / st.y_std
-        )
-        code, kappa = _compiled.acquisition_code(self.acquisition), float(self.kappa)
-        args = (st.X_scaled, st.inv_length_scale, st.nu, st.L, st.alpha, st.mu, st.K_inv_one,
-                st.denom, st.sigma2, st.nig, thresholds, code, kappa)  # fmt: skip
-
-        def batch(U: np.ndarray) -> np.ndarray:
-            return _compiled.criterion(np.ascontiguousarray(U, dtype=float), *args)
-
-        return batch
-
-    def _vector_criterion(
-        self, model: Any, best: float | NDArray[np.float64], xi: float | None
-    ) -> Callable[[np.ndarray], np.ndarray]:
-        """The criterion on a batch of unit-box points by the fastest path for ``model``."""
-        if isinstance(model, GaussianProcess) and model._backend == "numba":
-            return self._compiled_criterion(model, best, xi)
-        if np.ndim(best) == 0:
-            return self._criterion(model, float(best), xi)
-        # Several incumbents without the compiled path: EI (PI) averaged over them, in logs.
-        parts = [self._criterion(model, float(b), xi) for b in np.asarray(best).ravel()]
-
-        def averaged(U: np.ndarray) -> np.ndarray:
-            if self.acquisition == "lcb":
-                return parts[0](U)
-            logs = -np.array([part(U) for part in parts])
-            top = logs.max(axis=0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                value = -(top + np.log(np.mean(np.exp(logs - top), axis=0)))
-            return np.minimum(np.nan_to_num(value, nan=_WORST), _WORST)
-
-        return averaged
-
-    def infill_budget(self, n: int) -> tuple[int, int, int]:
-        """Budget of the infill search with n points in the model.
-
-        Returns
-        -------
-        n_candidates : int
-            Scrambled Sobol points where the criterion is evaluated: 2^ceil(log2(64 d)) (the
-            criterion's basins shrink with d; a power of two keeps the Sobol set balanced);
-            with ``infill="compiled"``, whose evaluations cost no Python call,
-            2^ceil(log2(200 d + 2 n)), DIRECT's budget.
-        n_starts : int
-            L-BFGS-B starts from the best candidates, at most one per tenth of the box's
-            diagonal: 2 + ceil(d / 3) + floor(log2(1 + n / 25)) (each datum can split a basin
-            of EI; the number of basins met grows slowly with n).
-        direct_maxfun : int
-            DIRECT's evaluations (``infill="direct"`` and ``"mix"``): ``direct_maxfun`` when
-            given, else 200 d + 2 n (the fixed 200 d of before, growing with the data: with
-            n points EI has up to about n basins to tell apart).
-        """
-        d = self.dim
-        n_candidates = 2 ** math.ceil(math.log2(64 * d if self.infill != "compiled" else
-                                                200 * d + 2 * n))  # fmt: skip
-        n_starts = 2 + math.ceil(d / 3) + int(math.log2(1.0 + n / 25.0))
-        maxfun = self.direct_maxfun if self.direct_maxfun is not None else 200 * d + 2 * n
-        return n_candidates, n_starts, maxfun
-
-    def _maximise(
-        self,
-        model: Any,
-        best: float | NDArray[np.float64],
-        xi: float | None = None,
-        stream: int = 0,
-    ) -> NDArray[np.float64]:
-        """The box point that maximises the criterion (``infill``), for the ``stream``-th
-        point of the batch asked after the current tells."""
-        vector = self._vector_criterion(model, best, xi)
-
-        def scalar(u: np.ndarray) -> float:
-            return float(vector(np.asarray(u, dtype=float)[None, :])[0])
-
-        d = self.dim
-        unit = [(0.0, 1.0)] * d
-        n = int(getattr(model, "y_train_", np.empty(0)).size)
-        n_candidates, n_starts, maxfun = self.infill_budget(n)
-        starts: list[NDArray[np.float64]] = []
-        u_best, f_best = np.full(d, 0.5), np.inf
-        if self.infill == "compiled" and isinstance(model, GaussianProcess) and (
-            model._backend == "numba"
-        ):
-            return self._compiled_search(model, best, xi, stream, n)
-        if self.infill in ("direct", "mix"):
-            budget = maxfun if self.infill == "direct" else max(maxfun // 2, 10 * d)
-            res = scipy.optimize.direct(scalar, unit, maxfun=budget, locally_biased=True)
-            u_best, f_best = np.clip(res.x, 0.0, 1.0), float(res.fun)
-            starts.append(u_best)
-        if self.infill in ("sobol", "mix", "compiled"):
-            rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told,
-                                                      stream))  # fmt: skip
-            U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
-            values = vector(U)
-            order = np.argsort(values, kind="stable")
-            k = max(n_starts - 1, 1) if self.infill == "mix" else n_starts
-            # The best candidates, one per neighbourhood: a candidate closer than a tenth of
-            # the box's diagonal to a start already taken is most likely in its basin.
-            radius2 = 0.01 * d
-            taken: list[NDArray[np.float64]] = []
-            for i in order:
-                if len(taken) == k:
-                    break
-                if all(np.sum((U[i] - t) ** 2) > radius2 for t in taken):
-                    taken.append(U[i])
-            starts += taken
-            if values[order[0]] < f_best:
-                u_best, f_best = U[order[0]], float(values[order[0]])
-        if self.polish or self.infill != "direct":
-            h = 1e-7
-
-            def value_and_gradient(u: np.ndarray) -> tuple[float, np.ndarray]:
-                # Forward differences in one batch call: d + 1 criterion values at once.
-                step = np.where(u + h <= 1.0, h, -h)
-                P = np.repeat(u[None, :], d + 1, axis=0)
-                P[np.arange(1, d + 1), np.arange(d)] += step
-                f = vector(P)
-                return float(f[0]), (f[1:] - f[0]) / step
-
-            for start in starts:
-                pol = scipy.optimize.minimize(value_and_gradient, start, jac=True,
-                                              method="L-BFGS-B", bounds=unit)  # fmt: skip
-                if np.isfinite(pol.fun) and pol.fun < f_best:
-                    u_best, f_best = np.clip(pol.x, 0.0, 1.0), float(pol.fun)
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
-        return np.clip(lo + u_best * (hi - lo), lo, hi)
-
-    def _compiled_search(
-        self, model: GaussianProcess, best: float | NDArray[np.float64], xi: float | None,
-        stream: int, n: int,
-    ) -> NDArray[np.float64]:
-        """``infill="compiled"``: the whole search in one call of :func:`_compiled.search`."""
-        d = self.dim
-        n_candidates, n_starts, _ = self.infill_budget(n)
-        rng = np.random.default_rng(seed_sequence(self.seed, STREAM_INFILL, self.n_told, stream))
-        U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
-        xi = self.xi if xi is None else xi
-        st = model.posterior_state()
-        thresholds = np.ascontiguousarray(
-            (np.atleast_1d(np.asarray(best, dtype=float)) - st.y_mean) / st.y_std - xi / st.y_std
-        )
-        u_best, _, _ = _compiled.search(
-            U, n_starts, 0.01 * d, DESCENT_STEPS, st.X_scaled, st.inv_length_scale, st.nu, st.L,
-            st.alpha, st.mu, st.K_inv_one, st.denom, st.sigma2, st.nig, thresholds,
-            _compiled.acquisition_code(self.acquisition), float(self.kappa),
-        )
-        lo, hi = self.bounds[:, 0], self.bounds[:, 1]
-        return np.clip(lo + np.clip(u_best, 0.0, 1.0) * (hi - lo), lo, hi)
 
     # ------------------------------------------------------------------ tell
     def tell(self, x: ArrayLike, y: ArrayLike, warn: bool = True) -> None:
@@ -943,225 +556,18 @@ class BayesianOptimizer:
             posterior_mean = fit.model.predict(X)
         i_mean = int(np.argmin(posterior_mean))
         return search_result(
-            self, nit=len(self._ends), model=fit.model, output_transform=fit.transform,
+            self, nit=len(self._ends), model=fit.model, models=[fit.model],
+            output_transform=fit.transform,
             x_mean=X[i_mean].copy(),
             fun_mean=float(fit.transform.inverse(posterior_mean[i_mean])),
         )
 
 
-def _check_told(y: NDArray[np.float64], n_told: int) -> None:
-    if not y.size:
-        raise ValueError(f"no finite cost told yet ({n_told} told, all skipped); nothing to report")
 
+def __getattr__(name: str) -> Any:
+    # minimize() lives in activepolicy.optimize.loop, which imports this module.
+    if name == "minimize":
+        from activepolicy.optimize.loop import minimize
 
-def search_result(search: Any, nit: int, **more: Any) -> OptimizeResult:
-    """The :class:`OptimizeResult` fields every ask/tell search has, plus ``more``.
-
-    ``search`` has ``X``, ``y`` (the finite costs), ``n_told`` and ``skipped``.
-
-    Raises
-    ------
-    ValueError
-        If no finite cost has been told yet.
-    """
-    X, y = search.X, search.y
-    _check_told(y, search.n_told)
-    i_best = int(np.argmin(y))
-    X_skip, y_skip = search.skipped
-    return OptimizeResult(x=X[i_best].copy(), fun=float(y[i_best]), x_iters=X, func_vals=y,
-                          nit=nit, nfev=search.n_told, x_skipped=X_skip,
-                          func_vals_skipped=y_skip, **more)
-
-
-def real_cost(value: Any, x: ArrayLike | None = None) -> float:
-    """A cost as a float, or TypeError / ValueError naming what was returned.
-
-    Accepted: a real number (int, float, numpy integer or floating, NaN and infinities
-    included: the failed-cost handling of ``skip_nonfinite`` takes them) or a real array of one
-    element. Refused: bool, str, complex, None, other objects, and arrays of another size.
-    """
-    where = "" if x is None else f" at x = {np.asarray(x).tolist()}"
-    arr = value if isinstance(value, np.ndarray) else None
-    if arr is None and isinstance(value, bool | np.bool_):
-        raise TypeError(f"the cost{where} is {value!r} (a bool), not a real number")
-    if arr is None and isinstance(value, int | float | np.integer | np.floating):
-        return float(value)
-    if arr is not None and arr.dtype.kind in "iuf":
-        if arr.size != 1:
-            raise ValueError(f"the cost{where} is an array of shape {arr.shape}, not one "
-                             "real number")  # fmt: skip
-        return float(arr.reshape(()))
-    kind = type(value).__name__ if arr is None else f"{type(value).__name__} of {arr.dtype}"
-    raise TypeError(f"the cost{where} is {value!r} (a {kind}), not a real number")
-
-
-def _serial(fun: Callable[[np.ndarray], float], points: Sequence[np.ndarray]) -> list[float]:
-    return [fun(p) for p in points]
-
-
-# Keywords of BayesianOptimizer that minimize() passes on (the others are its own arguments).
-_OPTIMIZER_OPTIONS = tuple(
-    name
-    for name in inspect.signature(BayesianOptimizer.__init__).parameters
-    if name not in ("self", "bounds", "n_init", "acquisition", "seed")
-)
-
-
-def _warm_start(
-    x0: ArrayLike, y0: ArrayLike | None, box: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """x0 as points of shape (k, d) inside the box, y0 as costs of shape (k,), or ValueError."""
-    d = box.shape[0]
-    try:
-        X0 = np.array(x0, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"x0 must be a point or a list of points, got {x0!r}") from None
-    if X0.ndim == 1:
-        X0 = X0[None, :]
-    if X0.ndim != 2 or X0.shape[1] != d or X0.shape[0] == 0:
-        raise ValueError(
-            f"x0 must be a point of shape ({d},) or a list of points, shape (k, {d}), got shape "
-            f"{np.shape(x0)}"
-        )
-    for i, point in enumerate(X0):
-        if not np.all(np.isfinite(point)) or np.any(point < box[:, 0]) or np.any(
-            point > box[:, 1]
-        ):
-            raise ValueError(f"x0[{i}] = {point.tolist()} is not inside bounds {box.tolist()}")
-    if y0 is None:
-        return X0, None
-    try:
-        Y0 = np.array(y0, dtype=float).reshape(-1) if np.ndim(y0) <= 1 else None
-    except (TypeError, ValueError):
-        Y0 = None
-    if Y0 is None or Y0.shape != (X0.shape[0],):
-        raise ValueError(
-            f"y0 must hold one cost per point of x0 ({X0.shape[0]}), got {y0!r}"
-        )
-    return X0, Y0
-
-
-def minimize(
-    fun: Callable[[np.ndarray], float],
-    bounds: ArrayLike,
-    n_calls: int = 50,
-    n_init: int | None = None,
-    acquisition: str = "ei",
-    seed: int = 0,
-    callback: Callable[[OptimizeResult], bool | None] | None = None,
-    q: int = 1,
-    batch_evaluator: Callable[[Callable, list[np.ndarray]], Sequence[float]] | None = None,
-    x0: ArrayLike | None = None,
-    y0: ArrayLike | None = None,
-    **optimizer_options: Any,
-) -> OptimizeResult:
-    """Minimise a black-box cost over a box by Bayesian optimisation.
-
-    Parameters
-    ----------
-    fun : callable
-        ``fun(x) -> float`` with x of shape (d,).
-    bounds : array-like of shape (d, 2)
-        (low, high) of each parameter.
-    n_calls : int
-        Total number of evaluations of ``fun``: the design, the infill and an evaluated ``x0``
-        included (as scikit-optimize's ``gp_minimize``).
-    n_init : int or None
-        Number of points known before the model is used: the warm-start points plus
-        ``n_init - len(x0)`` Latin-hypercube design points (none if ``len(x0) >= n_init``);
-        default min(2 d + 1, ``n_calls`` + the number of points told with ``y0``).
-    acquisition : {"ei", "pi", "lcb"}
-        Infill criterion.
-    seed : int
-        Seed of every random draw; the same seed gives the same points, bit for bit.
-    callback : callable or None
-        ``callback(result)`` after each batch is told (once a finite cost exists); returning
-        True stops the loop.
-    q : int
-        Points per batch; with q > 1 the batch is proposed by constant liar.
-    batch_evaluator : callable or None
-        ``batch_evaluator(fun, points) -> costs`` evaluates a batch, e.g. in parallel; the
-        default evaluates the points one after the other.
-    x0 : array-like of shape (d,) or (k, d), or None
-        Warm start: points told first. Without ``y0`` they are evaluated, as the first batch,
-        and count toward ``n_calls``; with ``y0`` they are told without evaluation and do not
-        count (as ``gp_minimize``).
-    y0 : float or array-like of shape (k,), or None
-        Costs of the points of ``x0``.
-    **optimizer_options
-        Passed on to :class:`BayesianOptimizer` (``xi``, ``kappa``, ``gp``,
-        ``skip_nonfinite``, ``liar``, ``direct_maxfun``, ``polish``, ``output_transform``,
-        ``incumbent``, ``full_fit_every``); any other keyword is a ``TypeError``.
-
-    Returns
-    -------
-    OptimizeResult
-
-    Examples
-    --------
-    >>> import activepolicy as ap
-    >>> result = ap.minimize(lambda x: (x[0] - 1.0) ** 2, [(-2.0, 2.0)], n_calls=12, n_init=4,
-    ...                      seed=0)
-    >>> len(result.func_vals), bool(abs(result.x[0] - 1.0) < 0.1)
-    (12, True)
-    """
-    for name in optimizer_options:
-        if name not in _OPTIMIZER_OPTIONS:
-            raise TypeError(f"minimize() got an unexpected keyword argument {name!r}")
-    if not callable(fun):
-        raise ValueError(f"fun must be callable, got {type(fun).__name__}")
-    n_calls = _positive_int(n_calls, "n_calls")
-    q = _positive_int(q, "q")
-    box = _validate_bounds(bounds)
-    if y0 is not None and x0 is None:
-        raise ValueError("y0 was given without x0: pass the points of the costs as x0")
-    X0, Y0 = (None, None) if x0 is None else _warm_start(x0, y0, box)
-    n_known = 0 if X0 is None else X0.shape[0]
-    n_told_free = n_known if Y0 is not None else 0  # told with y0: not evaluations
-    if X0 is not None and Y0 is None and n_known > n_calls:
-        raise ValueError(f"x0 has {n_known} points to evaluate, more than n_calls = {n_calls}")
-    if n_init is None:
-        n_init = min(2 * box.shape[0] + 1, n_calls + n_told_free)
-    elif _positive_int(n_init, "n_init") > n_calls + n_told_free:
-        told = f" plus the {n_told_free} points told with y0" if n_told_free else ""
-        raise ValueError(f"n_init must be <= n_calls = {n_calls}{told}, got {n_init}")
-    optimizer = BayesianOptimizer(
-        box, n_init=n_init, acquisition=acquisition, seed=seed, **optimizer_options
-    )
-    evaluate = _serial if batch_evaluator is None else batch_evaluator
-
-    def evaluate_batch(points: NDArray[np.float64]) -> NDArray[np.float64]:
-        # Each point is a copy: a cost that writes into its argument cannot change the record.
-        returned = evaluate(fun, [p.copy() for p in points])
-        try:
-            n_returned = len(returned)
-        except TypeError:
-            n_returned = None
-        if n_returned != len(points):
-            raise ValueError(
-                f"the evaluator must return {len(points)} scalar costs for {len(points)} "
-                f"points, got {returned!r}"
-            )
-        return np.array([real_cost(c, p) for c, p in zip(returned, points, strict=True)])
-
-    def stop() -> bool:
-        if callback is None or optimizer.y.size == 0:
-            return False
-        return callback(optimizer.result()) is True
-
-    n_evaluated = 0
-    if X0 is not None:
-        if Y0 is None:
-            Y0 = evaluate_batch(X0)
-            n_evaluated += n_known
-        optimizer.tell(X0, Y0)
-        if stop():
-            return optimizer.result()
-    while n_evaluated < n_calls:
-        k = min(q, n_calls - n_evaluated)
-        points = optimizer.ask(n_points=k)
-        optimizer.tell(points, evaluate_batch(points))
-        n_evaluated += k
-        if stop():
-            break
-    return optimizer.result()
+        return minimize
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

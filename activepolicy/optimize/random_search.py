@@ -2,10 +2,11 @@
 
 "Random search with the same number of evaluations on the same cost" (DESIGN section 10) is the
 baseline a Bayesian optimisation has to beat. :class:`RandomSearch` asks the same first points as
-a :class:`~activepolicy.optimize.bayesopt.BayesianOptimizer` of the same ``seed`` and ``n_init``
+a :class:`~activepolicy.optimize.bayesopt.BayesianOptimizer` of the same ``random_state`` and
+``n_init``
 (the rows of the same seeded Latin hypercube), then independent uniform points: point i (the
-i-th asked, counting from 0) is drawn from the seed sequence (seed, stream 2, i), so the points
-are a pure function of the seed and of the number of costs told, whatever the batch sizes.
+i-th asked, counting from 0) is drawn from the seed sequence (random_state, stream 2, i), so the
+points are a pure function of the seed and of the number of costs told, whatever the batch sizes.
 """
 
 from __future__ import annotations
@@ -16,15 +17,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from activepolicy.exceptions import NonFiniteCostWarning
-from activepolicy.optimize.bayesopt import (
-    OptimizeResult,
+from activepolicy.optimize._checks import (
     _positive_int,
     _validate_bounds,
-    _validate_seed,
     _validate_tell,
-    search_result,
+    resolve_random_state,
 )
 from activepolicy.optimize.design import initial_design, uniform_points
+from activepolicy.optimize.result import OptimizeResult, search_result
 
 __all__ = ["RandomSearch"]
 
@@ -36,29 +36,45 @@ class RandomSearch:
     ----------
     bounds : array-like of shape (d, 2)
         (low, high) of each parameter.
-    seed : int
-        Seed (>= 0) of every point.
+    random_state : int or None
+        Seed (>= 0) of every point; default 0.
     n_init : int or None
         Number of first points taken from the seeded Latin-hypercube design (the Bayesian
         optimiser's initial design); default 2 d + 1, the Bayesian optimiser's default.
     skip_nonfinite : bool
         Record a NaN or infinite cost in ``skipped`` with a :class:`NonFiniteCostWarning`
         (True), or raise ``ValueError`` (False).
+    seed : int or None
+        Deprecated alias of ``random_state`` (the same points, with a ``DeprecationWarning``);
+        giving both is a ``TypeError``.
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> search = ap.RandomSearch([(0.0, 1.0)], random_state=0, n_init=2)
+    >>> for _ in range(4):
+    ...     x = search.ask()
+    ...     search.tell(x, float(x[0]))
+    >>> result = search.result()
+    >>> len(result.func_vals), result.space, result.models
+    (4, [(0.0, 1.0)], [])
     """
 
     def __init__(
         self,
         bounds: ArrayLike,
-        seed: int = 0,
+        random_state: int | None = None,
         n_init: int | None = None,
         skip_nonfinite: bool = False,
+        *,
+        seed: int | None = None,
     ) -> None:
         self.bounds = _validate_bounds(bounds)
         d = self.bounds.shape[0]
-        self.seed = _validate_seed(seed)
+        self.random_state = resolve_random_state(random_state, seed)
         self.n_init = 2 * d + 1 if n_init is None else _positive_int(n_init, "n_init")
         self.skip_nonfinite = bool(skip_nonfinite)
-        self._design = initial_design(self.bounds, self.n_init, self.seed)
+        self._design = initial_design(self.bounds, self.n_init, self.random_state)
         self._X_all: list[NDArray[np.float64]] = []
         self._y_all: list[float] = []
         self._n_tells = 0
@@ -67,6 +83,11 @@ class RandomSearch:
     def dim(self) -> int:
         """Number of parameters d."""
         return int(self.bounds.shape[0])
+
+    @property
+    def seed(self) -> int:
+        """The deprecated name of :attr:`random_state`."""
+        return self.random_state
 
     @property
     def n_told(self) -> int:
@@ -96,7 +117,7 @@ class RandomSearch:
     def _point(self, i: int) -> NDArray[np.float64]:
         if i < self.n_init:
             return self._design[i].copy()
-        return uniform_points(self.bounds, 1, self.seed, i)[0]
+        return uniform_points(self.bounds, 1, self.random_state, i)[0]
 
     def ask(self, n_points: int | None = None) -> NDArray[np.float64]:
         """Next point(s) to evaluate; does not change the state.
@@ -141,11 +162,11 @@ class RandomSearch:
 
     def result(self) -> OptimizeResult:
         """The search so far: ``x``, ``fun``, ``x_iters``, ``func_vals``, ``nit``, ``nfev``,
-        ``x_skipped``, ``func_vals_skipped`` (no model).
+        ``x_skipped``, ``func_vals_skipped``, ``space`` and ``models`` (empty: no model).
 
         Raises
         ------
         ValueError
             If no finite cost has been told yet.
         """
-        return search_result(self, nit=self._n_tells)
+        return search_result(self, nit=self._n_tells, models=[])
