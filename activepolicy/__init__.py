@@ -4,9 +4,9 @@ The public API, one import away::
 
     import activepolicy as ap
 
-    result = ap.minimize(fun, [(-5.0, 10.0), (0.0, 15.0)], n_calls=30, seed=0)   # any black box
-    cfg = ap.load_config("configs/quickstart.toml")                                # a TOML config
-    run = ap.run(cfg, out="runs/quickstart")                                       # its trials
+    result = ap.minimize(fun, [(-5.0, 10.0), (0.0, 15.0)], n_calls=30, random_state=0)  # a box
+    cfg = ap.load_config("configs/quickstart.toml")                       # a TOML config
+    run = ap.run(cfg, out="runs/quickstart")                              # its trials
 
 The packages underneath name the layers: :mod:`activepolicy.optimize` (the generic optimiser:
 GP, acquisition, ask/tell), :mod:`activepolicy.planning` (policies, one plan, the OLC/OLFC

@@ -139,7 +139,7 @@ def run_method(method: str, problem: str, seed: int, noisy: bool = False,
     objective = _noisy(fun, seed) if noisy else fun
     start = time.perf_counter()
     if method == "activepolicy":
-        res = minimize(objective, bounds, n_calls=n_calls, seed=seed, **(options or {}))
+        res = minimize(objective, bounds, n_calls=n_calls, random_state=seed, **(options or {}))
         answer = res.x_mean if noisy else res.x
         X = res.x_iters
     elif method == "skopt":
@@ -149,7 +149,7 @@ def run_method(method: str, problem: str, seed: int, noisy: bool = False,
                               random_state=seed)  # fmt: skip
         answer, X = np.asarray(res.x), np.asarray(res.x_iters)
     else:
-        search = RandomSearch(bounds, seed=seed)
+        search = RandomSearch(bounds, random_state=seed)
         for _ in range(n_calls):
             x = search.ask()
             search.tell(x, objective(x))
@@ -324,7 +324,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
     options = options or {}
     for r in range(repeats):
         X, y = _points(n, r)
-        opt = BayesianOptimizer(bounds, seed=r, **options)
+        opt = BayesianOptimizer(bounds, random_state=r, **options)
         opt.tell(X[: n - 2], y[: n - 2])
         opt.ask()  # the loop's state: the previous iterations were fitted and searched
         opt.tell(X[n - 2], y[n - 2])
@@ -333,7 +333,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
         start = time.perf_counter()
         opt.ask()
         warm.append(time.perf_counter() - start)
-        first = BayesianOptimizer(bounds, seed=r, **options)
+        first = BayesianOptimizer(bounds, random_state=r, **options)
         first.tell(X, y)
         start = time.perf_counter()
         first.ask()
@@ -459,7 +459,7 @@ def warm_fits(seeds: int) -> list[str]:
         kept = 0
         lost: list[float] = []
         for seed in range(seeds):
-            opt = BayesianOptimizer(bounds, seed=seed)
+            opt = BayesianOptimizer(bounds, random_state=seed)
             for _ in range(n_calls):
                 x = opt.ask()
                 opt.tell(x, fun(x))
@@ -502,7 +502,7 @@ def transforms(seeds: int) -> list[str]:
             regret = []
             for seed in range(seeds):
                 if problem.startswith("exp"):
-                    res = minimize(_exp_branin, BRANIN_BOUNDS, n_calls=30, seed=seed,
+                    res = minimize(_exp_branin, BRANIN_BOUNDS, n_calls=30, random_state=seed,
                                    output_transform=name)  # fmt: skip
                     regret.append(branin(res.x) - BRANIN_MIN)
                 else:
@@ -511,7 +511,7 @@ def transforms(seeds: int) -> list[str]:
                     def noisy(x, noise=noise):
                         return branin(x) * float(np.exp(0.5 * noise.standard_normal()))
 
-                    res = minimize(noisy, BRANIN_BOUNDS, n_calls=30, seed=seed,
+                    res = minimize(noisy, BRANIN_BOUNDS, n_calls=30, random_state=seed,
                                    output_transform=name)  # fmt: skip
                     regret.append(branin(res.x_mean) - BRANIN_MIN)
             q1, med, q3 = np.percentile(regret, [25, 50, 75])

@@ -222,12 +222,12 @@ def make_search(bounds: np.ndarray, settings: OptimizerSettings, seed: int) -> A
                          f"knows {SEARCHES}")
     _, n_init = settings.budget(np.asarray(bounds).shape[0])
     if settings.method == "random":
-        return RandomSearch(bounds, n_init=n_init, seed=seed)
+        return RandomSearch(bounds, n_init=n_init, random_state=seed)
     return BayesianOptimizer(
         bounds,
         n_init=n_init,
         acquisition=settings.acquisition,
-        seed=seed,
+        random_state=seed,
         xi=settings.xi,
         kappa=settings.kappa,
         gp=GaussianProcess(nu=settings.nu, random_state=seed),

@@ -24,7 +24,7 @@ def branin(x):
 
 
 box = [(-5.0, 10.0), (0.0, 15.0)]
-result = ap.minimize(branin, box, n_calls=30, n_init=8, seed=0)
+result = ap.minimize(branin, box, n_calls=30, n_init=8, random_state=0)
 print(f"lowest value {result.fun:.3f} at x = {np.round(result.x, 3)} "
       f"after {len(result.func_vals)} evaluations (the minimum is 0.398)")
 print(f"the evaluated point of lowest posterior mean: x = {np.round(result.x_mean, 3)}")

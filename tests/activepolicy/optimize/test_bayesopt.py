@@ -47,7 +47,7 @@ def test_infill_finds_the_known_maximiser(acquisition, infill):
     # mean, so its maximiser is the deepest well's centre, which lies off DIRECT's grid.
     centres = np.array([[0.2, 0.8], [0.7137, 0.3071], [0.5, 0.5]])
     surface = _FixedSurface(centres, depths=np.array([1.0, 1.3, 0.9]))
-    opt = BayesianOptimizer(BOX, acquisition=acquisition, seed=0, infill=infill)
+    opt = BayesianOptimizer(BOX, acquisition=acquisition, random_state=0, infill=infill)
     x = opt._maximise(surface, best=0.0)
     lo, hi = np.array(BOX).T
     np.testing.assert_allclose((x - lo) / (hi - lo), centres[1], atol=1e-5)
@@ -55,7 +55,7 @@ def test_infill_finds_the_known_maximiser(acquisition, infill):
 
 @pytest.mark.parametrize("infill", ["direct", "compiled"])
 def test_infill_beats_a_dense_random_search_of_the_same_criterion(infill):
-    opt = BayesianOptimizer(BOX, seed=3, infill=infill)
+    opt = BayesianOptimizer(BOX, random_state=3, infill=infill)
     for _ in range(8):
         x = opt.ask()
         opt.tell(x, branin(x))
@@ -70,7 +70,7 @@ def test_infill_beats_a_dense_random_search_of_the_same_criterion(infill):
 
 @pytest.mark.parametrize("mean", ["nig", "zero"])
 def test_scalar_criterion_equals_the_vector_criterion(mean):
-    opt = BayesianOptimizer(BOX, seed=4, gp=GaussianProcess(mean=mean, random_state=4))
+    opt = BayesianOptimizer(BOX, random_state=4, gp=GaussianProcess(mean=mean, random_state=4))
     for _ in range(9):
         x = opt.ask()
         opt.tell(x, branin(x))
@@ -90,7 +90,7 @@ def test_scalar_criterion_equals_the_vector_criterion(mean):
 
 
 def test_initial_design_is_a_latin_hypercube_inside_the_bounds():
-    opt = BayesianOptimizer(BOX, n_init=7, seed=5)
+    opt = BayesianOptimizer(BOX, n_init=7, random_state=5)
     pts = []
     for _ in range(7):
         x = opt.ask()
@@ -104,21 +104,21 @@ def test_initial_design_is_a_latin_hypercube_inside_the_bounds():
 
 
 def test_ask_is_pure_and_replaying_tells_reproduces_the_run_bit_for_bit():
-    run = minimize(quadratic, BOX, n_calls=9, n_init=4, seed=11)
-    opt = BayesianOptimizer(BOX, n_init=4, seed=11)
+    run = minimize(quadratic, BOX, n_calls=9, n_init=4, random_state=11)
+    opt = BayesianOptimizer(BOX, n_init=4, random_state=11)
     for x, y in zip(run.x_iters[:6], run.func_vals[:6], strict=True):
         opt.tell(x, y)
     first, again = opt.ask(), opt.ask()
     assert np.array_equal(first, again)
     assert np.array_equal(first, run.x_iters[6])
-    rerun = minimize(quadratic, BOX, n_calls=9, n_init=4, seed=11)
+    rerun = minimize(quadratic, BOX, n_calls=9, n_init=4, random_state=11)
     assert np.array_equal(rerun.x_iters, run.x_iters)
-    other = minimize(quadratic, BOX, n_calls=5, n_init=4, seed=12)
+    other = minimize(quadratic, BOX, n_calls=5, n_init=4, random_state=12)
     assert not np.array_equal(other.x_iters[:4], run.x_iters[:4])
 
 
 def test_minimize_finds_the_branin_minimum():
-    res = minimize(branin, BOX, n_calls=30, seed=0)
+    res = minimize(branin, BOX, n_calls=30, random_state=0)
     assert isinstance(res, OptimizeResult)
     assert res.fun - BRANIN_MIN < 1e-2
     assert res.x_iters.shape == (30, 2) and res.func_vals.shape == (30,)
@@ -140,7 +140,7 @@ def test_x_mean_is_the_honest_answer_under_noise():
     y = np.array([quadratic(x) for x in X]) + noise
     lucky = int(np.argmax([quadratic(x) < 60.0 and quadratic(x) > 20.0 for x in X]))
     y[lucky] = y.min() - 5.0
-    opt = BayesianOptimizer(BOX, seed=0)
+    opt = BayesianOptimizer(BOX, random_state=0)
     opt.tell(X, y)
     res = opt.result()
     np.testing.assert_array_equal(res.x, X[lucky])
@@ -150,7 +150,7 @@ def test_x_mean_is_the_honest_answer_under_noise():
 
 @pytest.mark.parametrize("acquisition", ["pi", "lcb"])
 def test_other_acquisitions_improve_on_the_design(acquisition):
-    res = minimize(quadratic, BOX, n_calls=15, n_init=5, acquisition=acquisition, seed=0)
+    res = minimize(quadratic, BOX, n_calls=15, n_init=5, acquisition=acquisition, random_state=0)
     assert res.func_vals[5:].min() < res.func_vals[:5].min()
 
 
@@ -161,10 +161,11 @@ def test_constant_liar_batches_and_the_batch_evaluator():
         sizes.append(len(points))
         return [fun(p) for p in points]
 
-    res = minimize(quadratic, BOX, n_calls=14, n_init=5, q=3, seed=0, batch_evaluator=evaluator)
+    res = minimize(quadratic, BOX, n_calls=14, n_init=5, q=3, random_state=0,
+                   batch_evaluator=evaluator)
     assert sizes == [3, 3, 3, 3, 2]
     assert res.nit == 5 and res.nfev == 14
-    opt = BayesianOptimizer(BOX, n_init=5, seed=0)
+    opt = BayesianOptimizer(BOX, n_init=5, random_state=0)
     opt.tell(res.x_iters[:5], res.func_vals[:5])
     batch = opt.ask(n_points=4)
     assert batch.shape == (4, 2)
@@ -175,26 +176,26 @@ def test_constant_liar_batches_and_the_batch_evaluator():
 
 
 def test_duplicates_constant_cost_and_one_point_design_do_not_crash():
-    opt = BayesianOptimizer(BOX, n_init=1, seed=0)
+    opt = BayesianOptimizer(BOX, n_init=1, random_state=0)
     x = opt.ask()
     for _ in range(3):
         opt.tell(x, 2.0)  # the same point, three times
     nxt = opt.ask()
     assert np.all(np.isfinite(nxt)) and not np.array_equal(nxt, x)
-    res = minimize(lambda _: 1.0, BOX, n_calls=8, seed=0)
+    res = minimize(lambda _: 1.0, BOX, n_calls=8, random_state=0)
     assert res.fun == 1.0 and res.fun_mean == pytest.approx(1.0)
-    one = minimize(quadratic, BOX, n_calls=4, n_init=1, seed=0)
+    one = minimize(quadratic, BOX, n_calls=4, n_init=1, random_state=0)
     assert one.x_iters.shape == (4, 2)
 
 
 def test_non_finite_cost_raises_unless_skipping_is_asked():
-    opt = BayesianOptimizer(BOX, seed=0)
+    opt = BayesianOptimizer(BOX, random_state=0)
     with pytest.raises(ValueError, match=r"cost at x = \[1\.0, 2\.0\] is nan"):
         opt.tell([1.0, 2.0], np.nan)
     with pytest.raises(ValueError, match=r"cost at x = \[3\.0, 4\.0\] is inf"):
         opt.tell([[0.0, 0.0], [3.0, 4.0]], [1.0, np.inf])
     assert opt.n_told == 0 and opt.X.shape == (0, 2)  # nothing recorded on rejection
-    skipping = BayesianOptimizer(BOX, seed=0, skip_nonfinite=True)
+    skipping = BayesianOptimizer(BOX, random_state=0, skip_nonfinite=True)
     with pytest.warns(NonFiniteCostWarning, match="skipped non-finite cost inf"):
         skipping.tell([[0.0, 0.0], [3.0, 4.0]], [1.0, np.inf])
     assert skipping.n_told == 2 and skipping.y.tolist() == [1.0]
@@ -208,7 +209,7 @@ def test_non_finite_cost_raises_unless_skipping_is_asked():
 
 
 def test_all_costs_skipped_then_random_points_and_result_refuses():
-    opt = BayesianOptimizer(BOX, n_init=1, seed=0, skip_nonfinite=True)
+    opt = BayesianOptimizer(BOX, n_init=1, random_state=0, skip_nonfinite=True)
     with pytest.warns(NonFiniteCostWarning):
         opt.tell(opt.ask(), np.nan)
     assert opt.model is None
@@ -225,13 +226,13 @@ def test_callback_stops_early():
         seen.append(res.nfev)
         return res.nfev >= 7
 
-    res = minimize(quadratic, BOX, n_calls=20, n_init=5, seed=0, callback=callback)
+    res = minimize(quadratic, BOX, n_calls=20, n_init=5, random_state=0, callback=callback)
     assert res.nfev == 7 and seen == list(range(1, 8))
 
 
 def test_custom_gp_template_is_used():
     gp = GaussianProcess(nu=1.5, nugget=1e-4, n_restarts=0)
-    res = minimize(quadratic, BOX, n_calls=6, n_init=4, seed=0, gp=gp)
+    res = minimize(quadratic, BOX, n_calls=6, n_init=4, random_state=0, gp=gp)
     assert res.model.nu == 1.5 and res.model.nugget == 1e-4
     np.testing.assert_array_equal(res.model.bounds, np.array(BOX))
 
@@ -244,7 +245,7 @@ def test_custom_gp_template_is_used():
         ({"bounds": [(0.0, np.inf)]}, "bounds must be finite"),
         ({"bounds": BOX, "acquisition": "ucb"}, "acquisition must be one of"),
         ({"bounds": BOX, "n_init": 0}, "n_init must be an integer >= 1"),
-        ({"bounds": BOX, "seed": -1}, "seed must be an integer >= 0"),
+        ({"bounds": BOX, "random_state": -1}, "random_state must be an integer >= 0"),
         ({"bounds": BOX, "xi": -0.1}, "xi must be"),
         ({"bounds": BOX, "liar": "median"}, "liar must be one of"),
         ({"bounds": BOX, "gp": "matern"}, "gp must be a GaussianProcess"),
@@ -256,7 +257,7 @@ def test_bad_settings_raise_value_error(kwargs, match):
 
 
 def test_bad_tells_and_calls_raise_value_error():
-    opt = BayesianOptimizer(BOX, seed=0)
+    opt = BayesianOptimizer(BOX, random_state=0)
     with pytest.raises(ValueError, match=r"outside bounds"):
         opt.tell([11.0, 0.0], 1.0)
     with pytest.raises(ValueError, match=r"single point x must have shape \(2,\)"):
@@ -273,7 +274,7 @@ def test_bad_tells_and_calls_raise_value_error():
 
 # ---------------------------------------------------------------- transforms, incumbent, failures
 def _told(n: int = 10, **kwargs) -> BayesianOptimizer:
-    opt = BayesianOptimizer(BOX, n_init=n, seed=2, **kwargs)
+    opt = BayesianOptimizer(BOX, n_init=n, random_state=2, **kwargs)
     for _ in range(n):
         x = opt.ask()
         opt.tell(x, np.exp(branin(x) / 50.0))
@@ -318,12 +319,12 @@ def test_incumbent_is_the_lowest_posterior_mean_when_the_nugget_is_not_negligibl
     # Long length scales cannot interpolate noise: the nugget goes to its bound.
     gp = GaussianProcess(length_scale_bounds=(1.0, 10.0), nugget_bounds=(1e-6, 1e-3),
                          length_scale=2.0, random_state=0)
-    at_bound = BayesianOptimizer(BOX, n_init=12, seed=2, gp=gp, incumbent="auto")
+    at_bound = BayesianOptimizer(BOX, n_init=12, random_state=2, gp=gp, incumbent="auto")
     X = at_bound._design
     at_bound.tell(X, np.random.default_rng(5).normal(size=len(X)))  # pure noise
     assert at_bound.model.nugget_ == pytest.approx(1e-3)
     assert at_bound._incumbent(at_bound._current()) == float(at_bound.y.min())
-    unbounded = BayesianOptimizer(BOX, n_init=12, seed=2, incumbent="posterior_mean", gp=gp)
+    unbounded = BayesianOptimizer(BOX, n_init=12, random_state=2, incumbent="posterior_mean", gp=gp)
     unbounded.tell(X, at_bound.y)
     assert unbounded._incumbent(unbounded._current()) != float(at_bound.y.min())
 
@@ -335,7 +336,7 @@ def _disc_nan(x: np.ndarray) -> float:
 
 def test_a_failed_point_is_never_proposed_again():
     with pytest.warns(NonFiniteCostWarning):
-        res = minimize(_disc_nan, BOX, n_calls=30, n_init=8, seed=0, skip_nonfinite=True)
+        res = minimize(_disc_nan, BOX, n_calls=30, n_init=8, random_state=0, skip_nonfinite=True)
     points = np.vstack([res.x_iters, res.x_skipped])
     assert len(points) == 30 and len(res.x_skipped) >= 1
     distinct = np.unique(points, axis=0)
@@ -345,7 +346,8 @@ def test_a_failed_point_is_never_proposed_again():
 
 
 def test_a_failed_point_enters_the_model_at_the_worst_transformed_cost():
-    opt = BayesianOptimizer(BOX, n_init=4, seed=0, skip_nonfinite=True, output_transform="log")
+    opt = BayesianOptimizer(BOX, n_init=4, random_state=0, skip_nonfinite=True,
+                            output_transform="log")
     X = np.array([[0.0, 0.0], [1.0, 7.0], [5.0, 5.0], [-4.0, 14.0], [2.0, 3.0]])
     y = np.array([quadratic(x) for x in X])
     y[1] = np.nan
@@ -361,7 +363,7 @@ def test_a_failed_point_enters_the_model_at_the_worst_transformed_cost():
 
 
 def test_before_any_finite_cost_failed_points_are_not_proposed_again():
-    opt = BayesianOptimizer(BOX, n_init=1, seed=0, skip_nonfinite=True)
+    opt = BayesianOptimizer(BOX, n_init=1, random_state=0, skip_nonfinite=True)
     seen = []
     for _ in range(4):
         x = opt.ask()
@@ -378,7 +380,7 @@ def test_scalar_criterion_has_no_array_fallback_and_equals_it(acquisition, shift
     # A well-conditioned K (nugget 1e-2): the two paths' L^-1 k, by a product and by a solve,
     # then differ by far less than 1e-12 (the test above bounds the ill-conditioned case).
     gp = GaussianProcess(nugget=1e-2, random_state=4)
-    opt = BayesianOptimizer(BOX, seed=4, acquisition=acquisition, gp=gp)
+    opt = BayesianOptimizer(BOX, random_state=4, acquisition=acquisition, gp=gp)
     for _ in range(9):
         x = opt.ask()
         opt.tell(x, branin(x))
@@ -399,10 +401,10 @@ def test_scalar_criterion_has_no_array_fallback_and_equals_it(acquisition, shift
 
 
 def test_warm_started_fits_follow_the_period_and_stay_reproducible():
-    run = minimize(branin, BOX, n_calls=20, n_init=5, seed=3)
-    again = minimize(branin, BOX, n_calls=20, n_init=5, seed=3)
+    run = minimize(branin, BOX, n_calls=20, n_init=5, random_state=3)
+    again = minimize(branin, BOX, n_calls=20, n_init=5, random_state=3)
     np.testing.assert_array_equal(run.x_iters, again.x_iters)
-    opt = BayesianOptimizer(BOX, n_init=5, seed=3)
+    opt = BayesianOptimizer(BOX, n_init=5, random_state=3)
     fulls = []
     for x, y in zip(run.x_iters, run.func_vals, strict=True):
         opt.tell(x, y)
@@ -412,11 +414,11 @@ def test_warm_started_fits_follow_the_period_and_stay_reproducible():
     assert fulls[:11] == [True, False, False, False, False, True, False, False, False, False, True]
     # Replayed one tell at a time, the next point is the run's, bit for bit; so it is when the
     # chain of warm fits has to be rebuilt from the last full fit.
-    replay = BayesianOptimizer(BOX, n_init=5, seed=3)
+    replay = BayesianOptimizer(BOX, n_init=5, random_state=3)
     for x, y in zip(run.x_iters[:13], run.func_vals[:13], strict=True):
         replay.tell(x, y)
     assert np.array_equal(replay.ask(), run.x_iters[13])
-    every = minimize(branin, BOX, n_calls=12, n_init=5, seed=3, full_fit_every=1)
+    every = minimize(branin, BOX, n_calls=12, n_init=5, random_state=3, full_fit_every=1)
     np.testing.assert_array_equal(every.x_iters[:6], run.x_iters[:6])  # the first fit is full
 
 
@@ -443,11 +445,11 @@ def test_x0_is_evaluated_first_and_counts_toward_n_calls():
         calls.append(np.array(x))
         return quadratic(x)
 
-    res = minimize(fun, BOX, n_calls=8, n_init=5, seed=1, x0=x0)
+    res = minimize(fun, BOX, n_calls=8, n_init=5, random_state=1, x0=x0)
     assert len(calls) == 8 and res.nfev == 8
     np.testing.assert_array_equal(res.x_iters[:3], np.array(x0))
     # n_init - len(x0) = 2 design points follow: rows 3 and 4 of the seed's design.
-    design = BayesianOptimizer(BOX, n_init=5, seed=1)._design
+    design = BayesianOptimizer(BOX, n_init=5, random_state=1)._design
     np.testing.assert_array_equal(res.x_iters[3:5], design[3:5])
     assert not any(np.array_equal(x, row) for x in res.x_iters[5:] for row in design)
 
@@ -456,13 +458,13 @@ def test_x0_with_y0_is_told_without_evaluation_and_does_not_count():
     x0 = np.array([[0.0, 0.0], [2.0, 6.0], [9.0, 1.0], [1.0, 8.0], [-3.0, 12.0], [5.0, 5.0]])
     y0 = [quadratic(x) for x in x0]
     calls: list[int] = []
-    res = minimize(lambda x: calls.append(1) or quadratic(x), BOX, n_calls=4, n_init=5, seed=1,
-                   x0=x0, y0=y0)  # fmt: skip
+    res = minimize(lambda x: calls.append(1) or quadratic(x), BOX, n_calls=4, n_init=5,
+                   random_state=1, x0=x0, y0=y0)  # fmt: skip
     assert len(calls) == 4 and res.nfev == 10
-    design = BayesianOptimizer(BOX, n_init=5, seed=1)._design
+    design = BayesianOptimizer(BOX, n_init=5, random_state=1)._design
     # Six known points >= n_init: no design point is drawn.
     assert not any(np.array_equal(x, row) for x in res.x_iters[6:] for row in design)
-    one = minimize(quadratic, BOX, n_calls=2, n_init=1, seed=1, x0=[1.0, 7.0], y0=0.0)
+    one = minimize(quadratic, BOX, n_calls=2, n_init=1, random_state=1, x0=[1.0, 7.0], y0=0.0)
     assert one.x_iters.shape == (3, 2) and one.fun == 0.0
 
 
@@ -493,18 +495,18 @@ def test_bad_warm_starts_and_options_name_the_argument(kwargs, match):
 
 # ---------------------------------------------------------------- random search
 def test_random_search_starts_with_the_bayesian_design_then_uniform_points():
-    rs = RandomSearch(BOX, seed=9, n_init=5)
-    bo = BayesianOptimizer(BOX, seed=9, n_init=5)
+    rs = RandomSearch(BOX, random_state=9, n_init=5)
+    bo = BayesianOptimizer(BOX, random_state=9, n_init=5)
     batch = rs.ask(n_points=12)
     np.testing.assert_array_equal(batch[:5], bo._design)
-    single = RandomSearch(BOX, seed=9, n_init=5)
+    single = RandomSearch(BOX, random_state=9, n_init=5)
     for row in batch:  # the same points one at a time, whatever the batch sizes
         x = single.ask()
         np.testing.assert_array_equal(x, row)
         single.tell(x, quadratic(x))
     lo, hi = np.array(BOX).T
     assert np.all((batch >= lo) & (batch <= hi))
-    assert not np.array_equal(RandomSearch(BOX, seed=10, n_init=5).ask(12), batch)
+    assert not np.array_equal(RandomSearch(BOX, random_state=10, n_init=5).ask(12), batch)
     # The uniform points: U(lo, hi) from the seed's stream, by the index of the point.
     u = np.random.default_rng(np.random.SeedSequence(9, spawn_key=(2, 7))).uniform(lo, hi)
     np.testing.assert_array_equal(batch[7], u)
@@ -515,17 +517,17 @@ def test_random_search_starts_with_the_bayesian_design_then_uniform_points():
 
 
 def test_random_search_skips_non_finite_costs_only_when_asked():
-    rs = RandomSearch(BOX, seed=0)
+    rs = RandomSearch(BOX, random_state=0)
     with pytest.raises(ValueError, match="not finite"):
         rs.tell([1.0, 2.0], np.nan)
-    skipping = RandomSearch(BOX, seed=0, skip_nonfinite=True)
+    skipping = RandomSearch(BOX, random_state=0, skip_nonfinite=True)
     with pytest.warns(NonFiniteCostWarning):
         skipping.tell([[1.0, 2.0], [3.0, 4.0]], [np.nan, 2.0])
     assert skipping.result().func_vals.tolist() == [2.0]
     assert skipping.result().x_skipped.tolist() == [[1.0, 2.0]]
-    assert np.array_equal(skipping.ask(), RandomSearch(BOX, seed=0).ask(n_points=3)[2])
-    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
-        RandomSearch(BOX, seed=-1)
+    assert np.array_equal(skipping.ask(), RandomSearch(BOX, random_state=0).ask(n_points=3)[2])
+    with pytest.raises(ValueError, match="random_state must be an integer >= 0"):
+        RandomSearch(BOX, random_state=-1)
 
 
 @pytest.mark.parametrize("name", ["log", "yeo-johnson"])
@@ -542,7 +544,7 @@ def test_ei_on_the_transformed_scale_ranks_as_ei_on_the_transformed_cost(name):
     transformed = make_transform(name).fit(c).transform(c)
 
     def proposal(values, transform):
-        opt = BayesianOptimizer(BOX, n_init=len(X), seed=2, output_transform=transform)
+        opt = BayesianOptimizer(BOX, n_init=len(X), random_state=2, output_transform=transform)
         opt.tell(X, values)
         return opt.ask()
 
@@ -569,7 +571,7 @@ def test_a_cost_that_writes_into_its_argument_cannot_change_the_record():
         x[:] = 0.0  # the cost reuses its argument as a buffer
         return value
 
-    run = minimize(scribbler, BOX, n_calls=8, n_init=4, seed=2)
+    run = minimize(scribbler, BOX, n_calls=8, n_init=4, random_state=2)
     np.testing.assert_array_equal(run.x_iters, np.array(asked))
     assert any(np.array_equal(run.x, a) for a in asked)
     assert run.fun == min(quadratic(a) for a in asked)
@@ -585,8 +587,8 @@ def test_a_cost_that_writes_into_its_argument_cannot_change_the_record():
 )  # fmt: skip
 def test_a_cost_that_is_not_a_real_number_is_refused_naming_it(value, error, match):
     with pytest.raises(error, match=match):
-        minimize(lambda x: value, BOX, n_calls=3, n_init=2, seed=0)
-    opt = BayesianOptimizer(BOX, seed=0)
+        minimize(lambda x: value, BOX, n_calls=3, n_init=2, random_state=0)
+    opt = BayesianOptimizer(BOX, random_state=0)
     with pytest.raises(error, match=match if error is TypeError else "not one real"):
         opt.tell(np.array([0.0, 1.0]), value) if error is TypeError else opt.tell(
             np.array([[0.0, 1.0], [1.0, 1.0]]), [value, 1.0])
@@ -596,7 +598,7 @@ def test_a_cost_that_is_not_a_real_number_is_refused_naming_it(value, error, mat
 def test_real_costs_of_every_kind_are_accepted_and_non_finite_ones_still_skipped():
     values = iter([np.float32(3.0), 2, np.array([1.5]), np.array(4.0), np.nan, np.int64(5)])
     with pytest.warns(NonFiniteCostWarning):
-        run = minimize(lambda x: next(values), BOX, n_calls=6, n_init=6, seed=0,
+        run = minimize(lambda x: next(values), BOX, n_calls=6, n_init=6, random_state=0,
                        skip_nonfinite=True)  # fmt: skip
     np.testing.assert_array_equal(run.func_vals, [3.0, 2.0, 1.5, 4.0, 5.0])
     assert run.x_skipped.shape == (1, 2)
@@ -604,8 +606,8 @@ def test_real_costs_of_every_kind_are_accepted_and_non_finite_ones_still_skipped
 
 # ---------------------------------------------------------------- refit rule, noisy incumbent
 def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
-    opt = BayesianOptimizer(BOX, n_init=5, seed=3, refit_tol=2.0)
-    never = BayesianOptimizer(BOX, n_init=5, seed=3, refit_tol=0.0)
+    opt = BayesianOptimizer(BOX, n_init=5, random_state=3, refit_tol=2.0)
+    never = BayesianOptimizer(BOX, n_init=5, random_state=3, refit_tol=0.0)
     kept = refits = 0
     for _ in range(14):
         x = opt.ask()
@@ -640,9 +642,9 @@ def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
 @pytest.mark.parametrize("incumbent", ["noisy", "auto"])
 def test_asks_with_the_refit_rule_and_the_noisy_incumbent_replay_bit_for_bit(incumbent):
     rng = np.random.default_rng(0)
-    run = minimize(lambda x: quadratic(x) + rng.normal(), BOX, n_calls=14, n_init=5, seed=7,
+    run = minimize(lambda x: quadratic(x) + rng.normal(), BOX, n_calls=14, n_init=5, random_state=7,
                    incumbent=incumbent, refit_tol=0.5)  # fmt: skip
-    opt = BayesianOptimizer(BOX, n_init=5, seed=7, incumbent=incumbent, refit_tol=0.5)
+    opt = BayesianOptimizer(BOX, n_init=5, random_state=7, incumbent=incumbent, refit_tol=0.5)
     for x, y in zip(run.x_iters[:12], run.func_vals[:12], strict=True):
         opt.tell(x, y)
     assert np.array_equal(opt.ask(), run.x_iters[12])
@@ -650,7 +652,7 @@ def test_asks_with_the_refit_rule_and_the_noisy_incumbent_replay_bit_for_bit(inc
 
 def test_noisy_incumbent_samples_the_expected_best_of_the_joint_posterior():
     rng = np.random.default_rng(1)
-    opt = BayesianOptimizer(BOX, n_init=6, seed=5, incumbent="noisy")
+    opt = BayesianOptimizer(BOX, n_init=6, random_state=5, incumbent="noisy")
     X = np.array(BOX)[:, 0] + rng.uniform(size=(14, 2)) * np.ptp(np.array(BOX), axis=1)
     opt.tell(X, [quadratic(x) + 3.0 * rng.normal() for x in X])
     fit = opt._current()

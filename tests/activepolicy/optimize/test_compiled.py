@@ -173,7 +173,7 @@ def test_optimiser_criterion_is_the_same_on_both_backends():
     y = np.sin(X[:, 0]) + 0.1 * X[:, 1]
     points = []
     for backend in ("numpy", "numba"):
-        opt = BayesianOptimizer(box, seed=1, gp=GaussianProcess(backend=backend))
+        opt = BayesianOptimizer(box, random_state=1, gp=GaussianProcess(backend=backend))
         opt.tell(X, y)
         points.append(opt.ask())
     np.testing.assert_allclose(points[0], points[1], atol=1e-6)

@@ -85,12 +85,12 @@ def test_compiled_infill_depends_only_on_the_seed_and_the_tells():
     y = np.sin(X[:, 0]) + 0.1 * X[:, 1] - X[:, 2]
     points = []
     for _ in range(2):
-        opt = BayesianOptimizer(BOX, seed=4, infill="compiled")
+        opt = BayesianOptimizer(BOX, random_state=4, infill="compiled")
         opt.tell(X, y)
         points.append(opt.ask(n_points=2))
     np.testing.assert_array_equal(points[0], points[1])
     assert np.all((BOX[:, 0] <= points[0]) & (points[0] <= BOX[:, 1]))
-    other = BayesianOptimizer(BOX, seed=5, infill="compiled")
+    other = BayesianOptimizer(BOX, random_state=5, infill="compiled")
     other.tell(X, y)
     assert not np.array_equal(other.ask(n_points=2), points[0])
 
