@@ -50,8 +50,10 @@ from pathlib import Path
 import numpy as np
 
 from activepolicy.optimize import GaussianProcess, RandomSearch
-from activepolicy.optimize.bayesopt import BayesianOptimizer, _blas_threads, minimize
+from activepolicy.optimize._blas import _blas_threads
+from activepolicy.optimize.bayesopt import BayesianOptimizer
 from activepolicy.optimize.design import STREAM_GP, seed_sequence
+from activepolicy.optimize.loop import minimize
 
 try:
     import skopt

@@ -3,8 +3,9 @@
 - :mod:`activepolicy.optimize.gp`: :class:`GaussianProcess`, the Matérn surrogate;
 - :mod:`activepolicy.optimize.acquisition`: expected improvement, probability of improvement,
   lower confidence bound;
-- :mod:`activepolicy.optimize.bayesopt`: :class:`BayesianOptimizer` (ask/tell: its state and
-  fits), with its infill search in :mod:`activepolicy.optimize.infill`;
+- :mod:`activepolicy.optimize.bayesopt`: :class:`BayesianOptimizer` (ask/tell), with its chain
+  of surrogate fits in :mod:`activepolicy.optimize.fits` and its infill search in
+  :mod:`activepolicy.optimize.infill`;
 - :mod:`activepolicy.optimize.loop`: :func:`minimize` (the whole loop);
 - :mod:`activepolicy.optimize.result`: :class:`OptimizeResult`, the record of a search;
 - :mod:`activepolicy.optimize.transforms`: monotone output transforms of heavy-tailed costs;

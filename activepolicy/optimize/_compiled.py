@@ -1,5 +1,10 @@
 """Compiled kernels of the GP fit and of the infill: marginal likelihood, posterior, log-EI.
 
+One concept, whence the length: the compiled twins of the GP surrogate
+(:mod:`activepolicy.optimize.gp`) and of the infill criterion
+(:mod:`activepolicy.optimize.infill`, :mod:`activepolicy.optimize.acquisition`), which share
+the posterior's state arrays and the hand-written numerics below, and one numba cache.
+
 The numpy / scikit-learn code of :mod:`activepolicy.optimize.gp` and
 :mod:`activepolicy.optimize.acquisition` is the reference; these functions compute the same
 formulas with scalar loops compiled by numba (``@njit(cache=True)``, as the simulator's kernels),

@@ -1,5 +1,10 @@
 """Gaussian-process surrogate of a noisy cost: Matérn kernel and a normal-inverse-gamma mean prior.
 
+One concept, the GP surrogate, whence the length: its fit (the marginal likelihood and its
+gradient, the multi-start search of the hyper-parameters, the jittered Cholesky), its posterior
+and its conditioning on new points (the constant liar and the warm refit) share one state and
+one set of equations, so they stay together.
+
 The model follows DESIGN section 5. Inputs are mapped to the unit box and outputs standardised,
 C = (y - mean(y)) / std(y). With K the Matérn correlation matrix of the training inputs (nugget on
 the diagonal included) and the conjugate prior mu ~ N(0, sigma^2 delta^2), sigma^2 ~ IG(a/2, b/2):

@@ -1,7 +1,7 @@
 """Figures of an optimisation result: the lowest cost so far, the surrogate through the best point.
 
 The two plots of scikit-optimize's ``skopt.plots`` that a search over a box needs, for an
-:class:`~activepolicy.optimize.bayesopt.OptimizeResult`: :func:`plot_convergence` (the lowest
+:class:`~activepolicy.optimize.result.OptimizeResult`: :func:`plot_convergence` (the lowest
 cost found after each evaluation) and :func:`plot_objective` (one 1-D slice of the surrogate per
 dimension, through the evaluated point of lowest cost, with its 95 % band). They read the result
 alone; matplotlib is imported when a figure is drawn, so importing the optimiser does not pull it
@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 if TYPE_CHECKING:  # pragma: no cover - for the annotations only
     from matplotlib.axes import Axes
 
-    from activepolicy.optimize.bayesopt import OptimizeResult
+    from activepolicy.optimize.result import OptimizeResult
 
 __all__ = ["plot_convergence", "plot_objective"]
 

@@ -12,6 +12,7 @@ from activepolicy.optimize import (
     RandomSearch,
     _blas,
     _checks,
+    fits,
     infill,
     loop,
     minimize,
@@ -116,6 +117,7 @@ def test_the_old_import_paths_give_the_moved_names():
     assert bayesopt._blas_threads is _blas._blas_threads
     assert bayesopt.SINGLE_THREAD_MAX_N == _blas.SINGLE_THREAD_MAX_N == 500
     assert (bayesopt.INFILL, bayesopt.INFILLS) == (infill.INFILL, infill.INFILLS)
+    assert bayesopt._Fit is fits._Fit and bayesopt.NUGGET_NEGLIGIBLE == fits.NUGGET_NEGLIGIBLE
     from activepolicy.optimize.bayesopt import minimize as old_minimize
 
     assert old_minimize is minimize
