@@ -1,0 +1,57 @@
+"""A digest of the optimiser's asked points, to show that a refactor changes no point.
+
+Run it on two trees and compare the printed lines (they must be equal, bit for bit)::
+
+    git archive main activepolicy sims | tar -x -C /tmp/opt-main
+    (cd /tmp && PYTHONPATH=/tmp/opt-main python /path/to/benchmarks/asks_digest.py) > main.txt
+    python benchmarks/asks_digest.py > branch.txt && diff main.txt branch.txt
+
+It makes 15 asks (every fifth a batch of two) on Branin with a fixed seed for each infill
+(DIRECT, Sobol, both, compiled) and a noisy-incumbent PI with a log transform, 12 points of a
+random search and a ``minimize`` with q = 2, and prints the SHA-256 of every point's bytes. The
+seed is passed as ``random_state`` where the tree knows it, else as ``seed``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+
+import numpy as np
+
+import activepolicy as ap
+from activepolicy.optimize import GaussianProcess, RandomSearch
+
+BOX = [(-5.0, 10.0), (0.0, 15.0)]
+CASES = [("direct", "auto", {}), ("sobol", "numpy", {}), ("mix", "numpy", {}),
+         ("compiled", "numba", {}),
+         ("direct", "auto", {"incumbent": "noisy", "output_transform": "log",
+                             "acquisition": "pi"})]  # fmt: skip
+
+
+def branin(x: np.ndarray) -> float:
+    b, c, t = 5.1 / (4 * np.pi**2), 5 / np.pi, 1 / (8 * np.pi)
+    return float((x[1] - b * x[0] ** 2 + c * x[0] - 6) ** 2 + 10 * (1 - t) * np.cos(x[0]) + 10)
+
+
+def main() -> None:
+    params = inspect.signature(ap.BayesianOptimizer).parameters
+    key = "random_state" if "random_state" in params else "seed"
+    digest = hashlib.sha256()
+    for infill, backend, extra in CASES:
+        opt = ap.BayesianOptimizer(BOX, n_init=5, infill=infill,
+                                   gp=GaussianProcess(backend=backend), **{key: 3}, **extra)
+        for i in range(15):
+            x = opt.ask(n_points=2) if i % 5 == 4 else opt.ask()
+            opt.tell(x, [branin(p) for p in x] if x.ndim == 2 else branin(x))
+            digest.update(np.ascontiguousarray(x).tobytes())
+        print(infill, extra, opt.result().x.tolist())
+    print("sha256 of the Bayesian asks", digest.hexdigest())
+    digest.update(RandomSearch(BOX, n_init=5, **{key: 3}).ask(12).tobytes())
+    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7})
+    digest.update(res.x_iters.tobytes())
+    print("sha256", digest.hexdigest())
+
+
+if __name__ == "__main__":
+    main()
