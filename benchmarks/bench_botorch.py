@@ -123,7 +123,8 @@ def _quartiles(values: list[float]) -> tuple[float, float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. SEEDS-1")
+    parser.add_argument("--seeds", type=int, default=10, help="number of seeds")
+    parser.add_argument("--first", type=int, default=0, help="first seed (seeds FIRST ..)")
     parser.add_argument("--json", default="bench_botorch.json", help="file of the results")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (shared machine)")
     args = parser.parse_args()
@@ -132,31 +133,18 @@ def main() -> None:
                  "interpreter that has torch and botorch")  # fmt: skip
     if args.seeds < 1:
         sys.exit(f"bench_botorch: --seeds must be >= 1, got {args.seeds}")
+    if args.first < 0:
+        sys.exit(f"bench_botorch: --first must be >= 0, got {args.first}")
+    seeds = range(args.first, args.first + args.seeds)
     torch.set_num_threads(args.threads)
     print(
         f"bench_botorch: botorch {botorch.__version__}, torch {torch.__version__}; noisy "
-        f"Hartmann-3, sigma {NOISE_STD}, {N_CALLS} calls, seeds 0-{args.seeds - 1}",
+        f"Hartmann-3, sigma {NOISE_STD}, {N_CALLS} calls, seeds {seeds[0]}-{seeds[-1]}",
         flush=True,
     )
     print("| seed | answer: true regret | best evaluated: true regret | s per call |")
     print("|---|---|---|---|", flush=True)
-    rows = []
-    for seed in range(args.seeds):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # fit and input-scaling notices, not results
-            row = run(seed)
-        rows.append(row)
-        print(f"| {seed} | {row['answer']:.3g} | {row['best']:.3g} | {row['s_per_call']:.3g} |",
-              flush=True)  # fmt: skip
-    summary = {}
-    for key in ("answer", "best", "s_per_call"):
-        med, q1, q3 = _quartiles([r[key] for r in rows])
-        summary[key] = {"median": med, "q1": q1, "q3": q3}
-    ans, best, sec = summary["answer"], summary["best"], summary["s_per_call"]
-    print(
-        f"| median (quartiles) | {ans['median']:.3g} ({ans['q1']:.3g} – {ans['q3']:.3g}) | "
-        f"{best['median']:.3g} ({best['q1']:.3g} – {best['q3']:.3g}) | {sec['median']:.3g} |"
-    )
+    rows, summary = [], {}
     settings = {
         "botorch": botorch.__version__,
         "torch": torch.__version__,
@@ -168,8 +156,24 @@ def main() -> None:
         "mc_samples": MC_SAMPLES,
         "threads": args.threads,
     }
-    with open(args.json, "w") as handle:
-        json.dump({"settings": settings, "runs": rows, "summary": summary}, handle, indent=1)
+    for seed in seeds:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # fit and input-scaling notices, not results
+            row = run(seed)
+        rows.append(row)
+        print(f"| {seed} | {row['answer']:.3g} | {row['best']:.3g} | {row['s_per_call']:.3g} |",
+              flush=True)  # fmt: skip
+        for key in ("answer", "best", "s_per_call"):
+            med, q1, q3 = _quartiles([r[key] for r in rows])
+            summary[key] = {"median": med, "q1": q1, "q3": q3}
+        # Written after every seed: a stopped run keeps the seeds it finished.
+        with open(args.json, "w") as handle:
+            json.dump({"settings": settings, "runs": rows, "summary": summary}, handle, indent=1)
+    ans, best, sec = summary["answer"], summary["best"], summary["s_per_call"]
+    print(
+        f"| median (quartiles) | {ans['median']:.3g} ({ans['q1']:.3g} – {ans['q3']:.3g}) | "
+        f"{best['median']:.3g} ({best['q1']:.3g} – {best['q3']:.3g}) | {sec['median']:.3g} |"
+    )
     print(f"bench_botorch: results written to {args.json}")
 
 
