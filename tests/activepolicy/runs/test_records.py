@@ -497,3 +497,98 @@ def test_latest_keeps_the_last_try_of_each_logged_evaluation(tmp_path):
     assert list(records.latest(read, role="final")) == [(0, 0, "final", 0)]
     assert records.latest([]) == {}
     assert records.evaluation_key(written[2]) == (1, 0, "search", 0)
+
+
+# --------------------------------------------------------------------------------------------
+# One module per concept, one name for every atomic write
+# --------------------------------------------------------------------------------------------
+#: The public names of ``records`` before it was split, and the private ones read through it.
+_RECORDS_NAMES = [
+    "trial_curves", "CONFIG_FILE", "EVALUATIONS_FILE", "SUMMARY_FILE", "TIMING_FILE",
+    "TRIALS_DIR", "RecordsError", "TornRecordWarning", "EvaluationLog", "TrialRecord",
+    "atomic_write_bytes", "atomic_write_text", "write_json", "read_json", "read_evaluations",
+    "OLD_ROLES", "evaluation_key", "latest", "read_summary", "write_trial", "read_trial",
+    "trial_path", "blocked_steps", "plan_cost_label", "PLAN_COST_LABELS", "list_trials",
+    "run_identity", "ForeignTrialWarning", "OLD_LABELS", "dumps", "_create_temporary",
+]
+
+
+def test_records_keeps_every_name_and_each_has_one_home():
+    from activepolicy.runs import evaluation_log, files, trial_record
+
+    assert sorted(records.__all__) == sorted(_RECORDS_NAMES[:-3])
+    homes = {files: ["CONFIG_FILE", "EVALUATIONS_FILE", "SUMMARY_FILE", "TIMING_FILE",
+                     "TRIALS_DIR", "RecordsError", "atomic_write_text", "write_json",
+                     "read_json", "dumps", "_create_temporary"],
+             evaluation_log: ["TornRecordWarning", "EvaluationLog", "read_evaluations",
+                              "OLD_ROLES", "OLD_LABELS", "evaluation_key", "latest"],
+             trial_record: ["TrialRecord", "trial_curves", "write_trial", "read_trial",
+                            "trial_path", "blocked_steps", "plan_cost_label",
+                            "PLAN_COST_LABELS"]}
+    moved = {name for names in homes.values() for name in names}
+    assert moved | {"atomic_write_bytes", "read_summary", "list_trials", "run_identity",
+                    "ForeignTrialWarning"} == set(_RECORDS_NAMES)
+    for module, names in homes.items():
+        for name in names:
+            assert getattr(records, name) is getattr(module, name), name
+    # Forwarded at each call, not bound: a patch of files.atomic_write_bytes reaches it.
+    assert records.atomic_write_bytes is not files.atomic_write_bytes
+
+
+def test_every_atomic_write_goes_through_the_one_patchable_name(tmp_path, monkeypatch):
+    """What the kill tests patch (``files.atomic_write_bytes``) sees every writer's write."""
+    from activepolicy.runs import files, rundir, trial_record
+
+    seen: list[str] = []
+    real = files.atomic_write_bytes
+    monkeypatch.setattr(files, "atomic_write_bytes",
+                        lambda path, data: (seen.append(Path(path).name), real(path, data)))
+    records.atomic_write_bytes(tmp_path / "a.bin", b"a")
+    records.atomic_write_text(tmp_path / "b.txt", "b")
+    records.write_json(tmp_path / "c.json", {"c": 1})
+    files.write_json(tmp_path / "d.json", {"d": 1})
+    trial_record.write_trial(tmp_path, make_trial(0))
+    records.write_trial(tmp_path, make_trial(1))
+    rundir.write_manifest(tmp_path, [])
+    assert seen == ["a.bin", "b.txt", "c.json", "d.json", "trial_000.npz", "trial_001.npz",
+                    rundir.MANIFEST_FILE]
+    assert (tmp_path / "a.bin").read_bytes() == b"a"
+
+
+@pytest.mark.parametrize("key, value, problem", [
+    ("trial", "true", "'trial' must be an integer >= 0, got True"),
+    ("index", "-1", "'index' must be an integer >= 0, got -1"),
+    ("cost", "true", "'cost' must be a number or null, got True"),
+    ("seconds", '"1"', "'seconds' must be a number or null, got '1'"),
+])
+def test_a_boolean_is_neither_an_integer_nor_a_cost_in_a_log_record(tmp_path, key, value,
+                                                                     problem):
+    record = {"trial": 0, "plan": 0, "index": 0, "role": "search", "status": "ok", "cost": 1.0}
+    text = json.dumps(record).replace(f'"{key}": {json.dumps(record.get(key))}',
+                                      f'"{key}": {value}')
+    if key not in record:
+        text = text[:-1] + f', "{key}": {value}}}'
+    path = tmp_path / records.EVALUATIONS_FILE
+    path.write_text(text + "\n", encoding="utf-8")
+    with pytest.raises(RecordsError, match=f"line 1 is not an evaluation record \\({problem}"):
+        read_evaluations(path, check=True)
+
+
+def test_a_config_whose_trials_is_a_boolean_lists_every_trial_file(tmp_path):
+    (tmp_path / records.CONFIG_FILE).write_text("trials = true\n", encoding="utf-8")
+    for k in (0, 3):
+        write_trial(tmp_path, replace(make_trial(k),
+                                      run_id=records.run_identity("trials = true\n")))
+    assert [t.trial for t in list_trials(tmp_path)] == [0, 3]
+
+
+def test_reading_records_loads_no_planner_nor_model_library():
+    import subprocess
+    import sys
+
+    probe = ("import sys, activepolicy.runs.records\n"
+             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('scipy', 'sklearn', "
+             "'numba') or m.startswith('activepolicy.planning')))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=120, check=True)
+    assert out.stdout.strip() == "[]"

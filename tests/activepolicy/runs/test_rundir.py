@@ -20,7 +20,7 @@ import pytest
 from commands import Finished, in_process
 
 from activepolicy import api
-from activepolicy.runs import config, records, rundir
+from activepolicy.runs import config, files, records, rundir
 
 TINY = """
 name = "tiny"
@@ -217,8 +217,8 @@ def test_sigkill_during_two_concurrent_starts_then_resume(configs, references, t
 def test_the_log_is_synced_before_a_trial_is_written(tmp_path, monkeypatch):
     order: list[str] = []
     monkeypatch.setattr(records.EvaluationLog, "sync", lambda self: order.append("log"))
-    real = records.atomic_write_bytes
-    monkeypatch.setattr(records, "atomic_write_bytes",
+    real = files.atomic_write_bytes
+    monkeypatch.setattr(files, "atomic_write_bytes",
                         lambda path, data: (order.append(Path(path).name), real(path, data)))
     n, steps = 5, 3
     records.write_trial(tmp_path, records.TrialRecord(
@@ -413,15 +413,15 @@ def test_a_file_added_to_a_run_directory_is_not_overwritten_by_a_resume(configs,
 
 _KILL_AT_WRITE = """
 import os, signal, sys
-from activepolicy.runs import records
+from activepolicy.runs import files
 count = [0]
-write = records.atomic_write_bytes
+write = files.atomic_write_bytes
 def dying_write(path, data):
     if count[0] == int(sys.argv[1]):
         os.kill(os.getpid(), signal.SIGKILL)
     count[0] += 1
     return write(path, data)
-records.atomic_write_bytes = dying_write
+files.atomic_write_bytes = dying_write
 from activepolicy import cli
 sys.exit(cli.main(sys.argv[2:]))
 """
