@@ -92,6 +92,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Atomically write ``text`` to ``path`` as UTF-8 (through :func:`atomic_write_bytes`)."""
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
@@ -125,6 +126,7 @@ def write_json(path: str | os.PathLike, obj: Any) -> None:
 
 
 def read_json(path: str | os.PathLike) -> Any:
+    """Read a JSON file; a missing, unreadable or invalid one is a RecordsError naming it."""
     path = Path(path)
     try:
         return json.loads(path.read_text(encoding="utf-8"))
