@@ -1,5 +1,8 @@
 """A rerun recording of a finished run, made from its records alone.
 
+One concept, whence the length: the replay's entity tree, every timeline and entity of it
+written from the same records, in one pass over a run.
+
 :func:`write_recording` turns a run directory (``config.toml``, ``evaluations.jsonl``,
 ``trials/trial_NNN.npz``) into ``DIR/replay.rrd``; :mod:`activepolicy.views.viewer` opens it
 in the native rerun viewer or serves the web viewer (``activepolicy replay DIR``).
