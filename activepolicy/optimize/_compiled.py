@@ -571,28 +571,17 @@ def _criterion_and_gradient_one(
     is 0 where the criterion is capped at 1e300 or the variance clipped at 0.
     """
     n, d = X_scaled.shape
-    mean = mu
+    # k, v = L^-1 k and the clipped variance, as the criterion's own posterior computes them.
+    mean, var = _posterior_one(x, X_scaled, inv_length_scale, nu, L, alpha, mu, one, denom,
+                               sigma2, nig, k, v)
     r = 1.0
     for i in range(n):
-        s = 0.0
-        for j in range(d):
-            t = X_scaled[i, j] - x[j] * inv_length_scale[j]
-            s += t * t
-        k[i] = _matern(math.sqrt(s), nu)
-        mean += k[i] * alpha[i]
         r -= k[i] * one[i]
-    _forward(L, k, v)
-    var = 1.0
-    for i in range(n):
-        var -= v[i] * v[i]
-    if nig:
-        var += r * r / denom
     for j in range(d):
         grad[j] = 0.0
     if not math.isfinite(mean):
         return _WORST
     positive = var > 0.0
-    var = sigma2 * max(var, 0.0)
     std = math.sqrt(var)
     _backward(L, v, w)  # K^-1 k
     # dmean (in grad) and dvar, accumulated over the training points.
