@@ -19,11 +19,10 @@ settings) see the same noise at the same step.
 
 from __future__ import annotations
 
-from numbers import Integral
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.checks import check_count, check_seed  # re-exported: their old home
 from sims.geometry import wrap_angle
 from sims.working import coupled_landmarks
 from sims.world import Belief
@@ -48,20 +47,6 @@ NOISE_CHUNK = 32
 #: The miss patterns' streams: SeedSequence(seed, spawn_key=(PATTERN_STREAM, m)). The journeys'
 #: noise uses spawn_key=(i,) (:func:`sample_generators`): a key of another length never meets it.
 PATTERN_STREAM = 0x4A4D4C
-
-
-def check_seed(seed: object) -> int:
-    """``seed`` as an int, or a ValueError naming it unless it is an integer >= 0."""
-    if isinstance(seed, bool) or not isinstance(seed, Integral) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    return int(seed)
-
-
-def check_count(name: str, value: object, minimum: int = 1) -> int:
-    """``value`` as an int, or a ValueError naming ``name`` unless it is an integer >= minimum."""
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def sample_generators(seed: int, n_samples: int) -> list[np.random.Generator]:

@@ -45,12 +45,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from numbers import Integral
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sims import ekf
+from sims.checks import is_whole
 from sims.compiled import resolve_backend
 from sims.consistency import Consistency, consistency
 from sims.geometry import wrap_angle
@@ -279,8 +279,7 @@ def _simulate(
     if belief.n != n:
         raise ValueError(f"belief must be over the scenario's n = {n} states, got n = {belief.n}")
     robot, sensor, settings = scenario.robot, scenario.sensor, scenario.filter
-    if max_steps is None or (isinstance(max_steps, Integral) and not isinstance(max_steps, bool)
-                             and max_steps == 0):  # 0 is automatic, as in a config
+    if max_steps is None or (is_whole(max_steps) and max_steps == 0):  # 0: automatic, as in configs
         max_steps = default_max_steps(belief.mean[:2], wp, robot)
     max_steps = check_count("max_steps", max_steps)
     run_filter = steer_on == "estimate"

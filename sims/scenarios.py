@@ -19,11 +19,11 @@ per coordinate, with covariance map_prior_std^2 per coordinate:
 from __future__ import annotations
 
 import math
-from numbers import Integral
 
 import numpy as np
 from numpy.typing import NDArray
 
+from sims.checks import check_generator, is_whole
 from sims.world import RobotPrior, Scenario, map_around_truth
 
 __all__ = ["two_rooms", "loop", "sparse", "loop_centreline", "DEFAULT_REACH"]
@@ -32,14 +32,8 @@ __all__ = ["two_rooms", "loop", "sparse", "loop_centreline", "DEFAULT_REACH"]
 DEFAULT_REACH = 10.0
 
 
-def _generator(rng: object) -> np.random.Generator:
-    if isinstance(rng, bool) or not isinstance(rng, np.random.Generator | Integral):
-        raise ValueError(f"rng must be a numpy.random.Generator or an int seed, got {rng!r}")
-    return np.random.default_rng(rng)
-
-
 def _count(owner: str, name: str, value: object, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
+    if not is_whole(value) or value < minimum:
         raise ValueError(f"{owner}: {name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
@@ -143,7 +137,7 @@ def two_rooms(
     ((8, 2), True)
     """
     owner = "two_rooms"
-    generator = _generator(rng)
+    generator = check_generator(rng)
     L = _count(owner, "n_landmarks", n_landmarks, 2)
     width, height = _pair(owner, "room_size", room_size)
     gap = _length(owner, "gap", gap)
@@ -225,7 +219,7 @@ def loop(
     ((12, 2), True)
     """
     owner = "loop"
-    generator = _generator(rng)
+    generator = check_generator(rng)
     L = _count(owner, "n_landmarks", n_landmarks, 4)
     width, height = _pair(owner, "size", size)
     corridor = _length(owner, "corridor_width", corridor_width)
@@ -291,7 +285,7 @@ def sparse(
     ((6, 2), True)
     """
     owner = "sparse"
-    generator = _generator(rng)
+    generator = check_generator(rng)
     L = _count(owner, "n_landmarks", n_landmarks, 1)
     width, height = _pair(owner, "area", area)
     low = np.array([0.0, -height / 2.0])

@@ -10,15 +10,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import numpy as np
+
+from sims.checks import is_real, is_whole
 
 __all__ = ["RobotSettings", "SensorSettings", "FilterSettings"]
 
 
 def _number(owner: str, name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value):
+    if not is_real(value):
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     return float(value)
 
@@ -175,11 +176,7 @@ class FilterSettings:
     first_estimate_jacobians: bool = True
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.iterations, bool)
-            or not isinstance(self.iterations, Integral)
-            or self.iterations < 1
-        ):
+        if not is_whole(self.iterations) or self.iterations < 1:
             raise ValueError(
                 f"FilterSettings.iterations must be an integer >= 1, got {self.iterations!r}"
             )

@@ -14,11 +14,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from numbers import Integral
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.checks import check_count, check_generator
 from sims.settings import (
     FilterSettings,
     RobotSettings,
@@ -422,11 +422,8 @@ def random_exploration_map(
     >>> a.landmarks.shape, bool(np.array_equal(a.landmarks, b.landmarks))
     ((8, 2), True)
     """
-    if isinstance(rng, bool) or not isinstance(rng, np.random.Generator | Integral):
-        raise ValueError(f"rng must be a numpy.random.Generator or an int seed, got {rng!r}")
-    generator = np.random.default_rng(rng)
-    if isinstance(n_landmarks, bool) or not isinstance(n_landmarks, Integral) or n_landmarks < 1:
-        raise ValueError(f"n_landmarks must be an integer >= 1, got {n_landmarks!r}")
+    generator = check_generator(rng)
+    check_count("n_landmarks", n_landmarks)
     try:
         width, height = (float(a) for a in area)
     except (TypeError, ValueError) as error:

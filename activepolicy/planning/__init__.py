@@ -7,8 +7,6 @@
   :class:`PlanRecord`), :mod:`~activepolicy.planning.scoring` (:class:`Scorer`: the resume
   cache and the log) and :mod:`~activepolicy.planning.search` (the search, and
   ``plan_in_run``, the entry point of the controllers and the run layer);
-- :mod:`activepolicy.planning.checks`: the checks of settings values the dataclasses and the
-  config schema share (choice lists and lowest values in field metadata);
 - :mod:`activepolicy.planning.baselines`: planners that do not search the cost (``blind``,
   ``greedy`` next-best-view, ``nearest_uncertain``), selected by ``OptimizerSettings.method``;
 - :mod:`activepolicy.planning.controllers`: :func:`run_trial`, :class:`ControllerSettings`,

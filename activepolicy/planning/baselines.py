@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from activepolicy.planning.checks import check_integer
+from activepolicy.checks import check_integer
 from activepolicy.planning.policies import FixedEndpoints, Policy, RelativeWaypoints
 from activepolicy.planning.settings import BASELINES
 from sims import ekf

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from numbers import Integral, Real
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from activepolicy.planning.checks import is_number
+from activepolicy.checks import is_integer, is_number
 
 __all__ = ["Policy", "FixedEndpoints", "RelativeWaypoints", "DEFAULT_BOX"]
 
@@ -67,10 +66,10 @@ def _float_array(name: str, value: Any) -> np.ndarray:
 
 def _whole_number(name: str, value: Any, low: int) -> int:
     """``value`` as an int >= ``low``; floats must be whole, booleans are refused."""
-    whole = isinstance(value, Integral) or (
-        isinstance(value, Real) and math.isfinite(value) and float(value).is_integer()
+    whole = is_integer(value, numpy=True) or (
+        is_number(value) and math.isfinite(value) and float(value).is_integer()
     )
-    if isinstance(value, bool) or not whole or value < low:
+    if not whole or value < low:
         raise ValueError(f"{name} must be a whole number >= {low}, got {value!r}")
     return int(value)
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from activepolicy.planning.checks import is_number
+from activepolicy.checks import is_number
 from activepolicy.planning.evaluation import Evaluation, EvaluationFailedWarning, PlanningError
 from activepolicy.planning.policies import Policy
 from activepolicy.planning.settings import OptimizerSettings

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from activepolicy.planning.checks import (
+from activepolicy.checks import (
     check_choices,
     check_integer,
     check_integers,

@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from activepolicy.checks import is_integer
 from activepolicy.runs import config as config_module
 from activepolicy.runs import provenance, records, rundir
 from activepolicy.runs.config import ConfigError, RunConfig
@@ -83,7 +84,7 @@ def _old_cells(path: Path) -> list[Path]:
         ):
             journey = c.get("real_run", 0)
             path = Path(c["scenario"]) / c["planner"]
-            if isinstance(journey, int) and not isinstance(journey, bool) and journey > 0:
+            if is_integer(journey) and journey > 0:
                 path = path / REAL_RUN_DIR.format(journey)
             found.append(path)
     return sorted(found, key=lambda p: -len(p.parts))  # a journey's folder before its cell's

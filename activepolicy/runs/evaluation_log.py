@@ -15,6 +15,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from activepolicy.checks import is_integer, is_number
 from activepolicy.runs.files import RecordsError, _naming, dumps, fsync_folder
 
 __all__ = [
@@ -189,19 +190,16 @@ def latest(evaluations: Iterable[Mapping[str, Any]], trial: int | None = None,
 
 def _record_problem(record: Mapping[str, Any]) -> str | None:
     """What is wrong with a log record that parsed as a JSON object, or None."""
-    # The bool/int tests are written out, not read from activepolicy.planning.checks: importing
-    # that runs activepolicy.planning's __init__ (the planner, scikit-learn, numba), which
-    # reading a run's records, the leaderboard among them, must not load.
     for key in ("trial", "plan", "index"):
         value = record.get(key)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        if not is_integer(value) or value < 0:
             return f"{key!r} must be an integer >= 0, got {value!r}"
     for key in ("role", "status"):
         if not isinstance(record.get(key), str):
             return f"{key!r} must be a string, got {record.get(key)!r}"
     for key in ("cost", "seconds"):
         value = record.get(key)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+        if value is not None and not is_number(value):
             return f"{key!r} must be a number or null, got {value!r}"
     if record["status"] == "ok" and record.get("cost") is None:
         return "a record with status 'ok' must have a cost"

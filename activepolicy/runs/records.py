@@ -27,6 +27,7 @@ import os
 import warnings
 from pathlib import Path
 
+from activepolicy.checks import is_integer
 from activepolicy.runs import files
 from activepolicy.runs.evaluation_log import OLD_LABELS as OLD_LABELS
 from activepolicy.runs.evaluation_log import (
@@ -143,8 +144,7 @@ def _config_of(run_dir: Path) -> tuple[str, int | None] | None:
         trials = tomllib.loads(text).get("trials")
     except tomllib.TOMLDecodeError as err:
         raise RecordsError(f"{path}: not valid TOML ({err})") from None
-    # Written out, not activepolicy.planning.checks: see evaluation_log._record_problem.
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+    if not is_integer(trials) or trials < 1:
         trials = None
     return run_identity(text), trials
 

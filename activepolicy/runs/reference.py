@@ -15,8 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from activepolicy.checks import is_integer
 from activepolicy.runs import config as config_module
 from activepolicy.runs import experiment, records
 from activepolicy.runs.build import theta_bounds
@@ -126,7 +125,7 @@ def run_reference(out: str | Path,
         resolved[name] = _resolved(source, count, name)
     if dim is not None:
         d = theta_bounds(resolved[FIXED_HORIZON]).shape[0]
-        if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or not 0 <= dim < d:
+        if not is_integer(dim, numpy=True) or not 0 <= dim < d:
             raise config_module.ConfigError(
                 f"dim must be in [0, {d}) for this policy (the {FIXED_HORIZON!r} run's), got "
                 f"{dim!r}")

@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from activepolicy.checks import is_integer
 from activepolicy.planning.policies import DEFAULT_BOX
 from activepolicy.planning.settings import ControllerSettings, OptimizerSettings
 from activepolicy.runs.values import (
@@ -82,15 +83,14 @@ def from_dataclass(cls: type, checks: Mapping[str, Callable[[Any], str | None]] 
 
     The type is read from the default (bool, int, float or str) unless ``kinds`` names it; the
     choices and an integer's lowest value from the field's metadata
-    (:func:`activepolicy.planning.checks.choice_field`, :func:`~activepolicy.planning.checks.
-    integer_field`), with the highest value of ``caps`` (``(high, why)``) if it gives one;
-    ``checks`` gives the check of a key outright. The dataclass itself checks its other ranges
-    when it is made.
+    (:func:`activepolicy.checks.choice_field`, :func:`~activepolicy.checks.integer_field`),
+    with the highest value of ``caps`` (``(high, why)``) if it gives one; ``checks`` gives the
+    check of a key outright. The dataclass itself checks its other ranges when it is made.
     """
     keys = {}
     for f in dataclasses.fields(cls):
         default = f.default
-        kind = "int" if isinstance(default, int) and not isinstance(default, bool) else "float"
+        kind = "int" if is_integer(default) else "float"
         if isinstance(default, str):
             kind = "str"
         if isinstance(default, bool):

@@ -74,6 +74,7 @@ from typing import Any
 
 import tomli_w
 
+from activepolicy.checks import is_integer
 from activepolicy.runs import config as config_module
 from activepolicy.runs import limits, rundir
 from activepolicy.runs.config import ConfigError, RunConfig
@@ -216,7 +217,7 @@ def _check_value(path: str, kind: str, value: Any) -> None:
         raise ConfigError(f"{path}: expected true or false, got {_describe(value)}")
     if kind == "str" and not isinstance(value, str):
         raise ConfigError(f"{path}: expected a string, got {_describe(value)}")
-    if kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
+    if kind == "int" and not is_integer(value):
         raise ConfigError(f"{path}: expected an integer, got {_describe(value)}")
 
 

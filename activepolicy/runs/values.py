@@ -16,7 +16,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from activepolicy.planning.checks import is_integer, is_number
+from activepolicy.checks import is_integer, is_number
 
 __all__ = ["ConfigError", "Key", "MAX_LENGTH", "STD_RANGE", "INT_RANGE", "at_least", "at_most",
            "between", "std", "length", "path_component", "in_unit_interval", "describe",

@@ -25,6 +25,7 @@ from typing import Any
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from activepolicy.checks import is_number
 from activepolicy.runs import records
 from activepolicy.views.files import (
     COST_PNG,
@@ -316,7 +317,7 @@ def plot_sweeps(board: Mapping[str, Any], path: str | Path) -> Path | None:
     axes = fig.subplots(len(sweeps), 1, squeeze=False).ravel()
     for ax, sweep in zip(axes, sweeps, strict=True):
         values = sweep["values"]
-        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+        numeric = all(is_number(v) for v in values)
         xs = list(values) if numeric else list(range(len(values)))
         first = None
         series: dict[str, list[tuple[float, Mapping[str, Any]]]] = {}

@@ -54,12 +54,12 @@ Choices that the bound leaves open, and why they were made:
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from numbers import Integral
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sims.checks import is_whole
 from sims.compiled import resolve_backend
 from sims.costs.base import Cost, CostReport, discounted
 from sims.costs.bound_model import BoundTerms, in_sight, working_state
@@ -237,8 +237,7 @@ class PCRBCost(Cost):
                 f"variant must be one of {', '.join(map(repr, VARIANTS))}, got {variant!r}"
             )
         low, high = MISS_PATTERNS_RANGE
-        if (isinstance(miss_patterns, bool) or not isinstance(miss_patterns, Integral)
-                or not low <= miss_patterns <= high):
+        if not is_whole(miss_patterns) or not low <= miss_patterns <= high:
             raise ValueError(
                 f"miss_patterns must be an integer in [{low}, {high}], got {miss_patterns!r}"
             )

@@ -2,23 +2,20 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, replace
-from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from sims.checks import check_count, check_seed, is_real, is_whole
 from sims.compiled import resolve_backend
-from sims.noise import check_count, check_seed
 
 __all__ = ["CostSettings", "state_weights"]
 
 
 def _non_negative(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(value) \
-            or value < 0:
+    if not is_real(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
@@ -118,14 +115,13 @@ class CostSettings:
         object.__setattr__(self, "seed", check_seed(self.seed))
         discount = self.discount
         if discount is not None and (
-            isinstance(discount, bool) or not isinstance(discount, Real)
-            or not 0.0 < discount <= 1.0
+            not is_real(discount) or not 0.0 < discount <= 1.0
         ):
             raise ValueError(f"discount must be None or lie in (0, 1], got {discount!r}")
         object.__setattr__(self, "discount", None if discount is None else float(discount))
         max_steps = self.max_steps
         if max_steps is not None and (
-            isinstance(max_steps, bool) or not isinstance(max_steps, Integral) or max_steps < 0
+            not is_whole(max_steps) or max_steps < 0
         ):
             raise ValueError(f"max_steps must be None or an integer >= 0 (0 and None: "
                              f"automatic), got {max_steps!r}")
