@@ -48,7 +48,7 @@ def main() -> None:
         print(infill, extra, opt.result().x.tolist())
     print("sha256 of the Bayesian asks", digest.hexdigest())
     digest.update(RandomSearch(BOX, n_init=5, **{key: 3}).ask(12).tobytes())
-    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7})
+    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, n_points=2, **{key: 7})
     digest.update(res.x_iters.tobytes())
     print("sha256", digest.hexdigest())
 

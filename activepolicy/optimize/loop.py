@@ -8,6 +8,7 @@ evaluator) and tell until ``n_calls`` costs are evaluated or the callback stops 
 from __future__ import annotations
 
 import inspect
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -80,12 +81,13 @@ def minimize(
     acquisition: str = "ei",
     random_state: int | None = None,
     callback: Callable[[OptimizeResult], bool | None] | None = None,
-    q: int = 1,
+    n_points: int = 1,
     batch_evaluator: Callable[[Callable, list[np.ndarray]], Sequence[float]] | None = None,
     x0: ArrayLike | None = None,
     y0: ArrayLike | None = None,
     *,
     seed: int | None = None,
+    q: int | None = None,
     **optimizer_options: Any,
 ) -> OptimizeResult:
     """Minimise a black-box cost over a box by Bayesian optimisation.
@@ -111,8 +113,9 @@ def minimize(
     callback : callable or None
         ``callback(result)`` after each batch is told (once a finite cost exists); returning
         True stops the loop.
-    q : int
-        Points per batch; with q > 1 the batch is proposed by constant liar.
+    n_points : int
+        Points per batch, as :meth:`BayesianOptimizer.ask`'s ``n_points`` (scikit-optimize's
+        name); with more than one the batch is proposed by constant liar.
     batch_evaluator : callable or None
         ``batch_evaluator(fun, points) -> costs`` evaluates a batch, e.g. in parallel; the
         default evaluates the points one after the other.
@@ -125,6 +128,8 @@ def minimize(
     seed : int or None
         Deprecated alias of ``random_state`` (the same numbers, with a ``DeprecationWarning``);
         giving both is a ``TypeError``.
+    q : int or None
+        Deprecated alias of ``n_points``, as ``seed`` is of ``random_state``.
     **optimizer_options
         Passed on to :class:`BayesianOptimizer` (``xi``, ``kappa``, ``gp``,
         ``skip_nonfinite``, ``liar``, ``direct_maxfun``, ``polish``, ``output_transform``,
@@ -149,7 +154,13 @@ def minimize(
     if not callable(fun):
         raise ValueError(f"fun must be callable, got {type(fun).__name__}")
     n_calls = _positive_int(n_calls, "n_calls")
-    q = _positive_int(q, "q")
+    if q is not None:
+        if n_points != 1:
+            raise TypeError("pass n_points or its deprecated alias q, not both")
+        warnings.warn("q is deprecated: pass n_points (the same points)", DeprecationWarning,
+                      stacklevel=2)
+        n_points = _positive_int(q, "q")
+    n_points = _positive_int(n_points, "n_points")
     box = _validate_bounds(bounds)
     if y0 is not None and x0 is None:
         raise ValueError("y0 was given without x0: pass the points of the costs as x0")
@@ -197,7 +208,7 @@ def minimize(
         if stop():
             return optimizer.result()
     while n_evaluated < n_calls:
-        k = min(q, n_calls - n_evaluated)
+        k = min(n_points, n_calls - n_evaluated)
         points = optimizer.ask(n_points=k)
         optimizer.tell(points, evaluate_batch(points))
         n_evaluated += k

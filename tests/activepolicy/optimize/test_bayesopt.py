@@ -161,7 +161,7 @@ def test_constant_liar_batches_and_the_batch_evaluator():
         sizes.append(len(points))
         return [fun(p) for p in points]
 
-    res = minimize(quadratic, BOX, n_calls=14, n_init=5, q=3, random_state=0,
+    res = minimize(quadratic, BOX, n_calls=14, n_init=5, n_points=3, random_state=0,
                    batch_evaluator=evaluator)
     assert sizes == [3, 3, 3, 3, 2]
     assert res.nit == 5 and res.nfev == 14
@@ -269,7 +269,7 @@ def test_bad_tells_and_calls_raise_value_error():
     with pytest.raises(ValueError, match="n_init must be <= n_calls"):
         minimize(quadratic, BOX, n_calls=3, n_init=5)
     with pytest.raises(ValueError, match="must return 2 scalar costs"):
-        minimize(quadratic, BOX, n_calls=2, q=2, batch_evaluator=lambda f, p: [1.0])
+        minimize(quadratic, BOX, n_calls=2, n_points=2, batch_evaluator=lambda f, p: [1.0])
 
 
 # ---------------------------------------------------------------- transforms, incumbent, failures
