@@ -804,3 +804,236 @@ def search(
             best_f = f
             best_x[:] = x
     return best_x, best_f, evaluations
+
+
+# ---------------------------------------------------------------------------- hyper-parameter fit
+@_jit
+def _fit_objective(
+    theta: np.ndarray,
+    U: np.ndarray,
+    n_ls: int,
+    fit_nugget: bool,
+    fixed_nugget: float,
+    nu: float,
+    C: np.ndarray,
+    a: float,
+    b: float,
+    delta2: float,
+    nig: bool,
+    prior: bool,
+    prior_log_median: float,
+    prior_log_std: float,
+    grad: np.ndarray,
+) -> float:
+    """-(5.5) minus the log-normal length-scale prior at theta, its gradient into ``grad``.
+
+    The criterion ``GaussianProcess._negative_objective`` computes, term for term: +inf (and a
+    zero gradient) where K is not positive definite, as there (no jitter during the fit).
+    """
+    length_scale = np.empty(n_ls)
+    for k in range(n_ls):
+        length_scale[k] = math.exp(theta[k])
+    nugget = math.exp(theta[n_ls]) if fit_nugget else fixed_nugget
+    ok, value, g = lml_and_gradient(U, length_scale, nugget, nugget, fit_nugget, nu, C, a, b,
+                                    delta2, nig, True)  # fmt: skip
+    finite = ok and math.isfinite(value)
+    for k in range(g.shape[0]):
+        finite = finite and math.isfinite(g[k])
+    if not finite:
+        for k in range(grad.shape[0]):
+            grad[k] = 0.0
+        return math.inf
+    f = -value
+    for k in range(g.shape[0]):
+        grad[k] = -g[k]
+    if prior:
+        for k in range(n_ls):
+            z = (theta[k] - prior_log_median) / prior_log_std
+            f += 0.5 * z * z
+            grad[k] += z / prior_log_std
+    return f
+
+
+@_jit
+def _projected_gradient_norm(x: np.ndarray, g: np.ndarray, lower: np.ndarray,
+                             upper: np.ndarray) -> float:
+    """max_j |P(x - g)_j - x_j|, P the projection on the box: L-BFGS-B's stopping measure."""
+    out = 0.0
+    for j in range(x.shape[0]):
+        out = max(out, abs(min(max(x[j] - g[j], lower[j]), upper[j]) - x[j]))
+    return out
+
+
+@_jit
+def fit_hyperparameters(
+    starts: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    U: np.ndarray,
+    n_ls: int,
+    fit_nugget: bool,
+    fixed_nugget: float,
+    nu: float,
+    C: np.ndarray,
+    a: float,
+    b: float,
+    delta2: float,
+    nig: bool,
+    prior: bool,
+    prior_log_median: float,
+    prior_log_std: float,
+    max_iter: int,
+    memory: int,
+    pgtol: float,
+    ftol: float,
+) -> tuple[np.ndarray, float, int]:
+    """Minimise -(5.5) - log prior over the box of theta from every start, in one call.
+
+    A projected L-BFGS (Kim, Sra & Dhillon, 2010): at each iterate the variables at a bound
+    whose gradient pushes outwards are held (the active set), the two-loop recursion of L-BFGS
+    (``memory`` pairs; Nocedal & Wright, algorithm 7.4) gives the direction in the others, and
+    a backtracking Armijo line search along the projected path P(x + alpha d) takes the step;
+    a direction that is not a descent one, or a line search that fails, restarts from the
+    projected steepest descent with the memory cleared. A start stops when the projected
+    gradient (:func:`_projected_gradient_norm`) is at most ``pgtol``, when an iteration
+    lowers the objective by at most ``ftol`` relative (L-BFGS-B's ``factr`` test), or after
+    ``max_iter`` iterations. An infeasible point (K not positive definite) is +inf and the
+    line search backtracks from it, as L-BFGS-B does. Written here because numba cannot call
+    scipy's bounded minimiser (L-BFGS-B) without a Python callback per iteration, which is
+    what this replaces.
+
+    Parameters
+    ----------
+    starts : ndarray of shape (m, n_theta)
+        The starts, in the layout of ``GaussianProcess.theta_``; clipped to the box.
+    lower, upper : ndarray of shape (n_theta,)
+        The box of theta (log length scales, then the log nugget when ``fit_nugget``).
+    U, n_ls, fit_nugget, fixed_nugget, nu, C, a, b, delta2, nig
+        The data and the model, as for :func:`lml_and_gradient` (``fixed_nugget`` is the
+        diagonal term when the nugget is not fitted).
+    prior, prior_log_median, prior_log_std
+        The log-normal length-scale prior: whether it is on, log of its median, its log std.
+    max_iter, memory, pgtol, ftol
+        The stopping rules and the number of L-BFGS pairs kept.
+
+    Returns
+    -------
+    theta : ndarray of shape (n_theta,)
+        The best optimum over the starts (the first start, clipped, when none was feasible).
+    value : float
+        The objective there (+inf when no start was feasible).
+    n_evaluations : int
+        Likelihood evaluations made.
+    """
+    m, p = starts.shape
+    x, x_new, g, g_new = np.empty(p), np.empty(p), np.empty(p), np.empty(p)
+    d, q = np.empty(p), np.empty(p)
+    free = np.empty(p, dtype=np.bool_)
+    S, Y = np.zeros((memory, p)), np.zeros((memory, p))
+    rho, coef = np.zeros(memory), np.zeros(memory)
+    best = np.empty(p)
+    for j in range(p):
+        best[j] = min(max(starts[0, j], lower[j]), upper[j])
+    best_f = math.inf
+    evaluations = 0
+    for t in range(m):
+        for j in range(p):
+            x[j] = min(max(starts[t, j], lower[j]), upper[j])
+        f = _fit_objective(x, U, n_ls, fit_nugget, fixed_nugget, nu, C, a, b, delta2, nig,
+                           prior, prior_log_median, prior_log_std, g)  # fmt: skip
+        evaluations += 1
+        if not math.isfinite(f):
+            continue
+        n_pairs, newest = 0, -1
+        for _ in range(max_iter):
+            if _projected_gradient_norm(x, g, lower, upper) <= pgtol:
+                break
+            for j in range(p):
+                free[j] = not ((x[j] <= lower[j] and g[j] > 0.0)
+                               or (x[j] >= upper[j] and g[j] < 0.0))  # fmt: skip
+            accepted = False
+            for attempt in range(2):  # the quasi-Newton direction, then steepest descent
+                # Two-loop recursion on the free variables: d = -H g.
+                for j in range(p):
+                    q[j] = g[j] if free[j] else 0.0
+                for r in range(n_pairs):
+                    i = (newest - r) % memory
+                    s_q = 0.0
+                    for j in range(p):
+                        if free[j]:
+                            s_q += S[i, j] * q[j]
+                    coef[i] = rho[i] * s_q
+                    for j in range(p):
+                        if free[j]:
+                            q[j] -= coef[i] * Y[i, j]
+                gamma = 1.0
+                if n_pairs > 0:
+                    yy, sy = 0.0, 0.0
+                    for j in range(p):
+                        yy += Y[newest, j] * Y[newest, j]
+                        sy += S[newest, j] * Y[newest, j]
+                    gamma = sy / yy
+                for j in range(p):
+                    q[j] *= gamma
+                for r in range(n_pairs - 1, -1, -1):
+                    i = (newest - r) % memory
+                    y_q = 0.0
+                    for j in range(p):
+                        if free[j]:
+                            y_q += Y[i, j] * q[j]
+                    beta = rho[i] * y_q
+                    for j in range(p):
+                        if free[j]:
+                            q[j] += (coef[i] - beta) * S[i, j]
+                slope, d_norm = 0.0, 0.0
+                for j in range(p):
+                    d[j] = -q[j] if free[j] else 0.0
+                    slope += d[j] * g[j]
+                    d_norm += d[j] * d[j]
+                if not (slope < 0.0):
+                    n_pairs = 0  # not a descent direction: clear the memory, steepest descent
+                    continue
+                # The first step of a fresh memory moves one unit of log hyper-parameter at
+                # most (L-BFGS-B's first step); a quasi-Newton step starts at alpha = 1.
+                alpha = 1.0 if n_pairs > 0 else min(1.0, 1.0 / math.sqrt(d_norm))
+                for _halving in range(40):
+                    decrease = 0.0
+                    for j in range(p):
+                        x_new[j] = min(max(x[j] + alpha * d[j], lower[j]), upper[j])
+                        decrease += g[j] * (x_new[j] - x[j])
+                    f_new = _fit_objective(x_new, U, n_ls, fit_nugget, fixed_nugget, nu, C, a,
+                                           b, delta2, nig, prior, prior_log_median,
+                                           prior_log_std, g_new)  # fmt: skip
+                    evaluations += 1
+                    if f_new <= f + 1e-4 * decrease and decrease < 0.0:
+                        accepted = True
+                        break
+                    alpha *= 0.5
+                if accepted or n_pairs == 0:
+                    break
+                n_pairs = 0  # the quasi-Newton step failed: steepest descent, fresh memory
+            if not accepted:
+                break
+            sy, yy = 0.0, 0.0
+            for j in range(p):
+                sj = x_new[j] - x[j]
+                yj = g_new[j] - g[j]
+                sy += sj * yj
+                yy += yj * yj
+            if sy > 1e-10 * yy and sy > 0.0:  # the curvature condition keeps H positive definite
+                newest = (newest + 1) % memory
+                for j in range(p):
+                    S[newest, j] = x_new[j] - x[j]
+                    Y[newest, j] = g_new[j] - g[j]
+                rho[newest] = 1.0 / sy
+                n_pairs = min(n_pairs + 1, memory)
+            improvement = f - f_new
+            x[:] = x_new
+            g[:] = g_new
+            f = f_new
+            if improvement <= ftol * max(abs(f), abs(f + improvement), 1.0):
+                break
+        if f < best_f:
+            best_f = f
+            best[:] = x
+    return best, best_f, evaluations

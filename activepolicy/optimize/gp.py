@@ -44,10 +44,22 @@ from activepolicy.exceptions import CholeskyError, FitWarning, JitterWarning
 from activepolicy.optimize import _compiled
 from activepolicy.optimize._compiled import resolve_backend
 
-__all__ = ["GaussianProcess", "PosteriorState"]
+__all__ = ["OPTIMIZER", "OPTIMIZERS", "GaussianProcess", "PosteriorState"]
 
 _NUS = (0.5, 1.5, 2.5)
 _MEANS = ("nig", "zero")
+#: The values of the ``optimizer`` keyword of :class:`GaussianProcess`: how the
+#: hyper-parameters are searched.
+OPTIMIZERS = ("scipy", "compiled")
+#: The default ``optimizer``.
+OPTIMIZER = "scipy"
+# Stopping rules of the compiled hyper-parameter search (``optimizer="compiled"``): L-BFGS
+# pairs kept, iterations per start, the projected-gradient and the relative-decrease tests
+# (tighter than L-BFGS-B's defaults, 1e-5 and 2.2e-9, so that it stops no earlier).
+FIT_MEMORY = 10
+FIT_MAX_ITER = 200
+FIT_PGTOL = 1e-6
+FIT_FTOL = 1e-11
 # Jitter schedule of the Cholesky retry, relative to the mean of the diagonal.
 _JITTER_START = 1e-10
 _JITTER_GROWTH = 10.0
@@ -218,6 +230,13 @@ class GaussianProcess:
         numpy / scikit-learn reference, or the compiled kernels of
         :mod:`activepolicy.optimize._compiled` (equal to it to 1e-10, several times faster);
         "auto" takes numba when it can be imported.
+    optimizer : {"scipy", "compiled"}
+        How the hyper-parameters are searched (default :data:`OPTIMIZER`): scipy's L-BFGS-B
+        from each start, with a Python call per likelihood evaluation; or "compiled", the
+        whole search over every start in one compiled call (a projected L-BFGS with an Armijo
+        line search, :func:`activepolicy.optimize._compiled.fit_hyperparameters`), with no
+        Python call per iteration. Both maximise the same criterion from the same starts; the
+        compiled one needs the numba backend and runs as "scipy" with ``backend="numpy"``.
 
     Attributes
     ----------
@@ -277,6 +296,7 @@ class GaussianProcess:
         mean: str = "nig",
         max_jitter_tries: int = 5,
         backend: str = "auto",
+        optimizer: str = OPTIMIZER,
     ) -> None:
         self.nu = nu
         self.ard = ard
@@ -295,12 +315,13 @@ class GaussianProcess:
         self.mean = mean
         self.max_jitter_tries = max_jitter_tries
         self.backend = backend
+        self.optimizer = optimizer
 
     # ------------------------------------------------------------------ parameters
     _PARAM_NAMES = (
         "nu", "ard", "nugget", "length_scale", "length_scale_bounds", "nugget_bounds",
         "length_scale_prior", "delta2", "a", "b", "n_restarts", "optimize", "bounds",
-        "random_state", "mean", "max_jitter_tries", "backend",
+        "random_state", "mean", "max_jitter_tries", "backend", "optimizer",
     )  # fmt: skip
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
@@ -338,6 +359,8 @@ class GaussianProcess:
             raise ValueError(f"nu must be one of {_NUS}, got {self.nu!r}")
         if self.mean not in _MEANS:
             raise ValueError(f"mean must be one of {_MEANS}, got {self.mean!r}")
+        if not isinstance(self.optimizer, str) or self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
         if self.nugget is not None and not (np.isfinite(self.nugget) and self.nugget >= 0.0):
             raise ValueError(f"nugget must be None (fitted) or a float >= 0, got {self.nugget!r}")
         self._ls_bounds = _check_pair(self.length_scale_bounds, "length_scale_bounds")
@@ -634,20 +657,42 @@ class GaussianProcess:
         starts = [theta0]
         starts += list(rng.uniform(box[:, 0], box[:, 1], size=(int(self.n_restarts), box.shape[0])))
         best_theta, best_value = theta0, np.inf
-        for start in starts:
-            res = scipy_minimize(
-                self._negative_objective, start, jac=True, method="L-BFGS-B", bounds=box
-            )
-            if np.isfinite(res.fun) and res.fun < best_value:
-                best_theta, best_value = np.clip(res.x, box[:, 0], box[:, 1]), float(res.fun)
+        if self.optimizer == "compiled" and self._backend == "numba":
+            theta, value = self._optimize_theta_compiled(np.array(starts), box)
+            if np.isfinite(value):
+                best_theta, best_value = theta, value
+        else:
+            for start in starts:
+                res = scipy_minimize(
+                    self._negative_objective, start, jac=True, method="L-BFGS-B", bounds=box
+                )
+                if np.isfinite(res.fun) and res.fun < best_value:
+                    best_theta, best_value = np.clip(res.x, box[:, 0], box[:, 1]), float(res.fun)
         if not np.isfinite(best_value):
             warnings.warn(
-                "no L-BFGS-B start reached a finite marginal likelihood; keeping the starting "
-                "hyper-parameters",
+                "no start of the hyper-parameter search reached a finite marginal likelihood; "
+                "keeping the starting hyper-parameters",
                 FitWarning,
                 stacklevel=3,
             )
         return best_theta
+
+    def _optimize_theta_compiled(
+        self, starts: NDArray[np.float64], box: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], float]:
+        """The search of :meth:`_optimize_theta` in one compiled call: (theta, -criterion)."""
+        prior = self.length_scale_prior is not None
+        median, log_std = self._check_prior() if prior else (1.0, 1.0)
+        fixed = 0.0 if self.nugget is None else float(self.nugget)
+        theta, value, _ = _compiled.fit_hyperparameters(
+            np.ascontiguousarray(starts, dtype=float), np.ascontiguousarray(box[:, 0]),
+            np.ascontiguousarray(box[:, 1]), np.ascontiguousarray(self.X_train_),
+            int(self._ls0.size), self.nugget is None, fixed, float(self.nu),
+            np.ascontiguousarray(self.y_train_), float(self.a), float(self.b),
+            float(self.delta2), self.mean == "nig", prior, float(np.log(median)),
+            float(log_std), FIT_MAX_ITER, FIT_MEMORY, FIT_PGTOL, FIT_FTOL,
+        )
+        return theta, float(value)
 
     def _set_posterior(self, previous: GaussianProcess | None = None) -> None:
         U, C = self.X_train_, self.y_train_
