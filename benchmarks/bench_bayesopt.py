@@ -30,9 +30,12 @@ Sections:
 - ``transforms``: the output transforms on two heavy-tailed versions of Branin.
 
 ``--variants`` names settings of :data:`VARIANTS` (e.g. ``compiled``, ``direct``,
-``compiled-refit0.1``): the ``quality`` rows to run (``--only``: those alone), the rows timed
-beside the defaults in ``speed`` and ``planning`` (forced on the planner's optimiser too), or
-the one setting ``plans`` and ``noisy`` run in place of the defaults.
+``compiled-refit0.1``, ``fit-compiled``): the ``quality`` rows to run (``--only``: those
+alone), the rows timed beside the defaults in ``speed`` and ``planning`` (forced on the
+planner's optimiser too), or the one setting ``plans`` and ``noisy`` run in place of the
+defaults; with several, ``plans`` runs each on the same seeds and journeys and pairs each with
+the first. A variant's ``gp_params`` are set on the template ``GaussianProcess`` (the planner's
+too), e.g. ``optimizer="compiled"``, the compiled hyper-parameter search.
 """
 
 from __future__ import annotations
@@ -141,7 +144,7 @@ def run_method(method: str, problem: str, seed: int, noisy: bool = False,
     objective = _noisy(fun, seed) if noisy else fun
     start = time.perf_counter()
     if method == "activepolicy":
-        res = minimize(objective, bounds, n_calls=n_calls, random_state=seed, **(options or {}))
+        res = minimize(objective, bounds, n_calls=n_calls, random_state=seed, **_kwargs(options))
         answer = res.x_mean if noisy else res.x
         X = res.x_iters
     elif method == "skopt":
@@ -211,12 +214,30 @@ VARIANTS = {
                           {"infill": "compiled", "refit_tol": 0.1}),
     "compiled-refit0.5": ("activepolicy, infill compiled, refit_tol 0.5",
                           {"infill": "compiled", "refit_tol": 0.5}),
+    "fit-scipy": ("activepolicy, fit scipy", {"gp_params": {"optimizer": "scipy"}}),
+    "fit-compiled": ("activepolicy, fit compiled", {"gp_params": {"optimizer": "compiled"}}),
+    "fit-infill-compiled": ("activepolicy, fit compiled, infill compiled",
+                            {"gp_params": {"optimizer": "compiled"}, "infill": "compiled"}),
+    "fit-infill-compiled-refit0.1": (
+        "activepolicy, fit compiled, infill compiled, refit_tol 0.1",
+        {"gp_params": {"optimizer": "compiled"}, "infill": "compiled", "refit_tol": 0.1}),
     "sobol": ("activepolicy, infill sobol", {"infill": "sobol"}),
     "mix": ("activepolicy, infill mix", {"infill": "mix"}),
     "full": ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
     "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
     "observed": ("activepolicy, incumbent observed", {"incumbent": "observed"}),
 }
+
+
+def _kwargs(options: dict | None, given: dict | None = None) -> dict:
+    """The ``BayesianOptimizer`` keywords of a variant's ``options``: its ``gp_params`` are set
+    on the template GP (the one in ``given``, the keywords of a call, else the default one)."""
+    options = dict(options or {})
+    gp_params = options.pop("gp_params", None)
+    if gp_params:
+        template = (given or {}).get("gp") or GaussianProcess()
+        options["gp"] = GaussianProcess(**{**template.get_params(), **gp_params})
+    return options
 
 
 def _forced(options: dict):
@@ -229,7 +250,7 @@ def _forced(options: dict):
         original = BayesianOptimizer.__init__
 
         def init(self, *args, **kwargs):
-            original(self, *args, **{**kwargs, **options})
+            original(self, *args, **{**kwargs, **_kwargs(options, kwargs)})
 
         BayesianOptimizer.__init__ = init
         try:
@@ -326,7 +347,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
     options = options or {}
     for r in range(repeats):
         X, y = _points(n, r)
-        opt = BayesianOptimizer(bounds, random_state=r, **options)
+        opt = BayesianOptimizer(bounds, random_state=r, **_kwargs(options))
         opt.tell(X[: n - 2], y[: n - 2])
         opt.ask()  # the loop's state: the previous iterations were fitted and searched
         opt.tell(X[n - 2], y[n - 2])
@@ -335,7 +356,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
         start = time.perf_counter()
         opt.ask()
         warm.append(time.perf_counter() - start)
-        first = BayesianOptimizer(bounds, random_state=r, **options)
+        first = BayesianOptimizer(bounds, random_state=r, **_kwargs(options))
         first.tell(X, y)
         start = time.perf_counter()
         first.ask()
@@ -555,10 +576,18 @@ def _first_plan(cfg, options: dict) -> dict:
         return pq.first_plan(cfg)
 
 
-def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
-    """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
+def _geometric(log_ratios: np.ndarray) -> str:
+    """Geometric mean of ratios with the 95% t interval on their logs."""
     from scipy import stats
 
+    half = stats.t.ppf(0.975, log_ratios.size - 1) * log_ratios.std(ddof=1) / np.sqrt(
+        log_ratios.size)
+    m = log_ratios.mean()
+    return f"{np.exp(m):.2f} [{np.exp(m - half):.2f}, {np.exp(m + half):.2f}]"
+
+
+def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
+    """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
     after = _first_plans(seeds, jobs, options or {})
     before = {k: np.array(v[:seeds]) for k, v in PLANS_BEFORE.items()}
     chosen = np.array([r["chosen"] for r in after])
@@ -568,22 +597,37 @@ def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
     for s in range(seeds):
         _print(_row(s, f"{before['chosen'][s]:.2f}", f"{chosen[s]:.2f}",
                     f"{before['straight'][s]:.2f}", f"{straight[s]:.2f}"))  # fmt: skip
-
-    def geometric(log_ratios: np.ndarray) -> str:
-        half = stats.t.ppf(0.975, log_ratios.size - 1) * log_ratios.std(ddof=1) / np.sqrt(
-            log_ratios.size)
-        m = log_ratios.mean()
-        return f"{np.exp(m):.2f} [{np.exp(m - half):.2f}, {np.exp(m + half):.2f}]"
-
     print()
     _print(_row("ratio, geometric mean [95% t interval on the logs]", "value"))
     _print(_row("---", "---"))
     _print(_row("chosen / straight, before",
-                geometric(np.log(before["chosen"] / before["straight"]))))
-    _print(_row("chosen / straight, now", geometric(np.log(chosen / straight))))
+                _geometric(np.log(before["chosen"] / before["straight"]))))
+    _print(_row("chosen / straight, now", _geometric(np.log(chosen / straight))))
     _print(_row("chosen now / chosen before (paired: the same journeys)",
-                geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
+                _geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
     _print(_row("beats straight, now", f"{int(np.sum(chosen < straight))}/{seeds}"))
+
+
+def plans_paired(seeds: int, jobs: int, keys: list[str]) -> None:
+    """The first fixed-horizon plan under each variant of ``keys``, in one run, on the same
+    seeds and fresh journeys: each variant's chosen cost paired with the first variant's."""
+    runs = {k: _first_plans(seeds, jobs, VARIANTS[k][1]) for k in keys}
+    chosen = {k: np.array([r["chosen"] for r in rows]) for k, rows in runs.items()}
+    straight = np.array([r["straight"] for r in runs[keys[0]]])
+    _print(_row("seed", *[f"chosen, {VARIANTS[k][0]}" for k in keys], "straight"))
+    _print(_row(*["---"] * (len(keys) + 2)))
+    for s in range(seeds):
+        _print(_row(s, *[f"{chosen[k][s]:.2f}" for k in keys], f"{straight[s]:.2f}"))
+    print()
+    ref = keys[0]
+    _print(_row("variant", "chosen / straight", f"chosen / chosen of {ref} (paired)",
+                f"cheaper than {ref}", "beats straight"))  # fmt: skip
+    _print(_row(*["---"] * 5))
+    for k in keys:
+        paired = _geometric(np.log(chosen[k] / chosen[ref])) if k != ref else "1"
+        _print(_row(VARIANTS[k][0], _geometric(np.log(chosen[k] / straight)), paired,
+                    f"{int(np.sum(chosen[k] < chosen[ref]))}/{seeds}",
+                    f"{int(np.sum(chosen[k] < straight))}/{seeds}"))  # fmt: skip
 
 
 SECTIONS = ("speed", "quality", "noisy", "planning", "plans", "warm", "transforms")
@@ -641,7 +685,10 @@ def main() -> None:
     if "plans" in chosen:
         print(f"\nFirst fixed-horizon plan (defaults) under 500 fresh journeys, seeds "
               f"0-{min(args.seeds, 10) - 1}:")
-        plans(min(args.seeds, 10), args.jobs, VARIANTS[keys[0]][1] if keys else None)
+        if len(keys) > 1:
+            plans_paired(min(args.seeds, 10), args.jobs, keys)
+        else:
+            plans(min(args.seeds, 10), args.jobs, VARIANTS[keys[0]][1] if keys else None)
     if "warm" in chosen:
         print("\nWarm-started fits against full fits on the same data:")
         warm_fits(args.warm_seeds)

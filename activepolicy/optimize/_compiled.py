@@ -952,7 +952,7 @@ def fit_hyperparameters(
                 free[j] = not ((x[j] <= lower[j] and g[j] > 0.0)
                                or (x[j] >= upper[j] and g[j] < 0.0))  # fmt: skip
             accepted = False
-            for attempt in range(2):  # the quasi-Newton direction, then steepest descent
+            for _attempt in range(2):  # the quasi-Newton direction, then steepest descent
                 # Two-loop recursion on the free variables: d = -H g.
                 for j in range(p):
                     q[j] = g[j] if free[j] else 0.0
