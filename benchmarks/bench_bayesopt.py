@@ -553,8 +553,13 @@ PLANS_BEFORE = {
 }
 
 
+#: The config of the ``plans`` section (``--plans-config``).
+PLANS_CONFIG = {"path": "configs/fixed_horizon.toml"}
+
+
 def _first_plans(seeds: int, jobs: int, options: dict) -> list[dict]:
-    """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml."""
+    """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml (or the
+    ``--plans-config``)."""
     import joblib
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -562,7 +567,7 @@ def _first_plans(seeds: int, jobs: int, options: dict) -> list[dict]:
 
     from activepolicy.runs import config as run_config
 
-    cfg = run_config.load("configs/fixed_horizon.toml")
+    cfg = run_config.load(PLANS_CONFIG["path"])
     _, iterations, optimizer = pq.ROWS[pq.DEFAULTS]
     configs = [pq.variant(cfg, s, iterations, optimizer) for s in range(seeds)]
     return joblib.Parallel(n_jobs=jobs)(joblib.delayed(_first_plan)(c, options)
@@ -649,6 +654,9 @@ def main() -> None:
                              "noisy: the one variant run in place of the defaults")  # fmt: skip
     parser.add_argument("--only", action="store_true",
                         help="quality: the variants only (no baseline, skopt, random search)")
+    parser.add_argument("--plans-config", default=PLANS_CONFIG["path"],
+                        help="plans: the config whose first plan is re-scored (with several "
+                             "--variants; the before-and-after table is of fixed_horizon)")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
@@ -669,6 +677,7 @@ def main() -> None:
     if set(keys) - set(VARIANTS):
         parser.error(f"unknown variant(s) {sorted(set(keys) - set(VARIANTS))}; choose from "
                      f"{', '.join(VARIANTS)}")  # fmt: skip
+    PLANS_CONFIG["path"] = args.plans_config
     started = time.perf_counter()
     if "speed" in chosen:
         print(f"\nTime per ask (GP fit + infill), 6-D, median of {args.repeats} repeats:")
@@ -683,8 +692,8 @@ def main() -> None:
         print("\nThe optimiser's share of planning time, one trial:")
         planning(args.baseline, keys)
     if "plans" in chosen:
-        print(f"\nFirst fixed-horizon plan (defaults) under 500 fresh journeys, seeds "
-              f"0-{min(args.seeds, 10) - 1}:")
+        print(f"\nFirst plan of {args.plans_config} (row 3, the defaults) under 500 fresh "
+              f"journeys, seeds 0-{min(args.seeds, 10) - 1}:")
         if len(keys) > 1:
             plans_paired(min(args.seeds, 10), args.jobs, keys)
         else:
