@@ -88,6 +88,7 @@ _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_SQRT_PI_OVER_2 = 0.5 * math.log(math.pi / 2.0)
 _LOG_2 = math.log(2.0)
 _ASYMPTOTIC_U = -1.0 / math.sqrt(float(np.finfo(float).eps))
+_BLOCK = 32  # points per block of the batched posterior
 _ERFCX_SERIES_FROM = 8.0  # exp(x^2) erfc(x) is accurate to 1e-14 below, the series above
 
 
@@ -360,16 +361,16 @@ def lml_and_gradient(
     )  # (5.5)
     if not want_gradient:
         return True, value, grad
-    # Sigma^-1 = K^-1 - u u' / denom, K^-1 = L^-T L^-1 (L^-1 by forward substitution).
+    # Sigma^-1 = K^-1 - u u' / denom, K^-1 = L^-T L^-1 (L^-1 by forward substitution, column
+    # j from row j on: the rows above are zero, and so are the terms they would subtract).
     L_inv = np.zeros((n, n))
-    e = np.zeros(n)
-    col = np.empty(n)
     for j in range(n):
-        e[j] = 1.0
-        _forward(L, e, col)
-        e[j] = 0.0
-        for i in range(n):
-            L_inv[i, j] = col[i]
+        L_inv[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, n):
+            s = 0.0
+            for k in range(j, i):
+                s -= L[i, k] * L_inv[k, j]
+            L_inv[i, j] = s / L[i, i]
     S = L_inv.T @ L_inv
     if nig:
         for i in range(n):
@@ -458,15 +459,51 @@ def posterior(
     ``X_scaled`` is the training inputs divided by the length scales (n, d),
     ``inv_length_scale`` their inverse (d,), ``one`` = K^-1 1 (zeros for the zero mean).
     """
-    m = X.shape[0]
+    # The arithmetic of _posterior_one, point by point in the same order (the same bits), on
+    # blocks of points: the forward substitution's innermost loop runs over the points of a
+    # block, independent lanes that the compiler vectorises.
+    m, d = X.shape
     n = X_scaled.shape[0]
     mean = np.empty(m)
     var = np.empty(m)
-    k = np.empty(n)
-    v = np.empty(n)
-    for p in range(m):
-        mean[p], var[p] = _posterior_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu,
-                                         one, denom, sigma2, nig, k, v)  # fmt: skip
+    K = np.empty((n, _BLOCK))
+    V = np.empty((n, _BLOCK))
+    r = np.empty(_BLOCK)
+    acc = np.empty(_BLOCK)
+    for start in range(0, m, _BLOCK):
+        size = min(_BLOCK, m - start)
+        for c in range(size):
+            p = start + c
+            mean_p = mu
+            r_p = 1.0
+            for i in range(n):
+                s = 0.0
+                for j in range(d):
+                    t = X_scaled[i, j] - X[p, j] * inv_length_scale[j]
+                    s += t * t
+                k_i = _matern(math.sqrt(s), nu)
+                K[i, c] = k_i
+                mean_p += k_i * alpha[i]
+                r_p -= k_i * one[i]
+            mean[p] = mean_p
+            r[c] = r_p
+        for i in range(n):
+            for c in range(size):
+                acc[c] = K[i, c]
+            for k in range(i):
+                L_ik = L[i, k]
+                for c in range(size):
+                    acc[c] -= L_ik * V[k, c]
+            L_ii = L[i, i]
+            for c in range(size):
+                V[i, c] = acc[c] / L_ii
+        for c in range(size):
+            v2 = 1.0
+            for i in range(n):
+                v2 -= V[i, c] * V[i, c]
+            if nig:
+                v2 += r[c] * r[c] / denom
+            var[start + c] = sigma2 * max(v2, 0.0)
     return mean, var
 
 
