@@ -266,6 +266,7 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
     _print(_row("problem", "method", "median regret", "quartiles", "ms per call (whole run)"))
     _print(_row(*["---"] * 5))
     variants = [VARIANTS[k] for k in (keys or list(VARIANTS))]
+    paired: list[tuple[str, list]] = []
     for name, problem, _, _, n_calls in PROBLEMS:
         label = f"{name} ({n_calls} calls)"
 
@@ -274,8 +275,12 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
             ms = np.median([r["ms"] for r in rows])
             _print(_row(label, method, f"{med:.3g}", f"{q1:.3g} – {q3:.3g}", f"{ms:.1f}"))
 
+        runs = []
         for v, o in variants:
-            show(v, [run_method("activepolicy", problem, s, options=o) for s in range(seeds)])
+            runs.append((v, [run_method("activepolicy", problem, s, options=o)
+                             for s in range(seeds)]))  # fmt: skip
+            show(*runs[-1])
+        paired.append((label, runs))
         if skip_others:
             continue
         old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
@@ -286,6 +291,21 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
             show(f"skopt {skopt.__version__} gp_minimize",
                  [run_method("skopt", problem, s) for s in range(seeds)])
         show("random search", [run_method("random", problem, s) for s in range(seeds)])
+    if len(variants) > 1 and seeds > 1:
+        ref = variants[0][0]
+        print(f"\nRegret paired by seed against {ref}:")
+        _print(_row("problem", "method", "regret / regret of the first, geometric mean [95%]",
+                    "lower", "higher"))  # fmt: skip
+        _print(_row(*["---"] * 5))
+        for label, runs in paired:
+            base = np.array([r["answer"] for r in runs[0][1]])
+            for v, rows in runs[1:]:
+                ours = np.array([r["answer"] for r in rows])
+                floor = 1e-12  # a regret of 0 (the optimum found exactly) has no log
+                _print(_row(label, v, _geometric(np.log(np.maximum(ours, floor)
+                                                        / np.maximum(base, floor))),
+                            f"{int(np.sum(ours < base))}/{seeds}",
+                            f"{int(np.sum(ours > base))}/{seeds}"))  # fmt: skip
 
 
 def noisy(seeds: int, baseline: str | None, options: dict | None = None) -> None:
