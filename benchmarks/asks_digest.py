@@ -10,6 +10,11 @@ It makes 15 asks (every fifth a batch of two) on Branin with a fixed seed for ea
 (DIRECT, Sobol, both, compiled) and a noisy-incumbent PI with a log transform, 12 points of a
 random search and a ``minimize`` with q = 2, and prints the SHA-256 of every point's bytes. The
 seed is passed as ``random_state`` where the tree knows it, else as ``seed``.
+
+The hyper-parameter search is pinned to scipy's L-BFGS-B (``optimizer="scipy"``) where the tree
+knows the ``optimizer`` setting of ``GaussianProcess``, so the first two digests compare with
+trees from before the compiled search (whatever the default); a third line, on such trees only,
+digests the same asks with ``optimizer="compiled"``, for trees that both have it.
 """
 
 from __future__ import annotations
@@ -34,23 +39,36 @@ def branin(x: np.ndarray) -> float:
     return float((x[1] - b * x[0] ** 2 + c * x[0] - 6) ** 2 + 10 * (1 - t) * np.cos(x[0]) + 10)
 
 
-def main() -> None:
-    params = inspect.signature(ap.BayesianOptimizer).parameters
-    key = "random_state" if "random_state" in params else "seed"
+def _asks(key: str, gp_extra: dict) -> hashlib._Hash:
     digest = hashlib.sha256()
     for infill, backend, extra in CASES:
         opt = ap.BayesianOptimizer(BOX, n_init=5, infill=infill,
-                                   gp=GaussianProcess(backend=backend), **{key: 3}, **extra)
+                                   gp=GaussianProcess(backend=backend, **gp_extra), **{key: 3},
+                                   **extra)  # fmt: skip
         for i in range(15):
             x = opt.ask(n_points=2) if i % 5 == 4 else opt.ask()
             opt.tell(x, [branin(p) for p in x] if x.ndim == 2 else branin(x))
             digest.update(np.ascontiguousarray(x).tobytes())
-        print(infill, extra, opt.result().x.tolist())
+        if not gp_extra or gp_extra.get("optimizer") == "scipy":
+            print(infill, extra, opt.result().x.tolist())
+    return digest
+
+
+def main() -> None:
+    params = inspect.signature(ap.BayesianOptimizer).parameters
+    key = "random_state" if "random_state" in params else "seed"
+    knows = "optimizer" in inspect.signature(GaussianProcess).parameters
+    pinned = {"optimizer": "scipy"} if knows else {}
+    digest = _asks(key, pinned)
     print("sha256 of the Bayesian asks", digest.hexdigest())
     digest.update(RandomSearch(BOX, n_init=5, **{key: 3}).ask(12).tobytes())
-    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7})
+    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7},
+                      **({"gp": GaussianProcess(**pinned)} if knows else {}))  # fmt: skip
     digest.update(res.x_iters.tobytes())
     print("sha256", digest.hexdigest())
+    if knows:
+        print("sha256 of the Bayesian asks, compiled fit",
+              _asks(key, {"optimizer": "compiled"}).hexdigest())
 
 
 if __name__ == "__main__":

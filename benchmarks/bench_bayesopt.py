@@ -214,8 +214,10 @@ VARIANTS = {
                           {"infill": "compiled", "refit_tol": 0.1}),
     "compiled-refit0.5": ("activepolicy, infill compiled, refit_tol 0.5",
                           {"infill": "compiled", "refit_tol": 0.5}),
-    "fit-scipy": ("activepolicy, fit scipy", {"gp_params": {"optimizer": "scipy"}}),
-    "fit-compiled": ("activepolicy, fit compiled", {"gp_params": {"optimizer": "compiled"}}),
+    "fit-scipy": ("activepolicy, fit scipy, infill direct (the defaults before)",
+                  {"gp_params": {"optimizer": "scipy"}, "infill": "direct"}),
+    "fit-compiled": ("activepolicy, fit compiled, infill direct",
+                     {"gp_params": {"optimizer": "compiled"}, "infill": "direct"}),
     "fit-infill-compiled": ("activepolicy, fit compiled, infill compiled",
                             {"gp_params": {"optimizer": "compiled"}, "infill": "compiled"}),
     "fit-infill-compiled-refit0.1": (

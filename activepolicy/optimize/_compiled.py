@@ -20,7 +20,10 @@ times, where a Python call per point costs more than the arithmetic.
   -log PI or LCB, EI and PI averaged over several improvement thresholds (the noisy incumbent);
 - :func:`criterion_and_gradient`: the criterion and its analytic gradient with respect to x;
 - :func:`search`: the whole infill search in one call (``infill="compiled"``): the criterion at
-  a Sobol candidate set, then a projected-gradient descent from the best few candidates.
+  a Sobol candidate set, then a projected-gradient descent from the best few candidates;
+- :func:`fit_hyperparameters`: the whole hyper-parameter search of a fit, every start, in one
+  call (``GaussianProcess(optimizer="compiled")``): a projected L-BFGS on (5.5) and the
+  length-scale prior, over :func:`lml_and_gradient`.
 
 Every function reads the GP's state as plain arrays (:meth:`GaussianProcess.posterior_state`).
 Without numba (:func:`available` False) the callers use the reference path; ``backend="numba"``
@@ -28,7 +31,9 @@ then raises ImportError.
 
 Hand-written here, because numba offers no failure flag for them: the Cholesky factorisation
 (numba's ``np.linalg.cholesky`` raises, and an infeasible likelihood point must return a flag for
-the jitter retry) and the triangular inverse; and ``erfcx``, which numba's ``math`` lacks.
+the jitter retry) and the triangular inverse; and ``erfcx``, which numba's ``math`` lacks. The two
+bounded minimisers (the infill's descent and the projected L-BFGS of the fit) are hand-written
+because numba cannot call scipy's (L-BFGS-B) without a Python callback per iteration.
 """
 
 from __future__ import annotations

@@ -2,9 +2,9 @@
 
 The loop of DESIGN section 6: a seeded Latin-hypercube design of ``n_init`` points
 (``scipy.stats.qmc.LatinHypercube``), then per iteration fit the :class:`GaussianProcess`, maximise
-the infill criterion over the unit box (by default with DIRECT, ``scipy.optimize.direct``, and
-an L-BFGS-B polish; or in one compiled call: the criterion at a scrambled Sobol set, then a
-projected-gradient descent from the best few points), evaluate and record. ``q > 1`` points per
+the infill criterion over the unit box (by default in one compiled call: the criterion at a
+scrambled Sobol set, then a projected-gradient descent from the best few points; or with DIRECT,
+``scipy.optimize.direct``, and an L-BFGS-B polish), evaluate and record. ``q > 1`` points per
 iteration are proposed by the constant liar heuristic (Ginsbourger, Le Riche & Carraro, 2010):
 each proposed point is added to the data with a lie (the best cost so far) and the model is
 re-conditioned, with its hyper-parameters held, before the next point is chosen.
@@ -22,7 +22,8 @@ Search under noise (DESIGN section 9):
   next points are seeded random ones.
 
 Speed: each GP fit of the loop starts its hyper-parameter search from the optimum of the previous
-iteration plus one random restart, with a full multi-start fit every ``full_fit_every`` iterations;
+iteration plus one random restart, with a full multi-start fit every ``full_fit_every`` iterations
+(by default every start of a fit in one compiled call, ``GaussianProcess(optimizer="compiled")``);
 fits and infills on at most :data:`SINGLE_THREAD_MAX_N` points run with one BLAS thread (a
 100 x 100 Cholesky is slower on several threads than on one).
 
@@ -155,7 +156,7 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         from the previous fit's optimum plus one random restart, except every
         ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
     infill : {"compiled", "direct", "sobol", "mix"}
-        How the criterion is maximised (default "direct", :data:`INFILL`): DIRECT
+        How the criterion is maximised (default "compiled", :data:`INFILL`): DIRECT
         (``scipy.optimize.direct``) then an L-BFGS-B
         polish; multi-start L-BFGS-B from the best of a scrambled Sobol candidate set; DIRECT
         with half the budget plus the Sobol starts; or "compiled", the whole search in one
@@ -163,7 +164,8 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         as large as DIRECT's budget, then a projected-gradient descent with the analytic
         gradient of the criterion from the best few candidates; with ``backend="numpy"`` it
         runs as "sobol"). It found the same regret as DIRECT on Branin and Hartmann-6
-        and plans as good over 10 seeds, at less time per call. Budgets:
+        and plans as good over 10 seeds, at less time per call; with the compiled
+        hyper-parameter search beside it, the pair is the default. Budgets:
         :meth:`infill_budget`; measured in BENCHMARKS.md.
     refit_tol : float
         Rule of the warm refit: between full fits, the previous hyper-parameters are kept and

@@ -51,8 +51,10 @@ _MEANS = ("nig", "zero")
 #: The values of the ``optimizer`` keyword of :class:`GaussianProcess`: how the
 #: hyper-parameters are searched.
 OPTIMIZERS = ("scipy", "compiled")
-#: The default ``optimizer``.
-OPTIMIZER = "scipy"
+#: The default ``optimizer``: the compiled search, no worse than scipy's on the regrets and the
+#: plans measured and a fraction of its time (BENCHMARKS.md, "The hyper-parameter fit in one
+#: compiled call").
+OPTIMIZER = "compiled"
 # Stopping rules of the compiled hyper-parameter search (``optimizer="compiled"``): L-BFGS
 # pairs kept, iterations per start, the projected-gradient and the relative-decrease tests
 # (tighter than L-BFGS-B's defaults, 1e-5 and 2.2e-9, so that it stops no earlier).

@@ -35,11 +35,12 @@ from activepolicy.optimize.gp import GaussianProcess
 __all__ = ["DESCENT_STEPS", "INFILL", "INFILLS", "InfillSearch"]
 
 INFILLS = ("direct", "sobol", "mix", "compiled")
-# The default infill: DIRECT. The compiled search was level with it on Branin, Hartmann-6 and
-# the fixed-horizon plans and cheaper per call, but did not lower the optimiser's share of a
-# planning trial (the fit is the cost) and made the quick start's one plan worse
-# (BENCHMARKS.md), so the shipped numbers stay.
-INFILL = "direct"
+# The default infill: the compiled search. With the compiled hyper-parameter search beside it
+# (GaussianProcess(optimizer="compiled")) it was level with DIRECT and scipy's fit on Branin,
+# Hartmann-6, the fixed-horizon plans and the quick start's plans over 10 seeds (paired
+# intervals covering 1) and took the optimiser from 57% to 35% of an exploration_olfc3 trial
+# (BENCHMARKS.md, "The hyper-parameter fit in one compiled call").
+INFILL = "compiled"
 # Descent steps per start of the compiled infill.
 DESCENT_STEPS = 100
 # -log EI (or -log PI) where the posterior is a point mass without improvement is +inf; DIRECT
