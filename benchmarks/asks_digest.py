@@ -12,9 +12,10 @@ random search and a ``minimize`` with q = 2, and prints the SHA-256 of every poi
 seed is passed as ``random_state`` where the tree knows it, else as ``seed``.
 
 The hyper-parameter search is pinned to scipy's L-BFGS-B (``optimizer="scipy"``) where the tree
-knows the ``optimizer`` setting of ``GaussianProcess``, so the first two digests compare with
-trees from before the compiled search (whatever the default); a third line, on such trees only,
-digests the same asks with ``optimizer="compiled"``, for trees that both have it.
+knows the ``optimizer`` setting of ``GaussianProcess``, and the ``minimize`` to DIRECT where it
+knows ``infill`` (each Bayesian case names its infill), so the first two digests compare with
+trees from before the compiled fit became the default; a third line, on trees that have it,
+digests the same Bayesian asks with ``optimizer="compiled"``.
 """
 
 from __future__ import annotations
@@ -62,8 +63,11 @@ def main() -> None:
     digest = _asks(key, pinned)
     print("sha256 of the Bayesian asks", digest.hexdigest())
     digest.update(RandomSearch(BOX, n_init=5, **{key: 3}).ask(12).tobytes())
-    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7},
-                      **({"gp": GaussianProcess(**pinned)} if knows else {}))  # fmt: skip
+    # The minimize runs the defaults before the compiled fit and infill where the tree has them.
+    before = {"gp": GaussianProcess(**pinned)} if knows else {}
+    if "infill" in params:
+        before["infill"] = "direct"
+    res = ap.minimize(branin, BOX, n_calls=12, n_init=5, q=2, **{key: 7}, **before)
     digest.update(res.x_iters.tobytes())
     print("sha256", digest.hexdigest())
     if knows:
