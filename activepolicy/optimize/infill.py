@@ -38,7 +38,7 @@ INFILLS = ("direct", "sobol", "mix", "compiled")
 # The default infill: the compiled search. With the compiled hyper-parameter search beside it
 # (GaussianProcess(optimizer="compiled")) it was level with DIRECT and scipy's fit on Branin,
 # Hartmann-6, the fixed-horizon plans and the quick start's plans over 10 seeds (paired
-# intervals covering 1) and took the optimiser from 57% to 35% of an exploration_olfc3 trial
+# intervals covering 1) and took the optimiser from 58% to 34% of an exploration_olfc3 trial
 # (BENCHMARKS.md, "The hyper-parameter fit in one compiled call").
 INFILL = "compiled"
 # Descent steps per start of the compiled infill.
