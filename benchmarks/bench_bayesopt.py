@@ -30,9 +30,12 @@ Sections:
 - ``transforms``: the output transforms on two heavy-tailed versions of Branin.
 
 ``--variants`` names settings of :data:`VARIANTS` (e.g. ``compiled``, ``direct``,
-``compiled-refit0.1``): the ``quality`` rows to run (``--only``: those alone), the rows timed
-beside the defaults in ``speed`` and ``planning`` (forced on the planner's optimiser too), or
-the one setting ``plans`` and ``noisy`` run in place of the defaults.
+``compiled-refit0.1``, ``fit-compiled``): the ``quality`` rows to run (``--only``: those
+alone), the rows timed beside the defaults in ``speed`` and ``planning`` (forced on the
+planner's optimiser too), or the one setting ``plans`` and ``noisy`` run in place of the
+defaults; with several, ``plans`` runs each on the same seeds and journeys and pairs each with
+the first. A variant's ``gp_params`` are set on the template ``GaussianProcess`` (the planner's
+too), e.g. ``optimizer="compiled"``, the compiled hyper-parameter search.
 """
 
 from __future__ import annotations
@@ -141,7 +144,7 @@ def run_method(method: str, problem: str, seed: int, noisy: bool = False,
     objective = _noisy(fun, seed) if noisy else fun
     start = time.perf_counter()
     if method == "activepolicy":
-        res = minimize(objective, bounds, n_calls=n_calls, random_state=seed, **(options or {}))
+        res = minimize(objective, bounds, n_calls=n_calls, random_state=seed, **_kwargs(options))
         answer = res.x_mean if noisy else res.x
         X = res.x_iters
     elif method == "skopt":
@@ -211,12 +214,32 @@ VARIANTS = {
                           {"infill": "compiled", "refit_tol": 0.1}),
     "compiled-refit0.5": ("activepolicy, infill compiled, refit_tol 0.5",
                           {"infill": "compiled", "refit_tol": 0.5}),
+    "fit-scipy": ("activepolicy, fit scipy, infill direct (the defaults before)",
+                  {"gp_params": {"optimizer": "scipy"}, "infill": "direct"}),
+    "fit-compiled": ("activepolicy, fit compiled, infill direct",
+                     {"gp_params": {"optimizer": "compiled"}, "infill": "direct"}),
+    "fit-infill-compiled": ("activepolicy, fit compiled, infill compiled",
+                            {"gp_params": {"optimizer": "compiled"}, "infill": "compiled"}),
+    "fit-infill-compiled-refit0.1": (
+        "activepolicy, fit compiled, infill compiled, refit_tol 0.1",
+        {"gp_params": {"optimizer": "compiled"}, "infill": "compiled", "refit_tol": 0.1}),
     "sobol": ("activepolicy, infill sobol", {"infill": "sobol"}),
     "mix": ("activepolicy, infill mix", {"infill": "mix"}),
     "full": ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
     "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
     "observed": ("activepolicy, incumbent observed", {"incumbent": "observed"}),
 }
+
+
+def _kwargs(options: dict | None, given: dict | None = None) -> dict:
+    """The ``BayesianOptimizer`` keywords of a variant's ``options``: its ``gp_params`` are set
+    on the template GP (the one in ``given``, the keywords of a call, else the default one)."""
+    options = dict(options or {})
+    gp_params = options.pop("gp_params", None)
+    if gp_params:
+        template = (given or {}).get("gp") or GaussianProcess()
+        options["gp"] = GaussianProcess(**{**template.get_params(), **gp_params})
+    return options
 
 
 def _forced(options: dict):
@@ -229,7 +252,7 @@ def _forced(options: dict):
         original = BayesianOptimizer.__init__
 
         def init(self, *args, **kwargs):
-            original(self, *args, **{**kwargs, **options})
+            original(self, *args, **{**kwargs, **_kwargs(options, kwargs)})
 
         BayesianOptimizer.__init__ = init
         try:
@@ -245,6 +268,7 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
     _print(_row("problem", "method", "median regret", "quartiles", "ms per call (whole run)"))
     _print(_row(*["---"] * 5))
     variants = [VARIANTS[k] for k in (keys or list(VARIANTS))]
+    paired: list[tuple[str, list]] = []
     for name, problem, _, _, n_calls in PROBLEMS:
         label = f"{name} ({n_calls} calls)"
 
@@ -253,8 +277,12 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
             ms = np.median([r["ms"] for r in rows])
             _print(_row(label, method, f"{med:.3g}", f"{q1:.3g} – {q3:.3g}", f"{ms:.1f}"))
 
+        runs = []
         for v, o in variants:
-            show(v, [run_method("activepolicy", problem, s, options=o) for s in range(seeds)])
+            runs.append((v, [run_method("activepolicy", problem, s, options=o)
+                             for s in range(seeds)]))  # fmt: skip
+            show(*runs[-1])
+        paired.append((label, runs))
         if skip_others:
             continue
         old = _baseline(baseline, {"kind": "runs", "problem": problem, "seeds": seeds,
@@ -265,6 +293,21 @@ def quality(seeds: int, baseline: str | None, keys: list[str] | None = None,
             show(f"skopt {skopt.__version__} gp_minimize",
                  [run_method("skopt", problem, s) for s in range(seeds)])
         show("random search", [run_method("random", problem, s) for s in range(seeds)])
+    if len(variants) > 1 and seeds > 1:
+        ref = variants[0][0]
+        print(f"\nRegret paired by seed against {ref}:")
+        _print(_row("problem", "method", "regret / regret of the first, geometric mean [95%]",
+                    "lower", "higher"))  # fmt: skip
+        _print(_row(*["---"] * 5))
+        for label, runs in paired:
+            base = np.array([r["answer"] for r in runs[0][1]])
+            for v, rows in runs[1:]:
+                ours = np.array([r["answer"] for r in rows])
+                floor = 1e-12  # a regret of 0 (the optimum found exactly) has no log
+                _print(_row(label, v, _geometric(np.log(np.maximum(ours, floor)
+                                                        / np.maximum(base, floor))),
+                            f"{int(np.sum(ours < base))}/{seeds}",
+                            f"{int(np.sum(ours > base))}/{seeds}"))  # fmt: skip
 
 
 def noisy(seeds: int, baseline: str | None, options: dict | None = None) -> None:
@@ -326,7 +369,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
     options = options or {}
     for r in range(repeats):
         X, y = _points(n, r)
-        opt = BayesianOptimizer(bounds, random_state=r, **options)
+        opt = BayesianOptimizer(bounds, random_state=r, **_kwargs(options))
         opt.tell(X[: n - 2], y[: n - 2])
         opt.ask()  # the loop's state: the previous iterations were fitted and searched
         opt.tell(X[n - 2], y[n - 2])
@@ -335,7 +378,7 @@ def ask_times(n: int, repeats: int, options: dict | None = None) -> dict:
         start = time.perf_counter()
         opt.ask()
         warm.append(time.perf_counter() - start)
-        first = BayesianOptimizer(bounds, random_state=r, **options)
+        first = BayesianOptimizer(bounds, random_state=r, **_kwargs(options))
         first.tell(X, y)
         start = time.perf_counter()
         first.ask()
@@ -532,8 +575,13 @@ PLANS_BEFORE = {
 }
 
 
+#: The config of the ``plans`` section (``--plans-config``).
+PLANS_CONFIG = {"path": "configs/fixed_horizon.toml"}
+
+
 def _first_plans(seeds: int, jobs: int, options: dict) -> list[dict]:
-    """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml."""
+    """Row 3 (the defaults) of ``planning_quality.py`` on configs/fixed_horizon.toml (or the
+    ``--plans-config``)."""
     import joblib
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -541,7 +589,7 @@ def _first_plans(seeds: int, jobs: int, options: dict) -> list[dict]:
 
     from activepolicy.runs import config as run_config
 
-    cfg = run_config.load("configs/fixed_horizon.toml")
+    cfg = run_config.load(PLANS_CONFIG["path"])
     _, iterations, optimizer = pq.ROWS[pq.DEFAULTS]
     configs = [pq.variant(cfg, s, iterations, optimizer) for s in range(seeds)]
     return joblib.Parallel(n_jobs=jobs)(joblib.delayed(_first_plan)(c, options)
@@ -555,10 +603,18 @@ def _first_plan(cfg, options: dict) -> dict:
         return pq.first_plan(cfg)
 
 
-def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
-    """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
+def _geometric(log_ratios: np.ndarray) -> str:
+    """Geometric mean of ratios with the 95% t interval on their logs."""
     from scipy import stats
 
+    half = stats.t.ppf(0.975, log_ratios.size - 1) * log_ratios.std(ddof=1) / np.sqrt(
+        log_ratios.size)
+    m = log_ratios.mean()
+    return f"{np.exp(m):.2f} [{np.exp(m - half):.2f}, {np.exp(m + half):.2f}]"
+
+
+def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
+    """Fresh-noise costs of the first fixed-horizon plan, defaults, before and after."""
     after = _first_plans(seeds, jobs, options or {})
     before = {k: np.array(v[:seeds]) for k, v in PLANS_BEFORE.items()}
     chosen = np.array([r["chosen"] for r in after])
@@ -568,22 +624,37 @@ def plans(seeds: int, jobs: int, options: dict | None = None) -> None:
     for s in range(seeds):
         _print(_row(s, f"{before['chosen'][s]:.2f}", f"{chosen[s]:.2f}",
                     f"{before['straight'][s]:.2f}", f"{straight[s]:.2f}"))  # fmt: skip
-
-    def geometric(log_ratios: np.ndarray) -> str:
-        half = stats.t.ppf(0.975, log_ratios.size - 1) * log_ratios.std(ddof=1) / np.sqrt(
-            log_ratios.size)
-        m = log_ratios.mean()
-        return f"{np.exp(m):.2f} [{np.exp(m - half):.2f}, {np.exp(m + half):.2f}]"
-
     print()
     _print(_row("ratio, geometric mean [95% t interval on the logs]", "value"))
     _print(_row("---", "---"))
     _print(_row("chosen / straight, before",
-                geometric(np.log(before["chosen"] / before["straight"]))))
-    _print(_row("chosen / straight, now", geometric(np.log(chosen / straight))))
+                _geometric(np.log(before["chosen"] / before["straight"]))))
+    _print(_row("chosen / straight, now", _geometric(np.log(chosen / straight))))
     _print(_row("chosen now / chosen before (paired: the same journeys)",
-                geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
+                _geometric(np.log(chosen / before["chosen"]))))  # fmt: skip
     _print(_row("beats straight, now", f"{int(np.sum(chosen < straight))}/{seeds}"))
+
+
+def plans_paired(seeds: int, jobs: int, keys: list[str]) -> None:
+    """The first fixed-horizon plan under each variant of ``keys``, in one run, on the same
+    seeds and fresh journeys: each variant's chosen cost paired with the first variant's."""
+    runs = {k: _first_plans(seeds, jobs, VARIANTS[k][1]) for k in keys}
+    chosen = {k: np.array([r["chosen"] for r in rows]) for k, rows in runs.items()}
+    straight = np.array([r["straight"] for r in runs[keys[0]]])
+    _print(_row("seed", *[f"chosen, {VARIANTS[k][0]}" for k in keys], "straight"))
+    _print(_row(*["---"] * (len(keys) + 2)))
+    for s in range(seeds):
+        _print(_row(s, *[f"{chosen[k][s]:.2f}" for k in keys], f"{straight[s]:.2f}"))
+    print()
+    ref = keys[0]
+    _print(_row("variant", "chosen / straight", f"chosen / chosen of {ref} (paired)",
+                f"cheaper than {ref}", "beats straight"))  # fmt: skip
+    _print(_row(*["---"] * 5))
+    for k in keys:
+        paired = _geometric(np.log(chosen[k] / chosen[ref])) if k != ref else "1"
+        _print(_row(VARIANTS[k][0], _geometric(np.log(chosen[k] / straight)), paired,
+                    f"{int(np.sum(chosen[k] < chosen[ref]))}/{seeds}",
+                    f"{int(np.sum(chosen[k] < straight))}/{seeds}"))  # fmt: skip
 
 
 SECTIONS = ("speed", "quality", "noisy", "planning", "plans", "warm", "transforms")
@@ -605,6 +676,9 @@ def main() -> None:
                              "noisy: the one variant run in place of the defaults")  # fmt: skip
     parser.add_argument("--only", action="store_true",
                         help="quality: the variants only (no baseline, skopt, random search)")
+    parser.add_argument("--plans-config", default=PLANS_CONFIG["path"],
+                        help="plans: the config whose first plan is re-scored (with several "
+                             "--variants; the before-and-after table is of fixed_horizon)")
     parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
@@ -625,6 +699,7 @@ def main() -> None:
     if set(keys) - set(VARIANTS):
         parser.error(f"unknown variant(s) {sorted(set(keys) - set(VARIANTS))}; choose from "
                      f"{', '.join(VARIANTS)}")  # fmt: skip
+    PLANS_CONFIG["path"] = args.plans_config
     started = time.perf_counter()
     if "speed" in chosen:
         print(f"\nTime per ask (GP fit + infill), 6-D, median of {args.repeats} repeats:")
@@ -639,9 +714,12 @@ def main() -> None:
         print("\nThe optimiser's share of planning time, one trial:")
         planning(args.baseline, keys)
     if "plans" in chosen:
-        print(f"\nFirst fixed-horizon plan (defaults) under 500 fresh journeys, seeds "
-              f"0-{min(args.seeds, 10) - 1}:")
-        plans(min(args.seeds, 10), args.jobs, VARIANTS[keys[0]][1] if keys else None)
+        print(f"\nFirst plan of {args.plans_config} (row 3, the defaults) under 500 fresh "
+              f"journeys, seeds 0-{min(args.seeds, 10) - 1}:")
+        if len(keys) > 1:
+            plans_paired(min(args.seeds, 10), args.jobs, keys)
+        else:
+            plans(min(args.seeds, 10), args.jobs, VARIANTS[keys[0]][1] if keys else None)
     if "warm" in chosen:
         print("\nWarm-started fits against full fits on the same data:")
         warm_fits(args.warm_seeds)
