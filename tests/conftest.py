@@ -2,42 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
 import tiny
-
-WARM_TIMEOUT = 600  # seconds: a cold compile of both halves takes one to three minutes
-
-
-def pytest_configure(config: pytest.Config) -> None:
-    """In the pytest-xdist controller, compile the kernels once before the workers start.
-
-    Two processes (``warm_kernels.py``: the simulator's kernels and the optimiser's) run side by
-    side, one per core; a worker then loads what they compiled instead of every worker compiling
-    the same kernels at once. Not in a worker, nor with ``-n 0`` or ``-p no:xdist``.
-    """
-    if hasattr(config, "workerinput") or not getattr(config.option, "numprocesses", None):
-        return
-    script = Path(__file__).with_name("warm_kernels.py")
-    halves = [subprocess.Popen([sys.executable, str(script), half], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE, text=True)
-              for half in ("simulator", "optimiser")]
-    for half in halves:
-        try:
-            _, err = half.communicate(timeout=WARM_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            half.kill()
-            half.communicate()
-            continue
-        if half.returncode:  # the tests will say what is wrong; the warm-up only saves time
-            lines = err.strip().splitlines()
-            print(f"warm_kernels.py {half.args[-1]} failed: {lines[-1] if lines else '?'}",
-                  file=sys.stderr)
 
 
 @pytest.fixture
