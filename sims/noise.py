@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from sims.checks import check_count, check_seed  # re-exported: their old home
 from sims.geometry import wrap_angle
 from sims.working import coupled_landmarks
-from sims.world import Belief
+from sims.world import Belief, correlated, lower_factor
 
 __all__ = [
     "NOISE_CHUNK",
@@ -133,8 +133,7 @@ def draw_initial_truth(
     if normals is None:
         normals = np.stack([g.standard_normal(n) for g in generators])
     if initial_truth is None:
-        chol = np.linalg.cholesky(belief.cov)
-        x0 = belief.mean + normals @ chol.T
+        x0 = correlated(belief.mean, lower_factor(belief.cov), normals)
     else:
         x0 = np.array(initial_truth, dtype=float)
         if x0.shape != (normals.shape[0], n) or not np.all(np.isfinite(x0)):

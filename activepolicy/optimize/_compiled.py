@@ -15,6 +15,8 @@ times, where a Python call per point costs more than the arithmetic.
 - :func:`lml_and_gradient`: the log marginal likelihood (5.5) of DESIGN section 5 and its gradient
   with respect to the log length scales and the log nugget, for the Matérn kernels
   (nu = 1/2, 3/2, 5/2, ARD or isotropic) with the normal-inverse-gamma or the zero mean;
+- :func:`posterior_factor`: the fitted posterior's arrays (the Cholesky factor of K, K^-1 C,
+  mu_hat) at fixed hyper-parameters, the part of a fit after its search;
 - :func:`posterior`: the posterior mean (5.3) and variance (5.4) at a batch of points;
 - :func:`criterion`: the infill criterion of DESIGN section 6 at a batch of points: -log EI,
   -log PI or LCB, EI and PI averaged over several improvement thresholds (the noisy incumbent);
@@ -260,6 +262,34 @@ def _matern_dr2(r: float, nu: float) -> float:
 
 # ---------------------------------------------------------------------------- likelihood
 @_jit
+def _scaled_inputs(U: np.ndarray, length_scale: np.ndarray) -> np.ndarray:
+    """U (n, d) divided by the ARD length scales (d,) or the one isotropic scale (1,)."""
+    n, d = U.shape
+    ard = length_scale.shape[0] > 1 or d == 1
+    Us = np.empty((n, d))
+    for i in range(n):
+        for k in range(d):
+            Us[i, k] = U[i, k] / (length_scale[k] if ard else length_scale[0])
+    return Us
+
+
+@_jit
+def _correlation(Us: np.ndarray, diagonal: float, nu: float) -> np.ndarray:
+    """The Matérn correlation matrix of the scaled inputs, ``diagonal`` added to its diagonal."""
+    n, d = Us.shape
+    K = np.empty((n, n))
+    for i in range(n):
+        K[i, i] = 1.0 + diagonal
+        for j in range(i):
+            s = 0.0
+            for k in range(d):
+                t = Us[i, k] - Us[j, k]
+                s += t * t
+            K[i, j] = K[j, i] = _matern(math.sqrt(s), nu)
+    return K
+
+
+@_jit
 def lml_and_gradient(
     U: np.ndarray,
     length_scale: np.ndarray,
@@ -310,19 +340,8 @@ def lml_and_gradient(
     n_ls = length_scale.shape[0]
     ard = n_ls > 1 or d == 1
     n_theta = n_ls + (1 if fit_nugget else 0)
-    Us = np.empty((n, d))
-    for i in range(n):
-        for k in range(d):
-            Us[i, k] = U[i, k] / (length_scale[k] if ard else length_scale[0])
-    K = np.empty((n, n))
-    for i in range(n):
-        K[i, i] = 1.0 + diagonal
-        for j in range(i):
-            s = 0.0
-            for k in range(d):
-                t = Us[i, k] - Us[j, k]
-                s += t * t
-            K[i, j] = K[j, i] = _matern(math.sqrt(s), nu)
+    Us = _scaled_inputs(U, length_scale)
+    K = _correlation(Us, diagonal, nu)
     L = np.empty((n, n))
     grad = np.zeros(n_theta if want_gradient else 0)
     if not _cholesky(K, L):
@@ -376,10 +395,18 @@ def lml_and_gradient(
             for k in range(j, i):
                 s -= L[i, k] * L_inv[k, j]
             L_inv[i, j] = s / L[i, i]
-    S = L_inv.T @ L_inv
+    # S = L^-T L^-1 on and below the diagonal (the gradient reads no other entry), summed in
+    # loops rather than by a matrix product: BLAS kernels differ between CPUs in the order of
+    # their sums, and a last-bit difference here changes the fit and every point after it.
+    S = np.zeros((n, n))
+    for k in range(n):
+        for i in range(k + 1):
+            a_ki = L_inv[k, i]
+            for j in range(i + 1):
+                S[i, j] += a_ki * L_inv[k, j]
     if nig:
         for i in range(n):
-            for j in range(n):
+            for j in range(i + 1):
                 S[i, j] -= u[i] * u[j] / denom
     # d(5.5)/d theta_k = (w beta' dK_k beta - tr(Sigma^-1 dK_k)) / 2, w = (a + n) / (b + q);
     # dK_k is symmetric with a zero diagonal for the length scales: sum over i > j, twice.
@@ -408,6 +435,70 @@ def lml_and_gradient(
 
 
 # ---------------------------------------------------------------------------- posterior
+@_jit
+def posterior_factor(
+    U: np.ndarray,
+    length_scale: np.ndarray,
+    diagonal: float,
+    nu: float,
+    C: np.ndarray,
+    delta2: float,
+    nig: bool,
+) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray, float, float, float]:
+    """The posterior's arrays at fixed hyper-parameters: what ``GaussianProcess`` keeps after a fit.
+
+    The arithmetic of ``GaussianProcess._set_posterior`` (scikit-learn's Matérn kernel, scipy's
+    Cholesky factor and solves, numpy's dot products), in loops: no BLAS call, whose kernels
+    sum in a CPU-dependent order, and no numpy transcendental, whose SIMD versions round
+    differently on CPUs with AVX-512 (numpy issue 23523).
+
+    Parameters
+    ----------
+    U, length_scale, diagonal, nu, C, delta2, nig
+        As :func:`lml_and_gradient` (``diagonal`` is the nugget plus any jitter).
+
+    Returns
+    -------
+    ok : bool
+        False when K is not positive definite (the other values are then meaningless).
+    L : ndarray of shape (n, n)
+        Lower Cholesky factor of K, zeros above the diagonal.
+    alpha : ndarray of shape (n,)
+        K^-1 (C - 1 mu_hat) (K^-1 C for the zero mean).
+    K_inv_one : ndarray of shape (n,)
+        K^-1 1 (zeros for the zero mean).
+    mu, denom : float
+        mu_hat (5.1) and 1' K^-1 1 + delta^-2 (0 and 1 for the zero mean).
+    q : float
+        C' Sigma^-1 C, at least 0: the numerator of (5.2) less b.
+    """
+    n = U.shape[0]
+    K = _correlation(_scaled_inputs(U, length_scale), diagonal, nu)
+    L = np.empty((n, n))
+    if not _cholesky(K, L):
+        return False, L, np.zeros(n), np.zeros(n), 0.0, 1.0, 0.0
+    K_inv_C = _cho_solve(L, C)
+    if nig:
+        one = _cho_solve(L, np.ones(n))
+        s_one = 0.0
+        uc = 0.0
+        for i in range(n):
+            s_one += one[i]
+            uc += one[i] * C[i]
+        denom = s_one + 1.0 / delta2
+        mu = uc / denom  # (5.1)
+        alpha = K_inv_C - one * mu
+    else:
+        one = np.zeros(n)
+        denom = 1.0
+        mu = 0.0
+        alpha = K_inv_C
+    q = 0.0
+    for i in range(n):
+        q += C[i] * alpha[i]
+    return True, L, alpha, one, mu, denom, max(q, 0.0)
+
+
 @_jit
 def _posterior_one(
     x: np.ndarray,

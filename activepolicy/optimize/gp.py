@@ -29,6 +29,7 @@ model scikit-learn's ``GaussianProcessRegressor`` fits, used to cross-check this
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass
 from typing import Any
@@ -119,6 +120,22 @@ def cholesky_with_jitter(
         f"covariance matrix of shape {K.shape} is not positive definite even with jitter "
         f"{jitter / _JITTER_GROWTH:.3g} on its diagonal ({max_tries} retries)"
     )
+
+
+def _exp(x: ArrayLike) -> NDArray[np.float64]:
+    """exp, element by element, by the C library's ``exp`` (``math.exp``).
+
+    numpy's own SIMD ``exp`` and ``log`` round differently on CPUs with AVX-512 than the C
+    library does elsewhere (numpy issue 23523); the hyper-parameters pass through these, and a
+    last-bit difference there changes every point the optimiser asks after it. The arrays are a
+    few entries long, so the loop costs nothing.
+    """
+    return np.array([math.exp(v) for v in np.ravel(x)], dtype=float).reshape(np.shape(x))
+
+
+def _log(x: ArrayLike) -> NDArray[np.float64]:
+    """log, element by element, by the C library's ``log`` (``math.log``): see :func:`_exp`."""
+    return np.array([math.log(v) for v in np.ravel(x)], dtype=float).reshape(np.shape(x))
 
 
 def _as_2d(X: ArrayLike, name: str, d: int | None = None) -> NDArray[np.float64]:
@@ -430,14 +447,14 @@ class GaussianProcess:
     # ------------------------------------------------------------------ hyper-parameters
     def _split_theta(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
         n_ls = self._ls0.size
-        ls = np.exp(theta[:n_ls])
-        nugget = float(np.exp(theta[n_ls])) if self.nugget is None else float(self.nugget)
+        ls = _exp(theta[:n_ls])
+        nugget = math.exp(float(theta[n_ls])) if self.nugget is None else float(self.nugget)
         return ls, nugget
 
     def _theta_bounds(self) -> NDArray[np.float64]:
-        rows = [np.log(self._ls_bounds)] * self._ls0.size
+        rows = [_log(self._ls_bounds)] * self._ls0.size
         if self.nugget is None:
-            rows.append(np.log(self._nugget_bounds))
+            rows.append(_log(self._nugget_bounds))
         return np.array(rows)
 
     def _kernel(self, ls: NDArray[np.float64]) -> Matern:
@@ -627,10 +644,10 @@ class GaussianProcess:
         self._store_data(X_arr, y_arr)
 
         ls_b = self._ls_bounds
-        theta_start = np.log(np.clip(self._ls0, ls_b[0], ls_b[1]))
+        theta_start = _log(np.clip(self._ls0, ls_b[0], ls_b[1]))
         if self.nugget is None:
             nug0 = np.clip(1e-3, *self._nugget_bounds)
-            theta_start = np.append(theta_start, np.log(nug0))
+            theta_start = np.append(theta_start, math.log(nug0))
         if theta0 is not None:
             start = np.asarray(theta0, dtype=float)
             if start.shape != theta_start.shape or not np.all(np.isfinite(start)):
@@ -691,7 +708,7 @@ class GaussianProcess:
             np.ascontiguousarray(box[:, 1]), np.ascontiguousarray(self.X_train_),
             int(self._ls0.size), self.nugget is None, fixed, float(self.nu),
             np.ascontiguousarray(self.y_train_), float(self.a), float(self.b),
-            float(self.delta2), self.mean == "nig", prior, float(np.log(median)),
+            float(self.delta2), self.mean == "nig", prior, math.log(median),
             float(log_std), FIT_MAX_ITER, FIT_MEMORY, FIT_PGTOL, FIT_FTOL,
         )
         return theta, float(value)
@@ -703,6 +720,9 @@ class GaussianProcess:
         self.kernel_ = self._kernel(ls)
         self.length_scale_ = ls
         factor = self._extended_factor(previous) if previous is not None else None
+        if factor is None and self._compiled_fit:
+            self._set_posterior_compiled(nugget)
+            return
         if factor is None:
             K = self.kernel_(U) + nugget * np.eye(n)
             factor, self.jitter_ = cholesky_with_jitter(K, self.max_jitter_tries, warn=True)
@@ -723,6 +743,56 @@ class GaussianProcess:
         q = max(float(C @ self.alpha_), 0.0)
         self.sigma2_ = (float(self.b) + q) / (n + float(self.a) + 2.0)  # (5.2)
         self._lml_value: float | None = None  # computed when first asked for
+
+    @property
+    def _compiled_fit(self) -> bool:
+        """Whether the fit, its search and its posterior, runs in the compiled kernels."""
+        return self.optimizer == "compiled" and self._backend == "numba"
+
+    def _set_posterior_compiled(self, nugget: float) -> None:
+        """:meth:`_set_posterior` by :func:`_compiled.posterior_factor`, with the jitter schedule
+        of :func:`cholesky_with_jitter` (relative to the mean diagonal, 1 + nugget).
+
+        Equal to the scikit-learn / scipy path to rounding (tested to 1e-10), and free of BLAS
+        and of numpy's SIMD transcendentals: the same bits on every x86-64 CPU.
+        """
+        U, C = self.X_train_, self.y_train_
+        n = C.size
+        ls = np.ascontiguousarray(self.length_scale_, dtype=float)
+        rest = (float(self.nu), C, float(self.delta2), self.mean == "nig")
+        jitter = 0.0
+        ok, L, alpha, one, mu, denom, q = _compiled.posterior_factor(U, ls, nugget, *rest)
+        if not ok:
+            jitter = _JITTER_START * (1.0 + nugget)
+            for _ in range(int(self.max_jitter_tries)):
+                ok, L, alpha, one, mu, denom, q = _compiled.posterior_factor(
+                    U, ls, nugget + jitter, *rest)
+                if ok:
+                    break
+                jitter *= _JITTER_GROWTH
+            if not ok:
+                raise CholeskyError(
+                    f"covariance matrix of shape {(n, n)} is not positive definite even with "
+                    f"jitter {jitter / _JITTER_GROWTH:.3g} on its diagonal "
+                    f"({int(self.max_jitter_tries)} retries)"
+                )
+            warnings.warn(
+                f"covariance matrix of shape {(n, n)} was not positive definite; "
+                f"added jitter {jitter:.3g} to its diagonal",
+                JitterWarning,
+                stacklevel=3,
+            )
+        self.jitter_ = jitter
+        self.nugget_ = nugget + jitter
+        self._factor = (L, True)
+        self.L_ = L
+        self.alpha_ = alpha
+        self.mu_ = float(mu)
+        if self.mean == "nig":
+            self.K_inv_one_ = one
+            self.denom_ = float(denom)
+        self.sigma2_ = (float(self.b) + float(q)) / (n + float(self.a) + 2.0)  # (5.2)
+        self._lml_value = None
 
     def _extended_factor(
         self, previous: GaussianProcess
@@ -866,6 +936,12 @@ class GaussianProcess:
         self, U: NDArray[np.float64], return_std: bool
     ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
         """Posterior in standardised units at unit-box inputs U of shape (m, d)."""
+        if self._compiled_fit:
+            st = self.posterior_state()
+            mean, var = _compiled.posterior(
+                np.ascontiguousarray(U, dtype=float), st.X_scaled, st.inv_length_scale, st.nu,
+                st.L, st.alpha, st.mu, st.K_inv_one, st.denom, st.sigma2, st.nig)
+            return mean, (np.sqrt(var) if return_std else None)
         Ks = self.kernel_(U, self.X_train_)  # (m, n)
         mean = self.mu_ + Ks @ self.alpha_  # (5.3)
         if not return_std:

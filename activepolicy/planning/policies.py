@@ -242,7 +242,10 @@ class RelativeWaypoints:
         theta = _check_theta(theta, self.bounds).reshape(self.n_waypoints, 2)
         pose = _check_pose(pose)
         headings = pose[2] + np.cumsum(theta[:, 0])
-        steps = theta[:, 1:2] * np.column_stack([np.cos(headings), np.sin(headings)])
+        # math's cos and sin (the C library's): numpy's SIMD ones round differently on CPUs
+        # with AVX-512, and a last-bit difference in a way-point changes a search's path.
+        turns = np.array([[math.cos(h), math.sin(h)] for h in headings], dtype=float)
+        steps = theta[:, 1:2] * turns.reshape(-1, 2)
         return pose[None, :2] + np.cumsum(steps, axis=0)
 
     def shortened(self, n_waypoints: int) -> RelativeWaypoints:

@@ -21,8 +21,10 @@ from sims.scenarios import loop, sparse, two_rooms
 from sims.world import (
     RobotPrior,
     Scenario,
+    correlated,
     fixed_horizon_world,
     from_map,
+    lower_factor,
     random_exploration_map,
 )
 
@@ -89,7 +91,7 @@ def real_world(cfg: RunConfig, scenario: Scenario, trial: int) -> np.ndarray:
         return scenario.true_state.copy()
     rng = np.random.default_rng(derive_seed(cfg.seed, trial, STREAM_TRUTH, 0))
     prior = scenario.prior
-    x0 = prior.mean + np.linalg.cholesky(prior.cov) @ rng.standard_normal(prior.n)
+    x0 = correlated(prior.mean, lower_factor(prior.cov), rng.standard_normal(prior.n))
     x0[2] = wrap_angle(x0[2])
     return x0
 

@@ -6,6 +6,8 @@ A cost maps way-points (K, 2) (and optionally a starting belief) to a :class:`Co
 
 from __future__ import annotations
 
+import math
+
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
@@ -215,7 +217,10 @@ def discounted(
     t = np.arange(per_step.shape[1])
     exponent = last[:, None] - t[None, :]
     live = (t[None, :] >= 1) & (exponent >= 0)
-    factor = np.where(live, discount ** np.maximum(exponent, 0), 0.0)
+    # The powers by math.pow (the C library's): numpy's SIMD power rounds differently on CPUs
+    # with AVX-512, and the cost would then differ in its last bits between machines.
+    powers = np.array([math.pow(discount, k) for k in range(per_step.shape[1])], dtype=float)
+    factor = np.where(live, powers[np.maximum(exponent, 0)], 0.0)
     per_sample = np.sum(factor * per_step, axis=1)
     return np.where(last == 0, per_step[:, 0], per_sample)
 
