@@ -111,7 +111,7 @@ class AMSECost(Cost):
             result.nominal_steps)
         return CostReport(
             value=value,
-            filter_trace=float(np.mean(np.sum(final_var * w, axis=1))),  # no BLAS: same bits anywhere
+            filter_trace=float(np.mean(np.sum(final_var * w, axis=1))),  # no BLAS: same bits
             n_seen=float(np.mean(observed.any(axis=1).sum(axis=1))),
             path_length=float(np.mean(driven)),
             seconds=float(seconds),

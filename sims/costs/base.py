@@ -7,7 +7,6 @@ A cost maps way-points (K, 2) (and optionally a starting belief) to a :class:`Co
 from __future__ import annotations
 
 import math
-
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
