@@ -1170,3 +1170,28 @@ def fit_hyperparameters(
             best_f = f
             best[:] = x
     return best, best_f, evaluations
+
+
+# ---------------------------------------------------------------------------- Sobol points
+@_jit
+def sobol_points(W: np.ndarray, shift: np.ndarray, scale: float) -> np.ndarray:
+    """The 2^m points of a digital net from its m generating vectors W (m, d), digitally shifted.
+
+    Point i is the XOR of the generators of the set bits of i, XOR ``shift``, times ``scale``
+    (2^-bits): the loop of :func:`activepolicy.optimize.design.scrambled_sobol`'s numpy path,
+    with the same integers and so the same bits.
+    """
+    m, d = W.shape
+    n = 1 << m
+    points = np.zeros((n, d), dtype=np.int64)
+    size = 1
+    for k in range(m):
+        for i in range(size):
+            for j in range(d):
+                points[size + i, j] = points[i, j] ^ W[k, j]
+        size *= 2
+    out = np.empty((n, d))
+    for i in range(n):
+        for j in range(d):
+            out[i, j] = (points[i, j] ^ shift[j]) * scale
+    return out

@@ -19,7 +19,6 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
 from scipy.linalg import solve_triangular
-from scipy.stats import qmc
 
 from activepolicy.optimize import _compiled
 from activepolicy.optimize.acquisition import (
@@ -29,7 +28,7 @@ from activepolicy.optimize.acquisition import (
     log_probability_of_improvement,
     lower_confidence_bound,
 )
-from activepolicy.optimize.design import STREAM_INFILL, seed_sequence
+from activepolicy.optimize.design import STREAM_INFILL, scrambled_sobol, seed_sequence
 from activepolicy.optimize.gp import GaussianProcess
 
 __all__ = ["DESCENT_STEPS", "INFILL", "INFILLS", "InfillSearch"]
@@ -262,7 +261,7 @@ class InfillSearch:
         if self.infill in ("sobol", "mix", "compiled"):
             rng = np.random.default_rng(seed_sequence(self.random_state, STREAM_INFILL,
                                                       self.n_told, stream))  # fmt: skip
-            U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
+            U = scrambled_sobol(d, n_candidates, rng)
             values = vector(U)
             order = np.argsort(values, kind="stable")
             k = max(n_starts - 1, 1) if self.infill == "mix" else n_starts
@@ -306,7 +305,7 @@ class InfillSearch:
         n_candidates, n_starts, _ = self.infill_budget(n)
         rng = np.random.default_rng(seed_sequence(self.random_state, STREAM_INFILL, self.n_told,
                                                   stream))  # fmt: skip
-        U = qmc.Sobol(d, scramble=True, seed=rng).random(n_candidates)
+        U = scrambled_sobol(d, n_candidates, rng)
         xi = self.xi if xi is None else xi
         st = model.posterior_state()
         thresholds = np.ascontiguousarray(

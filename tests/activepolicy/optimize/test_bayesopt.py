@@ -606,7 +606,9 @@ def test_real_costs_of_every_kind_are_accepted_and_non_finite_ones_still_skipped
 
 # ---------------------------------------------------------------- refit rule, noisy incumbent
 def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
-    opt = BayesianOptimizer(BOX, n_init=5, random_state=3, refit_tol=2.0)
+    # A tolerance at which this run both keeps and refits (both branches are checked).
+    tol = 1.0
+    opt = BayesianOptimizer(BOX, n_init=5, random_state=3, refit_tol=tol)
     never = BayesianOptimizer(BOX, n_init=5, random_state=3, refit_tol=0.0)
     kept = refits = 0
     for _ in range(14):
@@ -626,7 +628,7 @@ def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
         grad = np.where((theta >= box[:, 1]) & (grad > 0), 0.0, grad)
         if np.array_equal(fit.model.theta_, theta):
             kept += 1
-            assert np.max(np.abs(grad)) <= 2.0
+            assert np.max(np.abs(grad)) <= tol
             # The kept model is the previous one extended: equal to a held refit.
             params = {**fit.model.get_params(), "optimize": False, "nugget": fit.model.nugget_,
                       "length_scale": fit.model.length_scale_}  # fmt: skip
@@ -634,7 +636,7 @@ def test_kept_hyper_parameters_pass_the_gradient_rule_and_refits_do_not():
             np.testing.assert_allclose(fit.model.alpha_, held.alpha_, rtol=1e-8, atol=1e-8)
         else:
             refits += 1
-            assert np.max(np.abs(grad)) > 2.0
+            assert np.max(np.abs(grad)) > tol
         assert not np.array_equal(never._fit_at(j).model.theta_, theta)
     assert kept >= 1 and refits >= 1
 
