@@ -228,6 +228,7 @@ VARIANTS = {
     "full": ("activepolicy, full fit every iteration", {"full_fit_every": 1}),
     "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
     "observed": ("activepolicy, incumbent observed", {"incumbent": "observed"}),
+    "nei": ("activepolicy, incumbent nei", {"incumbent": "nei"}),
 }
 
 
@@ -324,7 +325,7 @@ def noisy(seeds: int, baseline: str | None, options: dict | None = None) -> None
         _print(_row(label, method, f"{med:.3g}", f"{q1:.3g} – {q3:.3g}", f"{best:.3g}",
                     f"{ms:.1f}"))  # fmt: skip
 
-    for inc in ("auto", "observed", "posterior_mean", "noisy"):
+    for inc in ("auto", "observed", "posterior_mean", "noisy", "nei"):
         show(f"activepolicy, incumbent {inc}",
              [run_method("activepolicy", problem, s, True, {**(options or {}), "incumbent": inc})
               for s in range(seeds)])  # fmt: skip

@@ -1195,3 +1195,144 @@ def sobol_points(W: np.ndarray, shift: np.ndarray, scale: float) -> np.ndarray:
         for j in range(d):
             out[i, j] = (points[i, j] ^ shift[j]) * scale
     return out
+
+
+# ---------------------------------------------------------------------------- joint noisy EI
+@_jit
+def joint_baseline(
+    U_B: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The standardised joint posterior at the baseline points U_B (b, d), and what
+    :func:`criterion_joint` needs of them.
+
+    Returns
+    -------
+    B_scaled : ndarray (b, d)
+        U_B divided by the length scales.
+    VB : ndarray (n, b)
+        L^-1 K(X, B).
+    rB : ndarray (b,)
+        1 - 1' K^-1 K(X, B) (zeros for the zero mean).
+    mean : ndarray (b,)
+    cov : ndarray (b, b)
+        sigma2 [K(B, B) - VB' VB + rB rB' / denom], (5.4) jointly.
+    """
+    nb, d = U_B.shape
+    n = X_scaled.shape[0]
+    B_scaled = np.empty((nb, d))
+    for b in range(nb):
+        for j in range(d):
+            B_scaled[b, j] = U_B[b, j] * inv_length_scale[j]
+    VB = np.empty((n, nb))
+    rB = np.zeros(nb)
+    mean = np.empty(nb)
+    kcol = np.empty(n)
+    vcol = np.empty(n)
+    for b in range(nb):
+        m_b = mu
+        r_b = 1.0
+        for i in range(n):
+            s = 0.0
+            for j in range(d):
+                t = X_scaled[i, j] - B_scaled[b, j]
+                s += t * t
+            kcol[i] = _matern(math.sqrt(s), nu)
+            m_b += kcol[i] * alpha[i]
+            r_b -= kcol[i] * one[i]
+        _forward(L, kcol, vcol)
+        for i in range(n):
+            VB[i, b] = vcol[i]
+        mean[b] = m_b
+        rB[b] = r_b if nig else 0.0
+    cov = np.empty((nb, nb))
+    for a in range(nb):
+        for b in range(a + 1):
+            s = 0.0
+            for j in range(d):
+                t = B_scaled[a, j] - B_scaled[b, j]
+                s += t * t
+            c = _matern(math.sqrt(s), nu)
+            for i in range(n):
+                c -= VB[i, a] * VB[i, b]
+            if nig:
+                c += rB[a] * rB[b] / denom
+            cov[a, b] = cov[b, a] = sigma2 * c
+    return B_scaled, VB, rB, mean, cov
+
+
+@_jit
+def criterion_joint(
+    X: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    B_scaled: np.ndarray,
+    VB: np.ndarray,
+    rB: np.ndarray,
+    L_BB: np.ndarray,
+    eps: np.ndarray,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+) -> np.ndarray:
+    """The criterion with f(x) and the incumbent sampled jointly: noisy EI (Letham et al., 2019).
+
+    Sample s of the latent values at the baseline points is f_B = m_B + L_BB eps_s, its minimum
+    less xi is ``thresholds[s]``; given it, f(x) is normal with mean m(x) + g' eps_s and variance
+    s2(x) - g' g, g = L_BB^-1 cov(f_B, f(x)). EI (PI) of each sample is that of the threshold
+    less g' eps_s against m(x) with the conditional variance; they are averaged before the log,
+    as :func:`criterion` does over independent thresholds. All in standardised units.
+    """
+    m, d = X.shape
+    n = X_scaled.shape[0]
+    nb = B_scaled.shape[0]
+    S = eps.shape[0]
+    k, v = np.empty(n), np.empty(n)
+    cross, g = np.empty(nb), np.empty(nb)
+    effective = np.empty(S)
+    out = np.empty(m)
+    for p in range(m):
+        mean, var = _posterior_one(X[p], X_scaled, inv_length_scale, nu, L, alpha, mu, one,
+                                   denom, sigma2, nig, k, v)  # fmt: skip
+        r = 1.0
+        for i in range(n):
+            r -= k[i] * one[i]
+        for b in range(nb):
+            s = 0.0
+            for j in range(d):
+                t = B_scaled[b, j] - X[p, j] * inv_length_scale[j]
+                s += t * t
+            c = _matern(math.sqrt(s), nu)
+            for i in range(n):
+                c -= v[i] * VB[i, b]
+            if nig:
+                c += r * rB[b] / denom
+            cross[b] = sigma2 * c
+        _forward(L_BB, cross, g)
+        gg = 0.0
+        for b in range(nb):
+            gg += g[b] * g[b]
+        for s in range(S):
+            shift = 0.0
+            for b in range(nb):
+                shift += g[b] * eps[s, b]
+            effective[s] = thresholds[s] - shift
+        out[p] = _criterion_one(mean, max(var - gg, 0.0), effective, acquisition, kappa)
+    return out

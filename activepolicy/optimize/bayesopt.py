@@ -87,7 +87,7 @@ _MOVED = (DESCENT_STEPS, NOISY_POINTS, NOISY_SAMPLES, _Fit, _blas_controller, _b
 
 _ACQUISITIONS = ("ei", "pi", "lcb")
 _LIARS = ("min", "mean", "max")
-INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy")
+INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy", "nei")
 # Default gradient threshold of the warm refit (nats per unit of log hyper-parameter): 0, the
 # refit at every iteration. 0.1 was level with it with the compiled infill (BENCHMARKS.md) but
 # is not measured with DIRECT, where 0.5 made Hartmann-6 and the fixed-horizon plans worse.
@@ -149,7 +149,11 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         at the ``NOISY_POINTS`` (16) points of lowest posterior mean with ``NOISY_SAMPLES``
         (64) fixed base samples (seeded by ``random_state`` and the number of costs told), and
         EI or PI is averaged over the samples, as qLogNEI (Ament et al., 2023) does, with f(x) taken
-        independent of the incumbent (which keeps EI analytic per sample).
+        independent of the incumbent (which keeps EI analytic per sample). "nei": the same
+        samples, with f(x) sampled jointly with them (noisy EI, Letham et al., 2019): given each
+        sample of the best points' latent costs, f(x) is conditioned on it, so a point beside a
+        noisy incumbent is not credited with improving on its luck; searched by the Sobol
+        candidates and an L-BFGS-B polish (``infill`` "compiled" has no gradient for it).
     full_fit_every : int
         Period of the full hyper-parameter fit in the loop. The first fit once the design is
         told is a full one (every start of the template ``gp``); each later fit is warm-started

@@ -16,18 +16,41 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from activepolicy.optimize import _compiled
 from activepolicy.optimize._blas import _blas_threads
 from activepolicy.optimize.design import STREAM_GP, STREAM_NOISY, seed_sequence
 from activepolicy.optimize.gp import GaussianProcess, cholesky_with_jitter
 from activepolicy.optimize.transforms import OutputTransform, make_transform
 
-__all__ = ["NOISY_POINTS", "NOISY_SAMPLES", "NUGGET_NEGLIGIBLE", "SurrogateFits"]
+__all__ = ["NOISY_POINTS", "NOISY_SAMPLES", "NUGGET_NEGLIGIBLE", "JointIncumbent", "SurrogateFits"]
 
 # Base samples and observed points of the noisy incumbent.
 NOISY_SAMPLES, NOISY_POINTS = 64, 16
 # A nugget (noise variance relative to the variance of the standardised costs) above this is a
 # noise term worth the name: a noise standard deviation above 1% of the costs' spread.
 NUGGET_NEGLIGIBLE = 1e-4
+
+
+@dataclass(frozen=True)
+class JointIncumbent:
+    """The baseline of ``incumbent="nei"``: samples of the latent costs at the best points.
+
+    Attributes (standardised units, the model's unit box)
+    ----------------------------------------------------
+    U : ndarray (b, d)
+        The baseline points: the ``NOISY_POINTS`` evaluated points of lowest posterior mean.
+    L : ndarray (b, b)
+        Lower factor of their joint posterior covariance (jittered if needed).
+    eps : ndarray (S, b)
+        The base samples: sample s is f_B = m_B + L eps_s.
+    best : ndarray (S,)
+        min_b of each sample.
+    """
+
+    U: NDArray[np.float64]
+    L: NDArray[np.float64]
+    eps: NDArray[np.float64]
+    best: NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -167,7 +190,10 @@ class SurrogateFits:
         or for "noisy" the samples (NOISY_SAMPLES,) of the best latent value observed."""
         assert fit.model is not None
         mode = self.incumbent
-        if mode == "noisy":
+        model = fit.model
+        if mode == "nei" and isinstance(model, GaussianProcess) and model._backend == "numba":
+            return self._joint_incumbent(fit)
+        if mode in ("noisy", "nei"):
             return self._noisy_incumbent(fit)
         if mode == "auto":
             # With n <= d + 1 costs an ARD fit has as many hyper-parameters as data, and a
@@ -196,6 +222,25 @@ class SurrogateFits:
         base = rng.standard_normal((NOISY_SAMPLES, order.size))
         samples = m[None, :] + base @ L.T
         return samples.min(axis=1)
+
+    def _joint_incumbent(self, fit: _Fit) -> JointIncumbent:
+        """The baseline samples of ``incumbent="nei"`` (the same points and base samples as
+        "noisy"), with what the joint criterion needs of the posterior at them."""
+        model = fit.model
+        assert isinstance(model, GaussianProcess)
+        X = fit.X[fit.finite]
+        order = np.argsort(model.predict(X), kind="stable")[:NOISY_POINTS]
+        st = model.posterior_state()
+        U = np.ascontiguousarray((X[order] - st.lower) / st.scale)
+        _, _, _, m_B, cov = _compiled.joint_baseline(
+            U, st.X_scaled, st.inv_length_scale, st.nu, st.L, st.alpha, st.mu, st.K_inv_one,
+            st.denom, st.sigma2, st.nig)
+        (L, _), _ = cholesky_with_jitter(cov, max_tries=8, warn=False)
+        L = np.ascontiguousarray(np.tril(L))
+        rng = np.random.default_rng(seed_sequence(self.random_state, STREAM_NOISY, self.n_told))
+        eps = rng.standard_normal((NOISY_SAMPLES, order.size))
+        samples = m_B[None, :] + np.sum(eps[:, None, :] * L[None, :, :], axis=-1)  # no BLAS
+        return JointIncumbent(U, L, eps, samples.min(axis=1))
 
     def _xi_scaled(self, fit: _Fit) -> float:
         """``xi`` converted from cost units to the transformed scale."""

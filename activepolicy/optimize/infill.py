@@ -29,6 +29,7 @@ from activepolicy.optimize.acquisition import (
     lower_confidence_bound,
 )
 from activepolicy.optimize.design import STREAM_INFILL, scrambled_sobol, seed_sequence
+from activepolicy.optimize.fits import JointIncumbent
 from activepolicy.optimize.gp import GaussianProcess
 
 __all__ = ["DESCENT_STEPS", "INFILL", "INFILLS", "InfillSearch"]
@@ -181,10 +182,33 @@ class InfillSearch:
 
         return batch
 
+    def _joint_criterion(
+        self, model: GaussianProcess, best: JointIncumbent, xi: float | None
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        """The criterion of ``incumbent="nei"`` (:func:`_compiled.criterion_joint`), with the
+        cross-covariances of ``model`` (a constant liar's held refit included) to the baseline."""
+        xi = self.xi if xi is None else xi
+        st = model.posterior_state()
+        B_scaled, VB, rB, _, _ = _compiled.joint_baseline(
+            best.U, st.X_scaled, st.inv_length_scale, st.nu, st.L, st.alpha, st.mu, st.K_inv_one,
+            st.denom, st.sigma2, st.nig)
+        thresholds = np.ascontiguousarray(best.best - xi / st.y_std)
+        code, kappa = _compiled.acquisition_code(self.acquisition), float(self.kappa)
+        args = (st.X_scaled, st.inv_length_scale, st.nu, st.L, st.alpha, st.mu, st.K_inv_one,
+                st.denom, st.sigma2, st.nig, B_scaled, VB, rB, best.L, best.eps, thresholds,
+                code, kappa)  # fmt: skip
+
+        def batch(U: np.ndarray) -> np.ndarray:
+            return _compiled.criterion_joint(np.ascontiguousarray(U, dtype=float), *args)
+
+        return batch
+
     def _vector_criterion(
         self, model: Any, best: float | NDArray[np.float64], xi: float | None
     ) -> Callable[[np.ndarray], np.ndarray]:
         """The criterion on a batch of unit-box points by the fastest path for ``model``."""
+        if isinstance(best, JointIncumbent):
+            return self._joint_criterion(model, best, xi)
         if isinstance(model, GaussianProcess) and model._backend == "numba":
             return self._compiled_criterion(model, best, xi)
         if np.ndim(best) == 0:
@@ -251,7 +275,7 @@ class InfillSearch:
         u_best, f_best = np.full(d, 0.5), np.inf
         if self.infill == "compiled" and isinstance(model, GaussianProcess) and (
             model._backend == "numba"
-        ):
+        ) and not isinstance(best, JointIncumbent):
             return self._compiled_search(model, best, xi, stream, n)
         if self.infill in ("direct", "mix"):
             budget = maxfun if self.infill == "direct" else max(maxfun // 2, 10 * d)

@@ -32,7 +32,7 @@ SEARCHES = ("bayesopt", "random")
 METHODS = (*SEARCHES, *BASELINES)
 STARTS = ("design", "greedy", "previous")
 OUTPUT_TRANSFORMS = ("none", "log", "yeo-johnson", "auto")
-INCUMBENTS = ("observed", "posterior_mean", "auto")
+INCUMBENTS = ("observed", "posterior_mean", "auto", "nei")
 #: How a plan is chosen without a final stage, and what a failed evaluation does.
 CHOOSE = ("best", "mean")
 ON_ERROR = ("skip", "stop")
