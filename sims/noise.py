@@ -24,8 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from sims.checks import check_count, check_seed  # re-exported: their old home
 from sims.geometry import wrap_angle
+from sims.linalg import correlated, lower_factor
 from sims.working import coupled_landmarks
-from sims.world import Belief, correlated, lower_factor
+from sims.world import Belief
 
 __all__ = [
     "NOISE_CHUNK",

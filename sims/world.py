@@ -1,5 +1,8 @@
 """The simulated world: beliefs, the scenario record, and the generators of the standard worlds.
 
+One concept, whence the length: what a journey is simulated in (the belief, the scenario that
+holds the true world and its settings, and the functions that make the standard ones).
+
 The settings of the robot, sensor and filter it holds are the frozen records of
 :mod:`sims.settings` (importable from here too); every default of DESIGN section 3 is a field of
 one, validated when it is made, so a configuration file can set it and ``dataclasses.replace``
@@ -19,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sims.checks import check_count, check_generator
+from sims.linalg import correlated, lower_factor  # noqa: F401 - importable from here too
 from sims.settings import (
     FilterSettings,
     RobotSettings,
@@ -28,8 +32,6 @@ from sims.settings import (
 from sims.walls import NO_WALLS, Walls
 
 __all__ = [
-    "correlated",
-    "lower_factor",
     "RobotPrior",
     "RobotSettings",
     "SensorSettings",
@@ -41,43 +43,6 @@ __all__ = [
     "from_map",
     "FIXED_HORIZON_LANDMARKS",
 ]
-
-
-def lower_factor(cov: ArrayLike) -> NDArray[np.float64]:
-    """The lower Cholesky factor L of a positive-definite matrix (L L' = cov), in a fixed order.
-
-    LAPACK's factor (numpy's or scipy's) sums in the order of the CPU's BLAS kernels, so its last
-    bits, and every world drawn with it, differ between CPUs; a planner's search amplifies that
-    into other plans. This one goes column by column (Cholesky-Crout) with numpy's pairwise sums,
-    the same bits on every CPU; it is written by hand for that reason alone, and serves the
-    draws of true worlds (an n of a few dozen, once per belief).
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        If ``cov`` is not positive definite.
-    """
-    A = np.asarray(cov, dtype=float)
-    n = A.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        pivot = A[j, j] - np.sum(L[j, :j] * L[j, :j])
-        if not pivot > 0.0:
-            raise np.linalg.LinAlgError(f"matrix is not positive definite (pivot {j}: {pivot:.3g})")
-        L[j, j] = math.sqrt(pivot)
-        if j + 1 < n:
-            below = A[j + 1 :, j] - np.sum(L[j + 1 :, :j] * L[j, :j], axis=1)
-            L[j + 1 :, j] = below / L[j, j]
-    return L
-
-
-def correlated(
-    mean: ArrayLike, factor: ArrayLike, normals: ArrayLike
-) -> NDArray[np.float64]:
-    """``mean + normals @ factor.T`` with the sums in a fixed order (no BLAS): the same bits on
-    every CPU, as :func:`lower_factor`. ``normals`` has shape (..., n)."""
-    z = np.asarray(normals, dtype=float)
-    return np.asarray(mean, dtype=float) + np.sum(z[..., None, :] * np.asarray(factor), axis=-1)
 
 
 def _frozen_array(value: ArrayLike, name: str) -> NDArray[np.float64]:

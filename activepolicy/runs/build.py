@@ -17,14 +17,13 @@ from activepolicy.runs.config import RunConfig
 from activepolicy.seeds import STREAM_MAP, STREAM_TRUTH, derive_seed
 from sims.costs import AMSECost, Cost, CostSettings, PCRBCost
 from sims.geometry import wrap_angle
+from sims.linalg import correlated, lower_factor
 from sims.scenarios import loop, sparse, two_rooms
 from sims.world import (
     RobotPrior,
     Scenario,
-    correlated,
     fixed_horizon_world,
     from_map,
-    lower_factor,
     random_exploration_map,
 )
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sims.world import correlated, lower_factor
+from sims.linalg import correlated, lower_factor
 
 
 def _spd(n: int, seed: int) -> np.ndarray:
