@@ -188,19 +188,30 @@ def log_ndtr(u: float) -> float:
 # ---------------------------------------------------------------------------- linear algebra
 @_jit
 def _cholesky(K: np.ndarray, L: np.ndarray) -> bool:
-    """Lower Cholesky factor of K into L (Cholesky-Banachiewicz); False if K is not PD."""
+    """Lower Cholesky factor of K into L (Cholesky-Banachiewicz); False if K is not PD.
+
+    Entry (i, j) is K[i, j] less L[i, k] L[j, k] for k = 0, 1, ..., j - 1 in that order, then
+    divided by L[j, j] (or its square root taken on the diagonal), as the textbook row-by-row
+    loop computes it; the subtractions of a row run across its entries (a transposed copy of L
+    makes them contiguous), which the compiler vectorises, and the order of each entry's own
+    subtractions is the textbook's, so the bits are too.
+    """
     n = K.shape[0]
+    Lt = np.empty((n, n))  # Lt[k, j] = L[j, k]
+    acc = np.empty(n)
     for i in range(n):
         for j in range(i + 1):
-            s = K[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            if i == j:
-                if not (s > 0.0):
-                    return False
-                L[i, i] = math.sqrt(s)
-            else:
-                L[i, j] = s / L[j, j]
+            acc[j] = K[i, j]
+        for k in range(i):
+            l_ik = acc[k] / L[k, k]
+            L[i, k] = l_ik
+            Lt[k, i] = l_ik
+            for j in range(k + 1, i + 1):
+                acc[j] -= l_ik * Lt[k, j]
+        if not (acc[i] > 0.0):
+            return False
+        L[i, i] = math.sqrt(acc[i])
+        Lt[i, i] = L[i, i]
         for j in range(i + 1, n):
             L[i, j] = 0.0
     return True
@@ -387,14 +398,21 @@ def lml_and_gradient(
         return True, value, grad
     # Sigma^-1 = K^-1 - u u' / denom, K^-1 = L^-T L^-1 (L^-1 by forward substitution, column
     # j from row j on: the rows above are zero, and so are the terms they would subtract).
+    # Entry (i, j) of L^-1 is -sum_{k = j..i-1} L[i, k] L^-1[k, j] / L[i, i], the sum taken in
+    # that order; row i accumulates across its entries (contiguous, vectorised), each entry's
+    # terms in the same order.
     L_inv = np.zeros((n, n))
-    for j in range(n):
-        L_inv[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            s = 0.0
-            for k in range(j, i):
-                s -= L[i, k] * L_inv[k, j]
-            L_inv[i, j] = s / L[i, i]
+    acc = np.empty(n)
+    for i in range(n):
+        for j in range(i):
+            acc[j] = 0.0
+        for k in range(i):
+            l_ik = L[i, k]
+            for j in range(k + 1):
+                acc[j] -= l_ik * L_inv[k, j]
+        for j in range(i):
+            L_inv[i, j] = acc[j] / L[i, i]
+        L_inv[i, i] = 1.0 / L[i, i]
     # S = L^-T L^-1 on and below the diagonal (the gradient reads no other entry), summed in
     # loops rather than by a matrix product: BLAS kernels differ between CPUs in the order of
     # their sums, and a last-bit difference here changes the fit and every point after it.

@@ -125,3 +125,30 @@ def test_a_fitted_search_keeps_the_posterior_of_its_optimum():
     m2, s2 = reference.predict(query, return_std=True)
     np.testing.assert_allclose(m1, m2, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(s1, s2, rtol=1e-8, atol=1e-9)
+
+
+def _textbook_cholesky(K: np.ndarray) -> np.ndarray:
+    """Cholesky-Banachiewicz in Python floats: entry (i, j) less L[i, k] L[j, k], k ascending."""
+    n = K.shape[0]
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = float(K[i, j])
+            for k in range(j):
+                s -= float(L[i, k]) * float(L[j, k])
+            L[i, j] = s**0.5 if i == j else s / float(L[j, j])
+    return L
+
+
+@pytest.mark.parametrize("n", [1, 2, 9, 33])
+def test_the_vectorised_factor_has_the_textbook_loop_s_bits(n):
+    # The compiled factor subtracts across a row at once (vectorised) but keeps each entry's
+    # order of operations; equal bits to the scalar loop also mean no fused multiply-add crept
+    # in (which would round differently on CPUs without it).
+    rng = np.random.default_rng(n)
+    A = rng.standard_normal((n, n))
+    K = A @ A.T + n * np.eye(n)
+    L = np.empty((n, n))
+    assert _compiled._cholesky(K, L)
+    assert np.array_equal(L, _textbook_cholesky(K))
+    assert not _compiled._cholesky(np.array([[1.0, 2.0], [2.0, 1.0]]), np.empty((2, 2)))
