@@ -301,6 +301,35 @@ def _correlation(Us: np.ndarray, diagonal: float, nu: float) -> np.ndarray:
 
 
 @_jit
+def _mean_terms(
+    L: np.ndarray, C: np.ndarray, delta2: float, nig: bool
+) -> tuple[np.ndarray, float, float, float, np.ndarray, float]:
+    """The mean's part of (5.1)-(5.5) from the factor L of K: (K^-1 1, 1' K^-1 1, denom, mu_hat,
+    Sigma^-1 C = K^-1 (C - 1 mu_hat) by Sherman-Morrison, q = C' Sigma^-1 C clipped at 0); for
+    the zero mean (zeros, 0, 1, 0, K^-1 C, q)."""
+    n = C.shape[0]
+    K_inv_C = _cho_solve(L, C)
+    if nig:
+        u = _cho_solve(L, np.ones(n))
+        s_one = 0.0
+        uc = 0.0
+        for i in range(n):
+            s_one += u[i]
+            uc += u[i] * C[i]
+        denom = s_one + 1.0 / delta2
+        mu = uc / denom  # (5.1)
+        beta = K_inv_C - u * mu
+    else:
+        u = np.zeros(n)
+        s_one, denom, mu = 0.0, 1.0, 0.0
+        beta = K_inv_C
+    q = 0.0
+    for i in range(n):
+        q += C[i] * beta[i]
+    return u, s_one, denom, mu, beta, max(q, 0.0)
+
+
+@_jit
 def lml_and_gradient(
     U: np.ndarray,
     length_scale: np.ndarray,
@@ -360,32 +389,14 @@ def lml_and_gradient(
     log_det_K = 0.0
     for i in range(n):
         log_det_K += 2.0 * math.log(L[i, i])
-    K_inv_C = _cho_solve(L, C)
+    u, s_one, denom, mu, beta, q = _mean_terms(L, C, delta2, nig)
     n_eff = float(n)
-    if nig:
-        u = _cho_solve(L, np.ones(n))
-        s_one = 0.0
-        uc = 0.0
-        for i in range(n):
-            s_one += u[i]
-            uc += u[i] * C[i]
-        denom = s_one + 1.0 / delta2
-        mu = uc / denom  # (5.1)
-        beta = K_inv_C - u * mu  # Sherman-Morrison: Sigma^-1 C
-        if math.isinf(delta2):
-            log_det = log_det_K + math.log(denom)
-            n_eff = n - 1.0
-        else:
-            log_det = log_det_K + math.log1p(delta2 * s_one)
-    else:
-        u = np.zeros(n)
-        denom = 1.0
-        beta = K_inv_C
-        log_det = log_det_K
-    q = 0.0
-    for i in range(n):
-        q += C[i] * beta[i]
-    q = max(q, 0.0)
+    log_det = log_det_K
+    if nig and math.isinf(delta2):
+        log_det = log_det_K + math.log(denom)
+        n_eff = n - 1.0
+    elif nig:
+        log_det = log_det_K + math.log1p(delta2 * s_one)
     value = (
         math.lgamma((a + n_eff) / 2.0)
         - math.lgamma(a / 2.0)
@@ -495,26 +506,8 @@ def posterior_factor(
     L = np.empty((n, n))
     if not _cholesky(K, L):
         return False, L, np.zeros(n), np.zeros(n), 0.0, 1.0, 0.0
-    K_inv_C = _cho_solve(L, C)
-    if nig:
-        one = _cho_solve(L, np.ones(n))
-        s_one = 0.0
-        uc = 0.0
-        for i in range(n):
-            s_one += one[i]
-            uc += one[i] * C[i]
-        denom = s_one + 1.0 / delta2
-        mu = uc / denom  # (5.1)
-        alpha = K_inv_C - one * mu
-    else:
-        one = np.zeros(n)
-        denom = 1.0
-        mu = 0.0
-        alpha = K_inv_C
-    q = 0.0
-    for i in range(n):
-        q += C[i] * alpha[i]
-    return True, L, alpha, one, mu, denom, max(q, 0.0)
+    one, _, denom, mu, alpha, q = _mean_terms(L, C, delta2, nig)
+    return True, L, alpha, one, mu, denom, q
 
 
 @_jit
