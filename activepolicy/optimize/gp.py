@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -95,29 +96,49 @@ def cholesky_with_jitter(
     CholeskyError
         If the matrix is still not positive definite after ``max_tries`` jitter values.
     """
-    try:
-        return cho_factor(K, lower=True, check_finite=False), 0.0
-    except LinAlgError:
-        pass
+
+    def attempt(jitter: float) -> tuple[NDArray[np.float64], bool] | None:
+        try:
+            return cho_factor(K + jitter * np.eye(K.shape[0]) if jitter else K, lower=True,
+                              check_finite=False)  # fmt: skip
+        except LinAlgError:
+            return None
+
     scale = float(np.mean(np.diag(K))) if K.size else 1.0
     scale = scale if np.isfinite(scale) and scale > 0.0 else 1.0
+    return _with_jitter(attempt, K.shape[0], scale, max_tries, warn)
+
+
+def _with_jitter(
+    attempt: Callable[[float], Any], n: int, scale: float, max_tries: int, warn: bool
+) -> tuple[Any, float]:
+    """``attempt(jitter)`` at jitter 0, then at 1e-10 ``scale`` growing tenfold, until it
+    returns something other than None: (that, the jitter). The schedule of every factorisation
+    of the GP, in numpy or compiled.
+
+    Raises
+    ------
+    CholeskyError
+        When ``max_tries`` jitter values are spent.
+    """
+    result = attempt(0.0)
+    if result is not None:
+        return result, 0.0
     jitter = _JITTER_START * scale
     for _ in range(max_tries):
-        try:
-            factor = cho_factor(K + jitter * np.eye(K.shape[0]), lower=True, check_finite=False)
-        except LinAlgError:
-            jitter *= _JITTER_GROWTH
-            continue
-        if warn:
-            warnings.warn(
-                f"covariance matrix of shape {K.shape} was not positive definite; "
-                f"added jitter {jitter:.3g} to its diagonal",
-                JitterWarning,
-                stacklevel=3,
-            )
-        return factor, jitter
+        result = attempt(jitter)
+        if result is not None:
+            if warn:
+                warnings.warn(
+                    f"covariance matrix of shape {(n, n)} was not positive definite; "
+                    f"added jitter {jitter:.3g} to its diagonal",
+                    JitterWarning,
+                    stacklevel=4,
+                )
+            return result, jitter
+        jitter *= _JITTER_GROWTH
     raise CholeskyError(
-        f"covariance matrix of shape {K.shape} is not positive definite even with jitter "
+        f"covariance matrix of shape {(n, n)} is not positive definite even with jitter "
         f"{jitter / _JITTER_GROWTH:.3g} on its diagonal ({max_tries} retries)"
     )
 
@@ -546,21 +567,14 @@ class GaussianProcess:
         args = (self.X_train_, np.ascontiguousarray(ls, dtype=float))
         rest = (nugget, self.nugget is None, float(self.nu), self.y_train_, float(self.a),
                 float(self.b), float(self.delta2), self.mean == "nig", eval_gradient)  # fmt: skip
-        ok, value, grad = _compiled.lml_and_gradient(*args, nugget, *rest)
-        if ok:
-            return value, grad
-        # The jitter of cholesky_with_jitter, relative to the mean diagonal 1 + nugget.
-        jitter = _JITTER_START * (1.0 + nugget)
-        for _ in range(jitter_tries):
+
+        def attempt(jitter: float) -> tuple[float, NDArray[np.float64]] | None:
             ok, value, grad = _compiled.lml_and_gradient(*args, nugget + jitter, *rest)
-            if ok:
-                return value, grad
-            jitter *= _JITTER_GROWTH
-        raise CholeskyError(
-            f"covariance matrix of shape {(self.y_train_.size,) * 2} is not positive definite "
-            f"even with jitter {jitter / _JITTER_GROWTH:.3g} on its diagonal "
-            f"({jitter_tries} retries)"
-        )
+            return (value, grad) if ok else None
+
+        # The jitter of cholesky_with_jitter, relative to the mean diagonal 1 + nugget.
+        found, _ = _with_jitter(attempt, self.y_train_.size, 1.0 + nugget, jitter_tries, False)
+        return found
 
     def log_marginal_likelihood(
         self,
@@ -760,28 +774,13 @@ class GaussianProcess:
         n = C.size
         ls = np.ascontiguousarray(self.length_scale_, dtype=float)
         rest = (float(self.nu), C, float(self.delta2), self.mean == "nig")
-        jitter = 0.0
-        ok, L, alpha, one, mu, denom, q = _compiled.posterior_factor(U, ls, nugget, *rest)
-        if not ok:
-            jitter = _JITTER_START * (1.0 + nugget)
-            for _ in range(int(self.max_jitter_tries)):
-                ok, L, alpha, one, mu, denom, q = _compiled.posterior_factor(
-                    U, ls, nugget + jitter, *rest)
-                if ok:
-                    break
-                jitter *= _JITTER_GROWTH
-            if not ok:
-                raise CholeskyError(
-                    f"covariance matrix of shape {(n, n)} is not positive definite even with "
-                    f"jitter {jitter / _JITTER_GROWTH:.3g} on its diagonal "
-                    f"({int(self.max_jitter_tries)} retries)"
-                )
-            warnings.warn(
-                f"covariance matrix of shape {(n, n)} was not positive definite; "
-                f"added jitter {jitter:.3g} to its diagonal",
-                JitterWarning,
-                stacklevel=3,
-            )
+
+        def attempt(jitter: float) -> tuple[Any, ...] | None:
+            ok, *found = _compiled.posterior_factor(U, ls, nugget + jitter, *rest)
+            return tuple(found) if ok else None
+
+        (L, alpha, one, mu, denom, q), jitter = _with_jitter(
+            attempt, n, 1.0 + nugget, int(self.max_jitter_tries), True)
         self.jitter_ = jitter
         self.nugget_ = nugget + jitter
         self._factor = (L, True)
