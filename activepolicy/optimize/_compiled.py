@@ -680,6 +680,180 @@ def criterion(
     return out
 
 
+@_jit
+def _exact_block(
+    idx: np.ndarray,
+    Kc: np.ndarray,
+    mean: np.ndarray,
+    r: np.ndarray,
+    L: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+    V: np.ndarray,
+    acc: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The criterion at the points ``idx`` (at most _BLOCK) whose kernel columns ``Kc[:, p]``,
+    means and r are computed: the variance by the forward substitution of :func:`posterior`,
+    in the same order of operations (the same bits)."""
+    n = L.shape[0]
+    size = idx.shape[0]
+    for i in range(n):
+        for c in range(size):
+            acc[c] = Kc[i, idx[c]]
+        for k in range(i):
+            L_ik = L[i, k]
+            for c in range(size):
+                acc[c] -= L_ik * V[k, c]
+        L_ii = L[i, i]
+        for c in range(size):
+            V[i, c] = acc[c] / L_ii
+    for c in range(size):
+        v2 = 1.0
+        for i in range(n):
+            v2 -= V[i, c] * V[i, c]
+        p = idx[c]
+        if nig:
+            v2 += r[p] * r[p] / denom
+        out[p] = _criterion_one(mean[p], sigma2 * max(v2, 0.0), thresholds, acquisition, kappa)
+
+
+@_jit
+def _starts_known(
+    values: np.ndarray, scored: np.ndarray, below: float, X: np.ndarray, n_starts: int,
+    radius2: float,
+) -> bool:
+    """Whether the starts of :func:`search` are decided: among the points ``scored`` whose
+    criterion is below ``below`` (every other point's is at least ``below``), the first of each
+    neighbourhood in the order of the criterion (ties by index, as a stable sort of all the
+    points) make ``n_starts`` starts."""
+    picked = np.sort(scored)  # ascending indices: a stable sort below keeps ties by index
+    count = 0
+    for t in range(picked.shape[0]):
+        if values[picked[t]] < below:
+            picked[count] = picked[t]
+            count += 1
+    if count < n_starts:
+        return False
+    keys = np.empty(count)
+    for t in range(count):
+        keys[t] = values[picked[t]]
+    order = np.argsort(keys, kind="mergesort")
+    d = X.shape[1]
+    taken = np.empty((n_starts, d))
+    n_taken = 0
+    for t in range(count):
+        p = picked[order[t]]
+        if values[p] >= _WORST:
+            return False
+        far = True
+        for u in range(n_taken):
+            s = 0.0
+            for j in range(d):
+                s += (X[p, j] - taken[u, j]) ** 2
+            if s <= radius2:
+                far = False
+                break
+        if far:
+            taken[n_taken] = X[p]
+            n_taken += 1
+            if n_taken == n_starts:
+                return True
+    return False
+
+
+@_jit
+def screened_criterion(
+    X: np.ndarray,
+    X_scaled: np.ndarray,
+    inv_length_scale: np.ndarray,
+    nu: float,
+    L: np.ndarray,
+    alpha: np.ndarray,
+    mu: float,
+    one: np.ndarray,
+    denom: float,
+    sigma2: float,
+    nig: bool,
+    thresholds: np.ndarray,
+    acquisition: int,
+    kappa: float,
+    n_starts: int,
+    radius2: float,
+) -> tuple[np.ndarray, int]:
+    """The criterion of :func:`criterion` where :func:`search` needs it, and 1e300 elsewhere.
+
+    The variance's forward substitution, O(n^2) a point, is most of the cost of scoring a
+    candidate; its mean and the prior part of its variance, O(n), are not. Dropping the term
+    -k' K^-1 k <= 0 from the variance gives an upper bound on it, and EI and LCB (not PI)
+    improve as the variance grows, so the criterion at that bound is a lower bound on the
+    criterion (less a margin of 1e-9 relative for rounding). Points are scored exactly in the
+    order of their bounds until the ``n_starts`` starts of :func:`search` (the best point of
+    each neighbourhood of radius sqrt(``radius2``), best first) all lie below every bound not
+    yet scored: the starts and the best candidate are then those of the full criterion, bit
+    for bit. A screen written here because no library bounds a GP criterion inside a
+    compiled loop.
+
+    Returns
+    -------
+    values : ndarray of shape (m,)
+        The criterion at the points scored, and 1e300 (the cap of a criterion of -log 0) at
+        the others, which no start needs.
+    n_scored : int
+        The points scored exactly.
+    """
+    m, d = X.shape
+    n = X_scaled.shape[0]
+    Kc = np.empty((n, m))
+    mean = np.empty(m)
+    r = np.empty(m)
+    bound = np.empty(m)
+    # The squared distances of :func:`posterior`, each summed over j in the same order, with
+    # the training inputs transposed so that the loop over them is contiguous (vectorised).
+    XsT = np.ascontiguousarray(X_scaled.T)
+    s2 = np.empty(n)
+    for p in range(m):
+        s2[:] = 0.0
+        for j in range(d):
+            x_j = X[p, j] * inv_length_scale[j]
+            for i in range(n):
+                t = XsT[j, i] - x_j
+                s2[i] += t * t
+        mean_p = mu
+        r_p = 1.0
+        for i in range(n):
+            k_i = _matern(math.sqrt(s2[i]), nu)
+            Kc[i, p] = k_i
+            mean_p += k_i * alpha[i]
+            r_p -= k_i * one[i]
+        mean[p] = mean_p
+        r[p] = r_p
+        v_up = 1.0 + r_p * r_p / denom if nig else 1.0
+        b = _criterion_one(mean_p, sigma2 * max(v_up, 0.0), thresholds, acquisition, kappa)
+        bound[p] = b - 1e-9 * (1.0 + abs(b))
+    values = np.full(m, _WORST)
+    order = np.argsort(bound, kind="mergesort")
+    V = np.empty((n, _BLOCK))
+    acc = np.empty(_BLOCK)
+    screen = acquisition != 1 and n_starts >= 1
+    done = 0
+    check_at = 2 * _BLOCK
+    while done < m:
+        size = min(_BLOCK, m - done)
+        _exact_block(order[done:done + size], Kc, mean, r, L, denom, sigma2, nig, thresholds,
+                     acquisition, kappa, V, acc, values)  # fmt: skip
+        done += size
+        if screen and done < m and done >= check_at:
+            check_at = done + max(done // 2, _BLOCK)  # checks at geometrically spaced counts
+            if _starts_known(values, order[:done], bound[order[done]], X, n_starts, radius2):
+                break
+    return values, done
+
+
 # ---------------------------------------------------------------------------- infill search
 @_jit
 def _log_phi(u: float) -> float:
@@ -853,7 +1027,8 @@ def search(
 ) -> tuple[np.ndarray, float, int]:
     """Minimise the criterion over the unit box in one compiled call.
 
-    The criterion is evaluated at every candidate (m, d); from the ``n_starts`` best ones, no
+    The criterion is evaluated at the candidates (m, d) that :func:`screened_criterion` does
+    not rule out; from the ``n_starts`` best ones, no
     two closer than sqrt(``radius2``), a projected-gradient descent with Barzilai-Borwein steps
     and an Armijo backtracking line search (the analytic gradient of
     :func:`criterion_and_gradient`; at most ``max_iter`` steps each) runs inside the box.
@@ -867,17 +1042,17 @@ def search(
     value : float
         The criterion there.
     n_evaluations : int
-        Criterion evaluations made (candidates included).
+        Criterion evaluations made (the candidates scored exactly included).
     """
     m, d = candidates.shape
     n = X_scaled.shape[0]
     k, v, w = np.empty(n), np.empty(n), np.empty(n)
-    values = criterion(candidates, X_scaled, inv_length_scale, nu, L, alpha, mu, one, denom,
-                       sigma2, nig, thresholds, acquisition, kappa)  # fmt: skip
+    values, evaluations = screened_criterion(candidates, X_scaled, inv_length_scale, nu, L,
+                                             alpha, mu, one, denom, sigma2, nig, thresholds,
+                                             acquisition, kappa, n_starts, radius2)  # fmt: skip
     order = np.argsort(values, kind="mergesort")
     best_x = candidates[order[0]].copy()
     best_f = values[order[0]]
-    evaluations = m
     starts = np.empty((max(n_starts, 1), d))
     n_taken = 0
     for idx in range(m):

@@ -64,7 +64,8 @@ def test_search_finds_the_minimum_that_a_dense_reference_search_finds(code):
     thr = np.array([float(np.min((model.y_train_ - model.y_mean_) / model.y_std_)) - 0.01])
     candidates = np.random.default_rng(0).uniform(size=(256, 3))
     x, value, evaluations = _compiled.search(candidates, 4, 0.03, 100, *args, thr, code, 2.0)
-    assert evaluations > 256  # the descent ran
+    _, scored = _compiled.screened_criterion(candidates, *args, thr, code, 2.0, 4, 0.03)
+    assert evaluations > scored  # the descent ran
     assert np.all((0.0 <= x) & (x <= 1.0))
     assert value == pytest.approx(float(_compiled.criterion(x[None], *args, thr, code, 2.0)[0]))
     # Reference: scipy's L-BFGS-B from each of 64 spread starts, finite-difference gradients.
@@ -77,6 +78,58 @@ def test_search_finds_the_minimum_that_a_dense_reference_search_finds(code):
               for s in starts)  # fmt: skip
     assert value <= ref + 1e-6 * (1.0 + abs(ref))
     assert value < float(np.min(_compiled.criterion(candidates, *args, thr, code, 2.0)))
+
+
+def _starts(values: np.ndarray, X: np.ndarray, n_starts: int, radius2: float) -> list[int]:
+    """The starts of the search, as its docstring says: the best point of each neighbourhood,
+    best first (ties by index), never a point of criterion 1e300."""
+    taken: list[int] = []
+    for p in np.argsort(values, kind="stable"):
+        if len(taken) == n_starts or values[p] >= 1e300:
+            break
+        if all(np.sum((X[p] - X[t]) ** 2) > radius2 for t in taken):
+            taken.append(int(p))
+    return taken
+
+
+@pytest.mark.parametrize("kwargs", CASES)
+@pytest.mark.parametrize(("code", "thresholds"), [
+    (0, [-0.3]), (0, [-2.5]), (1, [-0.3]), (2, [0.0]), (0, [-1.5, -0.7, 0.1]),
+])  # fmt: skip
+@pytest.mark.parametrize("n_starts", [1, 4, 9])
+def test_screened_criterion_gives_the_starts_and_values_of_the_full_criterion(
+    kwargs, code, thresholds, n_starts
+):
+    model = _model(30, seed=7 + n_starts, **kwargs)
+    args = _args(model)
+    thr = np.array(thresholds, dtype=float)
+    X = np.random.default_rng(n_starts).uniform(size=(700, 3))
+    full = _compiled.criterion(X, *args, thr, code, 1.5)
+    values, scored = _compiled.screened_criterion(X, *args, thr, code, 1.5, n_starts, 0.02)
+    exact = values < 1e300
+    assert scored == int(np.sum(exact)) or np.any(full[~exact] >= 1e300)
+    # Where it scores a point, the bits of the full criterion; where it does not, the full
+    # criterion is no lower than at any start; the starts are the same.
+    np.testing.assert_array_equal(values[exact], full[exact])
+    assert _starts(values, X, n_starts, 0.02) == _starts(full, X, n_starts, 0.02)
+    assert int(np.argmin(values)) == int(np.argmin(full))
+    if code == 1:
+        assert scored == X.shape[0]  # PI does not grow with the variance: no screen
+
+
+def test_screened_criterion_scores_a_fraction_of_many_candidates():
+    # A cost with shorter length scales than the data's spacing: far from the data the
+    # variance is near its prior, the bound is tight there, and few points need scoring.
+    U = np.random.default_rng(2).uniform(size=(60, 3))
+    y = np.sin(3.0 * U) @ np.arange(1.0, 4.0) - 5.0 * np.exp(-10.0 * np.sum((U - 0.3) ** 2, 1))
+    model = GaussianProcess(random_state=0).fit(U, y)
+    args = _args(model)
+    thr = np.array([float(np.min(model.y_train_))])  # the lowest cost, standardised
+    X = np.random.default_rng(9).uniform(size=(2048, 3))
+    values, scored = _compiled.screened_criterion(X, *args, thr, 0, 2.0, 5, 0.03)
+    assert scored < X.shape[0] // 2
+    full = _compiled.criterion(X, *args, thr, 0, 2.0)
+    assert _starts(values, X, 5, 0.03) == _starts(full, X, 5, 0.03)
 
 
 def test_compiled_infill_depends_only_on_the_seed_and_the_tells():
