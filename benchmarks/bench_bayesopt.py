@@ -229,6 +229,10 @@ VARIANTS = {
     "auto": ("activepolicy, incumbent auto", {"incumbent": "auto"}),
     "observed": ("activepolicy, incumbent observed", {"incumbent": "observed"}),
     "nei": ("activepolicy, incumbent nei", {"incumbent": "nei"}),
+    "warm-always": ("activepolicy, a random restart in every warm fit (before)",
+                    {"warm_restarts_below": float("inf")}),
+    "warm-few": ("activepolicy, a random restart while the data are few (defaults)", {}),
+    "warm-never": ("activepolicy, no random restart in a warm fit", {"warm_restarts": 0}),
 }
 
 

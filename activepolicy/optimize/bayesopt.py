@@ -22,7 +22,9 @@ Search under noise (DESIGN section 9):
   next points are seeded random ones.
 
 Speed: each GP fit of the loop starts its hyper-parameter search from the optimum of the previous
-iteration plus one random restart, with a full multi-start fit every ``full_fit_every`` iterations
+iteration, plus one random restart while the data are few for the hyper-parameters
+(``warm_restarts``, ``warm_restarts_below``), with a full multi-start fit every
+``full_fit_every`` iterations
 (by default every start of a fit in one compiled call, ``GaussianProcess(optimizer="compiled")``);
 fits and infills on at most :data:`SINGLE_THREAD_MAX_N` points run with one BLAS thread (a
 100 x 100 Cholesky is slower on several threads than on one).
@@ -42,6 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from activepolicy.checks import check_integer
 from activepolicy.exceptions import NonFiniteCostWarning
 from activepolicy.optimize._blas import SINGLE_THREAD_MAX_N, _blas_controller, _blas_threads
 from activepolicy.optimize._checks import (
@@ -74,6 +77,8 @@ __all__ = [
     "INFILL",
     "INFILLS",
     "REFIT_TOL",
+    "WARM_RESTARTS",
+    "WARM_RESTARTS_BELOW",
     "NUGGET_NEGLIGIBLE",
     "SINGLE_THREAD_MAX_N",
     "BayesianOptimizer",
@@ -92,6 +97,12 @@ INCUMBENTS = ("observed", "posterior_mean", "auto", "noisy", "nei")
 # refit at every iteration. 0.1 was level with it with the compiled infill (BENCHMARKS.md) but
 # is not measured with DIRECT, where 0.5 made Hartmann-6 and the fixed-horizon plans worse.
 REFIT_TOL = 0.0
+#: Random restarts of a warm-started fit, besides the previous optimum.
+WARM_RESTARTS = 1
+#: Data per fitted hyper-parameter below which a warm fit has its random restarts: beyond it the
+#: restart found no better optimum in the loops measured (BENCHMARKS.md, "Warm fits from the
+#: previous optimum alone once the data are many").
+WARM_RESTARTS_BELOW = 4.0
 # Default period of the full multi-start hyper-parameter fit in the loop.
 FULL_FIT_EVERY = 5
 
@@ -157,8 +168,9 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
     full_fit_every : int
         Period of the full hyper-parameter fit in the loop. The first fit once the design is
         told is a full one (every start of the template ``gp``); each later fit is warm-started
-        from the previous fit's optimum plus one random restart, except every
-        ``full_fit_every``-th one, which is full again. 1 makes every fit a full one.
+        from the previous fit's optimum (plus ``warm_restarts`` random restarts while the data
+        are few), except every ``full_fit_every``-th one, which is full again. 1 makes every
+        fit a full one.
     infill : {"compiled", "direct", "sobol", "mix"}
         How the criterion is maximised (default "compiled", :data:`INFILL`): DIRECT
         (``scipy.optimize.direct``) then an L-BFGS-B
@@ -180,6 +192,18 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         a 10% change of one length scale would gain at most about 0.01 nat at 0.1); else
         the warm-started fit runs. 0 (the default, :data:`REFIT_TOL`) always refits; 0.1
         kept the regrets and the plans of 0 with ``infill="compiled"``, 0.5 made Branin worse.
+    warm_restarts : int >= 0
+        Random restarts of a warm-started fit, besides the previous optimum (default 1,
+        :data:`WARM_RESTARTS`; at most the template ``gp``'s ``n_restarts``), while the fit has
+        fewer than ``warm_restarts_below`` data per fitted hyper-parameter.
+    warm_restarts_below : float >= 0
+        Data per fitted hyper-parameter (log length scales and log nugget) below which a warm
+        fit has its ``warm_restarts`` (default 4, :data:`WARM_RESTARTS_BELOW`; ``math.inf``:
+        always, as before). In the loops of Branin, Hartmann-3 and Hartmann-6 the random
+        restart found a better optimum (by more than 0.01 nat) in 10-35% of the warm fits with
+        fewer than 4 data per hyper-parameter and in almost none with more, at two to three
+        times the likelihood evaluations of the warm start; at 100 points in 6-D it was most
+        of an ask's time.
     seed : int or None
         Deprecated alias of ``random_state`` (the same numbers, with a ``DeprecationWarning``);
         giving both is a ``TypeError``.
@@ -215,6 +239,8 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         full_fit_every: int = FULL_FIT_EVERY,
         infill: str = INFILL,
         refit_tol: float = REFIT_TOL,
+        warm_restarts: int = WARM_RESTARTS,
+        warm_restarts_below: float = WARM_RESTARTS_BELOW,
         *,
         seed: int | None = None,
     ) -> None:
@@ -257,6 +283,15 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
         ):
             raise ValueError(f"refit_tol must be a finite float >= 0, got {refit_tol!r}")
         self.refit_tol = float(refit_tol)
+        self.warm_restarts = int(check_integer("warm_restarts", warm_restarts, low=0, numpy=True))
+        if isinstance(warm_restarts_below, bool) or not (
+            isinstance(warm_restarts_below, int | float) and warm_restarts_below >= 0.0
+        ):
+            raise ValueError(
+                f"warm_restarts_below must be a float >= 0 (inf allowed), got "
+                f"{warm_restarts_below!r}"
+            )
+        self.warm_restarts_below = float(warm_restarts_below)
 
         self._design = initial_design(self.bounds, self.n_init, self.random_state)
         self._X_all: list[NDArray[np.float64]] = []  # every point told, in order

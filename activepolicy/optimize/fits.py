@@ -83,6 +83,8 @@ class SurrogateFits:
     incumbent: str
     full_fit_every: int
     refit_tol: float
+    warm_restarts: int
+    warm_restarts_below: float
     _gp_params: dict[str, Any]
     _X_all: list[NDArray[np.float64]]  # every point told, in order
     _y_all: list[float]  # its raw cost, non-finite ones included
@@ -146,8 +148,12 @@ class SurrogateFits:
                 held = self._kept(previous.model, X, z)
             if held is not None:
                 return _Fit(n, held, transform, X, z, finite, False)
-            # Warm start (DESIGN section 6): the previous optimum plus one random restart.
-            params["n_restarts"] = min(1, int(params["n_restarts"]))
+            # Warm start (DESIGN section 6): the previous optimum, plus ``warm_restarts``
+            # random restarts while the data per hyper-parameter are fewer than
+            # ``warm_restarts_below``.
+            few = X.shape[0] < self.warm_restarts_below * previous.model.theta_.size
+            params["n_restarts"] = min(self.warm_restarts if few else 0,
+                                       int(params["n_restarts"]))
             theta0 = previous.model.theta_
         with _blas_threads(X.shape[0]):
             model = GaussianProcess(**params).fit(X, z, theta0=theta0)

@@ -422,6 +422,32 @@ def test_warm_started_fits_follow_the_period_and_stay_reproducible():
     np.testing.assert_array_equal(every.x_iters[:6], run.x_iters[:6])  # the first fit is full
 
 
+def test_warm_fits_have_their_random_restart_while_the_data_are_few():
+    run = minimize(branin, BOX, n_calls=24, n_init=5, random_state=3)
+    starts = {}
+    for rule in (4.0, np.inf, 0.0):
+        opt = BayesianOptimizer(BOX, n_init=5, random_state=3, full_fit_every=100,
+                                warm_restarts_below=rule)  # fmt: skip
+        starts[rule] = []
+        for x, y in zip(run.x_iters, run.func_vals, strict=True):
+            opt.tell(x, y)
+            fit = opt._current()
+            if opt.n_told > 5:
+                assert not fit.full
+                starts[rule].append((opt.n_told, fit.model.n_restarts))
+    p = 3  # two log length scales and the log nugget
+    assert all(r == (1 if n < 4 * p else 0) for n, r in starts[4.0])
+    assert all(r == 1 for _, r in starts[np.inf])  # as before the rule
+    assert all(r == 0 for _, r in starts[0.0])
+    # Below the rule's count the fits are those of a restart at every warm fit, bit for bit.
+    few = BayesianOptimizer(BOX, n_init=5, random_state=3, full_fit_every=100)
+    always = BayesianOptimizer(BOX, n_init=5, random_state=3, full_fit_every=100,
+                               warm_restarts_below=np.inf)  # fmt: skip
+    for opt in (few, always):
+        opt.tell(run.x_iters[: 4 * p - 1], run.func_vals[: 4 * p - 1])
+    np.testing.assert_array_equal(few.ask(), always.ask())
+
+
 def test_small_fits_run_on_one_blas_thread():
     from threadpoolctl import threadpool_info
 
@@ -485,6 +511,11 @@ def test_minimize_reports_unknown_keywords_against_itself():
         ({"output_transform": "boxcox"}, "output_transform must be one of"),
         ({"incumbent": "best"}, "incumbent must be one of"),
         ({"full_fit_every": 0}, "full_fit_every must be an integer >= 1"),
+        ({"warm_restarts": -1}, "warm_restarts must be an integer >= 0, got -1"),
+        ({"warm_restarts": True}, "warm_restarts must be an integer >= 0, got True"),
+        ({"warm_restarts_below": -1.0}, "warm_restarts_below must be a float >= 0"),
+        ({"warm_restarts_below": float("nan")}, "warm_restarts_below must be a float >= 0"),
+        ({"warm_restarts_below": "4"}, "warm_restarts_below must be a float >= 0"),
         ({"n_calls": 0}, "n_calls must be an integer >= 1"),
     ],
 )
