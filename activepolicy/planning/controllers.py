@@ -19,6 +19,7 @@ from (seed, trial, STREAM_REAL_RUN, r) (:func:`real_run_seed`).
 
 from __future__ import annotations
 
+import copy
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -203,6 +204,17 @@ class _RealRun:
         return t
 
 
+def truncated(cost: Cost, steps: int) -> Cost:
+    """A copy of ``cost`` whose journeys stop after at most ``steps`` steps (its own
+    ``max_steps`` when that is smaller): ``ControllerSettings.truncate_at_budget``."""
+    if not hasattr(cost, "max_steps"):
+        raise TypeError(f"truncate_at_budget needs a cost with a max_steps step limit (the "
+                        f"Monte Carlo costs of sims.costs); {type(cost).__name__} has none")
+    out = copy.copy(cost)
+    out.max_steps = steps if cost.max_steps is None else min(int(cost.max_steps), steps)
+    return out
+
+
 def run_trial(
     scenario: Scenario,
     policy: Policy,
@@ -301,6 +313,10 @@ def run_trial(
                                                                len(plans)))
             held_out = (make_final_cost or make_cost)(derive_seed(seed, trial, STREAM_HELD_OUT,
                                                                   len(plans)))
+        if controller.truncate_at_budget:
+            left = controller.total_steps - real.steps
+            cost, final, held_out = (None if c is None else truncated(c, left)
+                                     for c in (cost, final, held_out))  # fmt: skip
         record = plan_in_run(
             current,
             cost,

@@ -200,6 +200,12 @@ class ControllerSettings:
         stream of the trial derived from
         :func:`~activepolicy.planning.controllers.real_run_seed` (a benchmark's
         ``[suite] real_runs``).
+    truncate_at_budget : bool
+        Each plan's simulated journeys stop at the step where the real robot's budget ends
+        (``total_steps`` less the steps already driven), so that the cost scores the error the
+        robot will end the mission with, not that of a journey past its end (default False:
+        each journey runs to its plan's last way-point). With a plan of K way-points that can
+        reach past the budget, the cost is then that of the whole remaining mission.
 
     Examples
     --------
@@ -212,9 +218,13 @@ class ControllerSettings:
     horizon: str = choice_field("receding", HORIZONS)
     total_steps: int = 70
     real_run: int = integer_field(0, low=0)
+    truncate_at_budget: bool = False
 
     def __post_init__(self) -> None:
         check_choices(self)
         if self.total_steps < 1:
             raise ValueError(f"total_steps must be >= 1, got {self.total_steps}")
         check_integers(self)  # real_run
+        if not isinstance(self.truncate_at_budget, bool):
+            raise ValueError(f"truncate_at_budget must be true or false, got "
+                             f"{self.truncate_at_budget!r}")
