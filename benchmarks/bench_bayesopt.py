@@ -27,6 +27,8 @@ Sections:
   ``configs/fixed_horizon.toml``: wall time, the time inside the optimiser (``ask``, ``tell``,
   ``result`` and the ``model`` the planner ranks by) and its share;
 - ``warm``: each warm-started fit of a loop against a full multi-start fit on the same data;
+- ``restarts``: the random restart of each warm fit against its warm start, by data per
+  hyper-parameter (what ``warm_restarts_below`` rests on);
 - ``transforms``: the output transforms on two heavy-tailed versions of Branin.
 
 ``--variants`` names settings of :data:`VARIANTS` (e.g. ``compiled``, ``direct``,
@@ -538,6 +540,54 @@ def warm_fits(seeds: int) -> list[str]:
     return rows
 
 
+def restart_gains(seeds: int) -> None:
+    """What the random restart of a warm fit finds: each warm fit of a loop with a restart at
+    every warm fit (``warm_restarts_below = inf``) run from its two starts apart, by data per
+    fitted hyper-parameter: how often the restart ends better than the warm start by more
+    than 0.01 nat, and the likelihood evaluations of each."""
+    import activepolicy.optimize.gp as gp_module
+    from activepolicy.optimize import _compiled
+
+    fit = _compiled.fit_hyperparameters
+    records: list[tuple[float, float, int, int]] = []
+
+    def split(*args):
+        starts = args[0]
+        if starts.shape[0] == 2:  # a warm fit: the previous optimum and one random restart
+            warm = fit(np.ascontiguousarray(starts[:1]), *args[1:])
+            restart = fit(np.ascontiguousarray(starts[1:]), *args[1:])
+            records.append((args[3].shape[0] / starts.shape[1], warm[1] - restart[1], warm[2],
+                            restart[2]))  # fmt: skip
+        return fit(*args)
+
+    _print(_row("problem", "data per hyper-parameter", "warm fits",
+                "restart better by > 0.01 nat", "likelihood evaluations: warm start / restart"))
+    _print(_row(*["---"] * 5))
+    gp_module._compiled.fit_hyperparameters = split
+    try:
+        for name, problem, bounds, _, n_calls in [*PROBLEMS, NOISY]:
+            fun = FUNCTIONS[problem]
+            records.clear()
+            for seed in range(seeds):
+                noisy_fun = _noisy(fun, seed) if (name, problem) == NOISY[:2] else fun
+                opt = BayesianOptimizer(bounds, random_state=seed,
+                                        warm_restarts_below=float("inf"))  # fmt: skip
+                for _ in range(n_calls):
+                    x = opt.ask()
+                    opt.tell(x, noisy_fun(x))
+            ratio = np.array([r[0] for r in records])
+            for low, high in ((0, 2), (2, 3), (3, 4), (4, 6), (6, np.inf)):
+                rows = [r for r, q in zip(records, ratio, strict=True) if low <= q < high]
+                if not rows:
+                    continue
+                better = np.mean([r[1] > 0.01 for r in rows])
+                _print(_row(f"{name} ({n_calls} calls)", f"[{low}, {high})", len(rows),
+                            f"{better:.0%}", f"{np.mean([r[2] for r in rows]):.0f} / "
+                            f"{np.mean([r[3] for r in rows]):.0f}"))  # fmt: skip
+    finally:
+        gp_module._compiled.fit_hyperparameters = fit
+
+
 def _exp_branin(x) -> float:
     return float(np.exp(branin(x) / 50.0))
 
@@ -662,7 +712,7 @@ def plans_paired(seeds: int, jobs: int, keys: list[str]) -> None:
                     f"{int(np.sum(chosen[k] < straight))}/{seeds}"))  # fmt: skip
 
 
-SECTIONS = ("speed", "quality", "noisy", "planning", "plans", "warm", "transforms")
+SECTIONS = ("speed", "quality", "noisy", "planning", "plans", "warm", "restarts", "transforms")
 
 
 def main() -> None:
@@ -728,6 +778,9 @@ def main() -> None:
     if "warm" in chosen:
         print("\nWarm-started fits against full fits on the same data:")
         warm_fits(args.warm_seeds)
+    if "restarts" in chosen:
+        print(f"\nThe random restart of each warm fit, {args.seeds} seeds:")
+        restart_gains(args.seeds)
     if "transforms" in chosen:
         print(f"\nOutput transforms on heavy-tailed costs, {args.seeds} seeds:")
         transforms(args.seeds)

@@ -199,11 +199,12 @@ class BayesianOptimizer(SurrogateFits, InfillSearch):
     warm_restarts_below : float >= 0
         Data per fitted hyper-parameter (log length scales and log nugget) below which a warm
         fit has its ``warm_restarts`` (default 4, :data:`WARM_RESTARTS_BELOW`; ``math.inf``:
-        always, as before). In the loops of Branin, Hartmann-3 and Hartmann-6 the random
-        restart found a better optimum (by more than 0.01 nat) in 10-35% of the warm fits with
-        fewer than 4 data per hyper-parameter and in almost none with more, at two to three
-        times the likelihood evaluations of the warm start; at 100 points in 6-D it was most
-        of an ask's time.
+        always, as before). In the loops of Branin, Hartmann-6 and a noisy Hartmann-3 the
+        random restart ended better than the warm start (by more than 0.01 nat) in 7-18% of
+        the warm fits with fewer than 4 data per hyper-parameter and in at most 2% with more,
+        at about twice the warm start's likelihood evaluations
+        (``benchmarks/bench_bayesopt.py --sections restarts``); at 100 points in 6-D it was
+        most of an ask's time.
     seed : int or None
         Deprecated alias of ``random_state`` (the same numbers, with a ``DeprecationWarning``);
         giving both is a ``TypeError``.
