@@ -548,6 +548,44 @@ def _posterior_one(
 
 
 @_jit
+def _block_variances(
+    K: np.ndarray,
+    cols: np.ndarray,
+    L: np.ndarray,
+    r: np.ndarray,
+    nig: bool,
+    denom: float,
+    sigma2: float,
+    V: np.ndarray,
+    acc: np.ndarray,
+    var: np.ndarray,
+) -> None:
+    """The variances (5.4) of a block of points, lane c the kernel column ``K[:, cols[c]]``
+    and the mean's term ``r[c]``: the forward substitution's innermost loop runs over the
+    lanes, independent points that the compiler vectorises, each in the order of operations
+    of :func:`_posterior_one` (the same bits)."""
+    n = L.shape[0]
+    size = cols.shape[0]
+    for i in range(n):
+        for c in range(size):
+            acc[c] = K[i, cols[c]]
+        for k in range(i):
+            L_ik = L[i, k]
+            for c in range(size):
+                acc[c] -= L_ik * V[k, c]
+        L_ii = L[i, i]
+        for c in range(size):
+            V[i, c] = acc[c] / L_ii
+    for c in range(size):
+        v2 = 1.0
+        for i in range(n):
+            v2 -= V[i, c] * V[i, c]
+        if nig:
+            v2 += r[c] * r[c] / denom
+        var[c] = sigma2 * max(v2, 0.0)
+
+
+@_jit
 def posterior(
     X: np.ndarray,
     X_scaled: np.ndarray,
@@ -577,6 +615,7 @@ def posterior(
     V = np.empty((n, _BLOCK))
     r = np.empty(_BLOCK)
     acc = np.empty(_BLOCK)
+    lanes = np.arange(_BLOCK)
     for start in range(0, m, _BLOCK):
         size = min(_BLOCK, m - start)
         for c in range(size):
@@ -594,23 +633,8 @@ def posterior(
                 r_p -= k_i * one[i]
             mean[p] = mean_p
             r[c] = r_p
-        for i in range(n):
-            for c in range(size):
-                acc[c] = K[i, c]
-            for k in range(i):
-                L_ik = L[i, k]
-                for c in range(size):
-                    acc[c] -= L_ik * V[k, c]
-            L_ii = L[i, i]
-            for c in range(size):
-                V[i, c] = acc[c] / L_ii
-        for c in range(size):
-            v2 = 1.0
-            for i in range(n):
-                v2 -= V[i, c] * V[i, c]
-            if nig:
-                v2 += r[c] * r[c] / denom
-            var[start + c] = sigma2 * max(v2, 0.0)
+        _block_variances(K, lanes[:size], L, r[:size], nig, denom, sigma2, V, acc,
+                         var[start:start + size])  # fmt: skip
     return mean, var
 
 
@@ -698,28 +722,13 @@ def _exact_block(
     out: np.ndarray,
 ) -> None:
     """The criterion at the points ``idx`` (at most _BLOCK) whose kernel columns ``Kc[:, p]``,
-    means and r are computed: the variance by the forward substitution of :func:`posterior`,
-    in the same order of operations (the same bits)."""
-    n = L.shape[0]
+    means and r are computed, their variances by :func:`_block_variances`."""
     size = idx.shape[0]
-    for i in range(n):
-        for c in range(size):
-            acc[c] = Kc[i, idx[c]]
-        for k in range(i):
-            L_ik = L[i, k]
-            for c in range(size):
-                acc[c] -= L_ik * V[k, c]
-        L_ii = L[i, i]
-        for c in range(size):
-            V[i, c] = acc[c] / L_ii
+    var = np.empty(size)
+    _block_variances(Kc, idx, L, r[idx], nig, denom, sigma2, V, acc, var)
     for c in range(size):
-        v2 = 1.0
-        for i in range(n):
-            v2 -= V[i, c] * V[i, c]
         p = idx[c]
-        if nig:
-            v2 += r[p] * r[p] / denom
-        out[p] = _criterion_one(mean[p], sigma2 * max(v2, 0.0), thresholds, acquisition, kappa)
+        out[p] = _criterion_one(mean[p], var[c], thresholds, acquisition, kappa)
 
 
 @_jit
