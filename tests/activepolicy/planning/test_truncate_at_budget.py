@@ -1,4 +1,4 @@
-"""``controller.truncate_at_budget``: each plan's journeys stop where the real robot's budget ends."""
+"""``controller.truncate_at_budget``: a plan's journeys stop where the robot's budget ends."""
 
 from __future__ import annotations
 
