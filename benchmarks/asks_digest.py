@@ -15,7 +15,9 @@ The hyper-parameter search is pinned to scipy's L-BFGS-B (``optimizer="scipy"``)
 knows the ``optimizer`` setting of ``GaussianProcess``, and the ``minimize`` to DIRECT where it
 knows ``infill`` (each Bayesian case names its infill), so the first two digests compare with
 trees from before the compiled fit became the default; a third line, on trees that have it,
-digests the same Bayesian asks with ``optimizer="compiled"``.
+digests the same Bayesian asks with ``optimizer="compiled"``. Where the tree knows
+``warm_restarts_below`` it is set to infinity (a random restart in every warm fit, as before
+that rule), so that the digests compare with earlier trees.
 """
 
 from __future__ import annotations
@@ -42,10 +44,13 @@ def branin(x: np.ndarray) -> float:
 
 def _asks(key: str, gp_extra: dict) -> hashlib._Hash:
     digest = hashlib.sha256()
+    # The warm fits' restart at every fit, as on trees from before warm_restarts_below.
+    params = inspect.signature(ap.BayesianOptimizer).parameters
+    every = {"warm_restarts_below": float("inf")} if "warm_restarts_below" in params else {}
     for infill, backend, extra in CASES:
         opt = ap.BayesianOptimizer(BOX, n_init=5, infill=infill,
                                    gp=GaussianProcess(backend=backend, **gp_extra), **{key: 3},
-                                   **extra)  # fmt: skip
+                                   **extra, **every)  # fmt: skip
         for i in range(15):
             x = opt.ask(n_points=2) if i % 5 == 4 else opt.ask()
             opt.tell(x, [branin(p) for p in x] if x.ndim == 2 else branin(x))
