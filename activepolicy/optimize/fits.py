@@ -148,7 +148,7 @@ class SurrogateFits:
                 held = self._kept(previous.model, X, z)
             if held is not None:
                 return _Fit(n, held, transform, X, z, finite, False)
-            # Warm start (DESIGN section 6): the previous optimum, plus ``warm_restarts``
+            # Warm start: the previous optimum, plus ``warm_restarts``
             # random restarts while the data per hyper-parameter are fewer than
             # ``warm_restarts_below``.
             few = X.shape[0] < self.warm_restarts_below * previous.model.theta_.size
