@@ -1,0 +1,70 @@
+"""Two planners of a benchmark cell read from their evaluation logs: which found the lower
+planning cost on each map's first plan (made from the same belief by both), and how far along
+x each one's chosen plans reach, plan by plan.
+
+    python benchmarks/plan_progress.py runs/gap/two_rooms_gap18_s90 olfc3 random
+
+It reads ``DIR/PLANNER/evaluations.jsonl`` (journey 0 of each trial): the lowest search cost
+of plan 0, its held-out score, and the largest x of the chosen plan's way-points (the held-out
+evaluation's) for each plan index. A planner that optimises its cost better but reaches less
+far shows a cost that does not reward heading on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def read(folder: Path) -> dict[tuple[int, int, str], list[dict]]:
+    """Evaluations with status "ok", by (trial, plan, role)."""
+    out: dict[tuple[int, int, str], list[dict]] = collections.defaultdict(list)
+    with open(folder / "evaluations.jsonl", encoding="utf-8") as lines:
+        for line in lines:
+            e = json.loads(line)
+            if e["status"] == "ok":
+                out[(e["trial"], e["plan"], e["role"])].append(e)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("cell", type=Path, help="a scenario's folder of a benchmark directory")
+    parser.add_argument("first")
+    parser.add_argument("second")
+    parser.add_argument("--plans", type=int, default=6, help="plan indices to show")
+    args = parser.parse_args()
+    runs = {name: read(args.cell / name) for name in (args.first, args.second)}
+    trials = sorted({k[0] for r in runs.values() for k in r})
+    a, b, ha, hb = [], [], [], []
+    for t in trials:
+        if all((t, 0, "search") in r for r in runs.values()):
+            a.append(min(e["cost"] for e in runs[args.first][(t, 0, "search")]))
+            b.append(min(e["cost"] for e in runs[args.second][(t, 0, "search")]))
+        held = [r.get((t, 0, "held_out")) for r in runs.values()]
+        if all(held):
+            ha.append(held[0][0]["cost"])
+            hb.append(held[1][0]["cost"])
+    a, b, ha, hb = map(np.array, (a, b, ha, hb))
+    print(f"first plan, lowest search cost: {args.first} {a.mean():.2f}, {args.second} "
+          f"{b.mean():.2f}; {args.first} lower on {int(np.sum(a < b))} of {a.size} maps")
+    print(f"first plan, held-out score of the chosen plan: {args.first} {ha.mean():.2f}, "
+          f"{args.second} {hb.mean():.2f}; {args.first} lower on {int(np.sum(ha < hb))} of "
+          f"{ha.size}")
+    print("| planner | " + " | ".join(f"plan {p}" for p in range(args.plans)) + " |")
+    print("|---|" + "---|" * args.plans)
+    for name, r in runs.items():
+        cells = []
+        for p in range(args.plans):
+            reach = [max(w[0] for w in r[(t, p, "held_out")][0]["waypoints"])
+                     for t in trials if r.get((t, p, "held_out"))]  # fmt: skip
+            cells.append(f"{np.mean(reach):.1f} ({len(reach)})" if reach else "-")
+        print(f"| {name}: mean largest x of the chosen plan (maps) | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
