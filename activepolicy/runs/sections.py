@@ -238,11 +238,15 @@ def _to_dict(cfg: RunConfig) -> dict[str, Any]:
 
 
 def _controller_dict(controller: ControllerSettings) -> dict[str, Any]:
-    """The [controller] table; ``real_run`` only when it is not 0, so that the config of a
-    trial's first journey reads (and is identified) as it did before journeys were counted."""
+    """The [controller] table; ``real_run`` only when it is not 0 and ``truncate_at_budget``
+    only when it is true, so that the config of a trial's first journey without truncation
+    reads (and is identified) as it did before either key existed: run directories and
+    benchmarks written before them still resume."""
     table = dataclasses.asdict(controller)
     if table["real_run"] == 0:
         del table["real_run"]
+    if not table["truncate_at_budget"]:
+        del table["truncate_at_budget"]
     return table
 
 

@@ -97,3 +97,19 @@ def test_the_key_reads_from_a_config_and_must_be_a_bool(tmp_path):
     path = tmp_path / "truncated.toml"
     path.write_text(config.dumps(raw))
     assert config.load(path).controller.truncate_at_budget is True
+
+
+def test_a_config_without_truncation_is_written_as_before_the_key_existed(tmp_path):
+    # Run directories and benchmarks identify a config by its text: a config that does not
+    # truncate must read as it did before the key, so that they still resume.
+    quickstart = Path(__file__).parents[3] / "configs" / "quickstart.toml"
+    assert "truncate_at_budget" not in config.dumps(config.load(quickstart))
+    raw = config.read_toml(quickstart)
+    raw.setdefault("controller", {})["truncate_at_budget"] = True
+    path = tmp_path / "truncated.toml"
+    path.write_text(config.dumps(raw))
+    text = config.dumps(config.load(path))
+    assert "truncate_at_budget = true" in text
+    again = tmp_path / "again.toml"
+    again.write_text(text)
+    assert config.load(again).controller.truncate_at_budget is True
