@@ -59,11 +59,14 @@ def test_empty_config_resolves_to_every_default():
     assert cfg["scenario"]["sensor"] == defaults_of(SensorSettings)
     assert cfg["scenario"]["filter"] == defaults_of(FilterSettings)
     assert cfg["optimizer"] == defaults_of(OptimizerSettings)
-    # controller.real_run = 0 is not written: a trial's first journey reads as it always did
+    # controller.real_run = 0 and truncate_at_budget = false are not written: a trial's first
+    # journey without truncation reads as it did before either key existed
     assert cfg["controller"] == {k: v for k, v in defaults_of(ControllerSettings).items()
-                                 if k != "real_run"}
+                                 if k not in ("real_run", "truncate_at_budget")}
     again = config.resolve({"controller": {"real_run": 2}}).to_dict()["controller"]
     assert again == {**cfg["controller"], "real_run": 2}
+    cut = config.resolve({"controller": {"truncate_at_budget": True}}).to_dict()["controller"]
+    assert cut == {**cfg["controller"], "truncate_at_budget": True}
 
 
 def test_random_map_defaults_to_the_relative_policy():
