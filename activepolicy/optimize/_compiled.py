@@ -820,7 +820,8 @@ def screened_criterion(
     Kc = np.empty((n, m))
     mean = np.empty(m)
     r = np.empty(m)
-    bound = np.empty(m)
+    bound = np.zeros(m)  # without a screen (PI) every point is scored, in index order
+    screen = acquisition != 1 and n_starts >= 1
     # The squared distances of :func:`posterior`, each summed over j in the same order, with
     # the training inputs transposed so that the loop over them is contiguous (vectorised).
     XsT = np.ascontiguousarray(X_scaled.T)
@@ -841,14 +842,14 @@ def screened_criterion(
             r_p -= k_i * one[i]
         mean[p] = mean_p
         r[p] = r_p
-        v_up = 1.0 + r_p * r_p / denom if nig else 1.0
-        b = _criterion_one(mean_p, sigma2 * max(v_up, 0.0), thresholds, acquisition, kappa)
-        bound[p] = b - 1e-9 * (1.0 + abs(b))
+        if screen:
+            v_up = 1.0 + r_p * r_p / denom if nig else 1.0
+            b = _criterion_one(mean_p, sigma2 * max(v_up, 0.0), thresholds, acquisition, kappa)
+            bound[p] = b - 1e-9 * (1.0 + abs(b))
     values = np.full(m, _WORST)
     order = np.argsort(bound, kind="mergesort")
     V = np.empty((n, _BLOCK))
     acc = np.empty(_BLOCK)
-    screen = acquisition != 1 and n_starts >= 1
     done = 0
     check_at = 2 * _BLOCK
     while done < m:
