@@ -732,6 +732,36 @@ def _exact_block(
 
 
 @_jit
+def _take_starts(
+    values: np.ndarray, ranked: np.ndarray, X: np.ndarray, n_starts: int, radius2: float,
+    starts: np.ndarray,
+) -> int:
+    """The starts of :func:`search` into ``starts``; returns how many were taken. Going through
+    the points ``ranked`` (best first), each one farther than sqrt(``radius2``) from every
+    start taken is one, until ``n_starts`` are taken or a point's criterion is 1e300."""
+    d = X.shape[1]
+    n_taken = 0
+    for idx in range(ranked.shape[0]):
+        if n_taken == n_starts:
+            break
+        p = ranked[idx]
+        if values[p] >= _WORST:
+            break
+        far = True
+        for t in range(n_taken):
+            s = 0.0
+            for j in range(d):
+                s += (X[p, j] - starts[t, j]) ** 2
+            if s <= radius2:
+                far = False
+                break
+        if far:
+            starts[n_taken] = X[p]
+            n_taken += 1
+    return n_taken
+
+
+@_jit
 def _starts_known(
     values: np.ndarray, scored: np.ndarray, below: float, X: np.ndarray, n_starts: int,
     radius2: float,
@@ -751,28 +781,9 @@ def _starts_known(
     keys = np.empty(count)
     for t in range(count):
         keys[t] = values[picked[t]]
-    order = np.argsort(keys, kind="mergesort")
-    d = X.shape[1]
-    taken = np.empty((n_starts, d))
-    n_taken = 0
-    for t in range(count):
-        p = picked[order[t]]
-        if values[p] >= _WORST:
-            return False
-        far = True
-        for u in range(n_taken):
-            s = 0.0
-            for j in range(d):
-                s += (X[p, j] - taken[u, j]) ** 2
-            if s <= radius2:
-                far = False
-                break
-        if far:
-            taken[n_taken] = X[p]
-            n_taken += 1
-            if n_taken == n_starts:
-                return True
-    return False
+    ranked = picked[:count][np.argsort(keys, kind="mergesort")]
+    taken = np.empty((n_starts, X.shape[1]))
+    return _take_starts(values, ranked, X, n_starts, radius2, taken) == n_starts
 
 
 @_jit
@@ -1064,24 +1075,7 @@ def search(
     best_x = candidates[order[0]].copy()
     best_f = values[order[0]]
     starts = np.empty((max(n_starts, 1), d))
-    n_taken = 0
-    for idx in range(m):
-        if n_taken == n_starts:
-            break
-        c = candidates[order[idx]]
-        if values[order[idx]] >= _WORST:
-            break
-        far = True
-        for t in range(n_taken):
-            s = 0.0
-            for j in range(d):
-                s += (c[j] - starts[t, j]) ** 2
-            if s <= radius2:
-                far = False
-                break
-        if far:
-            starts[n_taken] = c
-            n_taken += 1
+    n_taken = _take_starts(values, order, candidates, n_starts, radius2, starts)
     x, x_new = np.empty(d), np.empty(d)
     g, g_new = np.empty(d), np.empty(d)
     for t in range(n_taken):
