@@ -1,4 +1,5 @@
-"""Controllers: open-loop (OLC) and open-loop feedback (OLFC), receding or approaching horizon.
+"""Controllers: open-loop (OLC) and open-loop feedback (OLFC), receding, approaching or mission
+horizon.
 
 A controller alternates plans (:func:`activepolicy.planning.plan`) with driving the real robot —
 one more simulated world with its own seed, which the planner never sees — and updating the
@@ -8,7 +9,9 @@ belief with what the real robot observed:
 - OLFC-K drives only the first way-point, then re-plans from the posterior.
 
 With a *receding* horizon every plan looks K way-points ahead until the step budget is spent;
-with an *approaching* horizon the end is fixed and each plan has one way-point fewer.
+with an *approaching* horizon the end is fixed and each plan has one way-point fewer; with a
+*mission* horizon each plan has as many of the K way-points as the steps left can drive
+(:func:`mission_waypoints`).
 
 With ``optimizer.start = "previous"`` each plan after the first begins its search where model
 predictive control begins: at the previous plan, shifted by the way-points driven
@@ -20,6 +23,7 @@ from (seed, trial, STREAM_REAL_RUN, r) (:func:`real_run_seed`).
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,10 +52,11 @@ from activepolicy.seeds import (
 from sims.costs import Cost
 from sims.geometry import wrap_angle
 from sims.rollout import rollout
+from sims.settings import RobotSettings
 from sims.world import Belief, Scenario
 
 __all__ = ["ControllerSettings", "TrialResult", "run_trial", "shifted_theta", "real_run_seed",
-           "CONTROLLERS", "HORIZONS"]
+           "mission_waypoints", "CONTROLLERS", "HORIZONS"]
 
 def real_run_seed(seed: int, trial: int, real_run: int) -> int:
     """The seed every stream of journey ``real_run`` of trial ``trial`` is derived from.
@@ -204,6 +209,38 @@ class _RealRun:
         return t
 
 
+def mission_waypoints(policy: Policy, steps_left: int, robot: RobotSettings) -> int:
+    """How many of ``policy``'s way-points a plan of a mission horizon has.
+
+    As many full-length legs (``policy.max_distance``) as the robot can drive at its top speed
+    in the steps left, ``ceil(steps_left * robot.v_max * robot.dt / max_distance)``, at least
+    1 and at most ``policy.n_waypoints``: a leg the budget cannot reach would not change a
+    cost truncated at the budget (``truncate_at_budget``), and each of its parameters is one
+    more dimension for the search to find flat.
+
+    Raises
+    ------
+    ValueError
+        For a policy other than :class:`RelativeWaypoints` (the way-points of fixed end points
+        are not legs of a known length).
+
+    Examples
+    --------
+    >>> import activepolicy as ap
+    >>> import sims
+    >>> policy = ap.RelativeWaypoints(n_waypoints=5, max_distance=10.0)
+    >>> [mission_waypoints(policy, s, sims.RobotSettings()) for s in (90, 70, 40, 1)]
+    [5, 4, 2, 1]
+    """
+    if not isinstance(policy, RelativeWaypoints):
+        raise ValueError(f"controller.horizon = 'mission' needs a relative policy (legs of a "
+                         f"known length), got {type(policy).__name__}")
+    reach = max(int(steps_left), 0) * robot.v_max * robot.dt
+    # A small tolerance, so that a reach of exactly k legs (in floating point) needs k.
+    legs = math.ceil(reach / policy.max_distance - 1e-9)
+    return int(min(policy.n_waypoints, max(legs, 1)))
+
+
 def truncated(cost: Cost, steps: int) -> Cost:
     """A copy of ``cost`` whose journeys stop after at most ``steps`` steps (its own
     ``max_steps`` when that is smaller): ``ControllerSettings.truncate_at_budget``."""
@@ -294,6 +331,8 @@ def run_trial(
         covariances=[np.asarray(scenario.prior.cov, dtype=float).copy()],
         observed=[],
     )
+    if controller.horizon == "mission":
+        mission_waypoints(policy, controller.total_steps, scenario.robot)  # a relative policy
     plans: list[PlanRecord] = []
     n_free = policy.n_waypoints
     segment = 0
@@ -304,6 +343,9 @@ def run_trial(
             if n_free < policy.min_waypoints:
                 break  # the fixed end has been reached
             current = policy.shortened(n_free)
+        elif controller.horizon == "mission":
+            current = policy.shortened(mission_waypoints(
+                policy, controller.total_steps - real.steps, scenario.robot))
         else:
             current = policy
         cost = make_cost(derive_seed(seed, trial, STREAM_COST, len(plans)))
@@ -346,7 +388,13 @@ def run_trial(
         )
         segment += 1
         if "previous" in optimizer.starts:
-            n_next = n_free - 1 if controller.horizon == "approaching" else n_free
+            if controller.horizon == "approaching":
+                n_next = n_free - 1
+            elif controller.horizon == "mission":
+                n_next = mission_waypoints(policy, controller.total_steps - real.steps,
+                                           scenario.robot)
+            else:
+                n_next = n_free
             previous = None
             if n_next >= max(policy.min_waypoints, 1) and record.theta.size > 0:
                 driven = record.waypoints.shape[0] if drive_all else 1

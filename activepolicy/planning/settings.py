@@ -178,7 +178,7 @@ class OptimizerSettings:
 
 #: The controllers (``controller.kind``) and their horizons (``controller.horizon``).
 CONTROLLERS = ("olc", "olfc")
-HORIZONS = ("receding", "approaching")
+HORIZONS = ("receding", "approaching", "mission")
 
 
 @dataclass(frozen=True)
@@ -189,9 +189,14 @@ class ControllerSettings:
     ----------
     kind : {"olc", "olfc"}
         OLC drives every way-point of a plan; OLFC drives the first and re-plans.
-    horizon : {"receding", "approaching"}
+    horizon : {"receding", "approaching", "mission"}
         Receding: every plan has the policy's K way-points, until ``total_steps`` are driven.
         Approaching: the end is fixed; each plan has one free way-point fewer than the last.
+        Mission: a receding horizon that looks no further than the step budget reaches: each
+        plan has as many of the K way-points as full-length legs can use in the steps left
+        (:func:`~activepolicy.planning.controllers.mission_waypoints`; a relative policy
+        only). With ``truncate_at_budget`` the legs past the budget would not change the
+        cost, and the search would spend evaluations learning so.
     total_steps : int
         The real robot's step budget (a cap for approaching horizons too).
     real_run : int >= 0

@@ -128,6 +128,9 @@ def resolve_mapping(raw: Mapping[str, Any]) -> dict[str, Any]:
         resolved[name] = resolve_table(name, raw.get(name, {}), keys)
     for name, cls in (("optimizer", OptimizerSettings), ("controller", ControllerSettings)):
         check_settings(name, cls, resolved[name])
+    if resolved["controller"]["horizon"] == "mission" and policy["kind"] != "relative":
+        raise ConfigError(f"controller.horizon: 'mission' needs policy.kind = 'relative' (legs "
+                          f"of a known length), got {policy['kind']!r}")
     if origins is not None:
         check_map(resolved, origins, box_given="box" in policy_raw)
     return resolved
