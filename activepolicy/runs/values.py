@@ -139,7 +139,7 @@ def coerce(path: str, key: Key, value: Any) -> Any:
         if not math.isfinite(value):
             raise ConfigError(f"{path}: expected a finite number, got {value!r}")
     elif key.kind == "str or strs":  # one choice, or a list of distinct ones (in order)
-        items = value if isinstance(value, list) else [value]
+        items = list(value) if isinstance(value, list | tuple) else [value]  # tuple: resolved
         options = ", ".join(repr(c) for c in key.choices or ())
         if not items or not all(isinstance(v, str) for v in items):
             raise ConfigError(f"{path}: expected a string or a list of strings, "

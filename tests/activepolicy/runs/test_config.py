@@ -125,8 +125,10 @@ def test_every_bundled_config_loads_and_round_trips(path):
                     if isinstance(value, dict):  # a sub-table: what it says is what was resolved
                         for sub, v in value.items():
                             assert cfg[section][key][sub] == v, f"{section}.{key}.{sub}"
-                    else:
-                        assert cfg[section][key] == value, f"{section}.{key}"
+                    else:  # a TOML array is read as a list, a list of choices kept as a tuple
+                        got = cfg[section][key]
+                        assert (list(got) if isinstance(got, tuple) else got) == value, \
+                            f"{section}.{key}"
             else:
                 assert cfg[section] == table
         text = dumps(cfg)
