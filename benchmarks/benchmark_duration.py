@@ -13,7 +13,7 @@ divides by the tasks run at a time; ``--like random_map=loop`` forecasts a kind 
 measured from one that was.
 
     python benchmarks/benchmark_duration.py benchmarks/suites/lookahead_quick.toml \
-        runs/lookahead_quick --target benchmarks/suites/lookahead.toml --jobs 2
+        runs/lookahead_quick --target benchmarks/suites/lookahead_olfc3.toml --jobs 2
 
 Wall times: say whether the machine was loaded when they were measured.
 """

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -311,13 +312,30 @@ def test_budget_families_and_the_figures(small, tmp_path):
 
 def test_the_shipped_lookahead_suites_resolve():
     suites = ROOT / "benchmarks" / "suites"
-    full = benchmark.load_suite(suites / "lookahead.toml")
+    full = benchmark.load_suite(suites / "lookahead_olfc3.toml")
     assert (full.trials, full.real_runs) == (30, 4)
     assert full.planners[0] == "olfc3"
     assert full.cell("loop", "olfc3").config.optimizer.start == ("previous", "greedy")
     assert {"greedy", "random", "olc1"} <= set(full.baselines)
     quick = benchmark.load_suite(suites / "lookahead_quick.toml")
     assert quick.planners == full.planners[:1] + ("olfc3_b6",) + full.planners[2:]
+    shipped = benchmark.load_suite(suites / "lookahead.toml")
+    assert (shipped.trials, shipped.real_runs) == (30, 8)
+    assert shipped.planners[0] == "olfc5" and {"random5", "greedy", "olc1"} <= set(
+        shipped.baselines)
+    # On random_map the planner under test is the exploration config's, as shipped.
+    shipped_config = config.load(ROOT / "configs" / "exploration_olfc5.toml")
+    cell = shipped.cell("random_map", "olfc5").config
+    assert (cell.optimizer, cell.controller, cell.policy) == (
+        shipped_config.optimizer, shipped_config.controller, shipped_config.policy)
+    for scenario in ("two_rooms_gap18_s90", "two_rooms_gap18_s70", "random_map"):
+        under_test = shipped.cell(scenario, "olfc5").config
+        control = shipped.cell(scenario, "random5").config
+        # random search differs from the planner under test by its search alone
+        assert control.optimizer == dataclasses.replace(under_test.optimizer, method="random")
+        assert control.controller == under_test.controller
+        assert under_test.controller.truncate_at_budget
+        assert under_test.controller.horizon == "mission"
     sweep = benchmark.load_suite(suites / "lookahead_sweep.toml")
     assert {s["key"] for s in sweep.sweeps} >= {"scenario.map_prior_std", "scenario.gap",
                                                  "scenario.sensor.max_range",
