@@ -85,7 +85,7 @@ def choices_of(cls: type, name: str) -> tuple[str, ...] | None:
     >>> from activepolicy.planning import ControllerSettings
     >>> from activepolicy.checks import choices_of
     >>> choices_of(ControllerSettings, "horizon")
-    ('receding', 'approaching')
+    ('receding', 'approaching', 'mission')
     """
     for f in dataclasses.fields(cls):
         if f.name == name:
