@@ -6,8 +6,10 @@ x each one's chosen plans reach, plan by plan.
 
 It reads ``DIR/PLANNER/evaluations.jsonl`` (journey 0 of each trial): the lowest search cost
 of plan 0, its held-out score, and the largest x of the chosen plan's way-points (the held-out
-evaluation's) for each plan index. A planner that optimises its cost better but reaches less
-far shows a cost that does not reward heading on.
+evaluation's) for each plan index, and where each planner's chosen plans came from (the label
+of the search evaluation with the chosen theta: the shifted previous plan, the greedy start,
+the initial design or the search's own proposals). A planner that optimises its cost better
+but reaches less far shows a cost that does not reward heading on.
 """
 
 from __future__ import annotations
@@ -64,6 +66,32 @@ def main() -> None:
                      for t in trials if r.get((t, p, "held_out"))]  # fmt: skip
             cells.append(f"{np.mean(reach):.1f} ({len(reach)})" if reach else "-")
         print(f"| {name}: mean largest x of the chosen plan (maps) | " + " | ".join(cells) + " |")
+
+
+    print()
+    print("| planner | chosen plans | " + " | ".join(ORIGINS) + " |")
+    print("|---|---|" + "---|" * len(ORIGINS))
+    for name, r in runs.items():
+        origins = chosen_origins(r)
+        total = sum(origins.values())
+        shares = [f"{origins[o] / total:.0%}" if total else "-" for o in ORIGINS]
+        print(f"| {name} | {total} | " + " | ".join(shares) + " |")
+
+
+#: Where a chosen plan came from: the labels of the search's evaluations.
+ORIGINS = ("previous plan (shifted)", "greedy start", "initial design", "search")
+
+
+def chosen_origins(r: dict[tuple[int, int, str], list[dict]]) -> collections.Counter:
+    """How many chosen plans (held-out theta) were first evaluated under each label."""
+    out: collections.Counter = collections.Counter()
+    for (t, p, role), held in r.items():
+        if role != "held_out":
+            continue
+        theta = held[0]["theta"]
+        labels = [e["label"] for e in r.get((t, p, "search"), []) if e["theta"] == theta]
+        out[labels[0] if labels else "search"] += 1
+    return out
 
 
 if __name__ == "__main__":
