@@ -8,8 +8,10 @@ It reads ``DIR/PLANNER/evaluations.jsonl`` (journey 0 of each trial): the lowest
 of plan 0, its held-out score, and the largest x of the chosen plan's way-points (the held-out
 evaluation's) for each plan index, and where each planner's chosen plans came from (the label
 of the search evaluation with the chosen theta: the shifted previous plan, the greedy start,
-the initial design or the search's own proposals). A planner that optimises its cost better
-but reaches less far shows a cost that does not reward heading on.
+the initial design or the search's own proposals). With ``--far X``, plan by plan, the maps
+whose search evaluated a plan reaching x >= X at all, and those where such a plan had the
+lowest search cost: whether a planner fails to head on because its cost does not reward it
+or because its search never tries it.
 """
 
 from __future__ import annotations
@@ -39,6 +41,10 @@ def main() -> None:
     parser.add_argument("first")
     parser.add_argument("second")
     parser.add_argument("--plans", type=int, default=6, help="plan indices to show")
+    parser.add_argument("--far", type=float, default=None,
+                        help="also count, plan by plan, the maps whose search evaluated a plan "
+                             "reaching x >= FAR (26 for the second of two rooms 18 m apart) "
+                             "and those where such a plan had the lowest search cost")
     args = parser.parse_args()
     runs = {name: read(args.cell / name) for name in (args.first, args.second)}
     trials = sorted({k[0] for r in runs.values() for k in r})
@@ -76,6 +82,27 @@ def main() -> None:
         total = sum(origins.values())
         shares = [f"{origins[o] / total:.0%}" if total else "-" for o in ORIGINS]
         print(f"| {name} | {total} | " + " | ".join(shares) + " |")
+    if args.far is not None:
+        print()
+        print(f"| planner | plan: maps with an evaluation reaching x >= {args.far:g} "
+              "(of which it is the lowest search cost), median gap to the best of the rest |")
+        print("|---|---|")
+        for name, r in runs.items():
+            cells = []
+            for p in range(args.plans):
+                found, best, gaps = 0, 0, []
+                for t in trials:
+                    ev = r.get((t, p, "search"), [])
+                    far = [e["cost"] for e in ev if max(w[0] for w in e["waypoints"]) >= args.far]
+                    near = [e["cost"] for e in ev
+                            if max(w[0] for w in e["waypoints"]) < args.far]
+                    if far and near:
+                        found += 1
+                        best += min(far) < min(near)
+                        gaps.append(min(far) - min(near))
+                gap = f", {np.median(gaps):+.2f}" if gaps else ""
+                cells.append(f"{p}: {found} ({best}){gap}")
+            print(f"| {name} | " + "; ".join(cells) + " |")
 
 
 #: Where a chosen plan came from: the labels of the search's evaluations.
