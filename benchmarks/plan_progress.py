@@ -35,6 +35,11 @@ def read(folder: Path) -> dict[tuple[int, int, str], list[dict]]:
     return out
 
 
+def reach(evaluation: dict) -> float:
+    """The largest x of an evaluated plan's way-points."""
+    return max(w[0] for w in evaluation["waypoints"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("cell", type=Path, help="a scenario's folder of a benchmark directory")
@@ -68,9 +73,9 @@ def main() -> None:
     for name, r in runs.items():
         cells = []
         for p in range(args.plans):
-            reach = [max(w[0] for w in r[(t, p, "held_out")][0]["waypoints"])
-                     for t in trials if r.get((t, p, "held_out"))]  # fmt: skip
-            cells.append(f"{np.mean(reach):.1f} ({len(reach)})" if reach else "-")
+            reached = [reach(r[(t, p, "held_out")][0]) for t in trials
+                       if r.get((t, p, "held_out"))]
+            cells.append(f"{np.mean(reached):.1f} ({len(reached)})" if reached else "-")
         print(f"| {name}: mean largest x of the chosen plan (maps) | " + " | ".join(cells) + " |")
 
 
@@ -93,9 +98,8 @@ def main() -> None:
                 found, best, gaps = 0, 0, []
                 for t in trials:
                     ev = r.get((t, p, "search"), [])
-                    far = [e["cost"] for e in ev if max(w[0] for w in e["waypoints"]) >= args.far]
-                    near = [e["cost"] for e in ev
-                            if max(w[0] for w in e["waypoints"]) < args.far]
+                    far = [e["cost"] for e in ev if reach(e) >= args.far]
+                    near = [e["cost"] for e in ev if reach(e) < args.far]
                     if far and near:
                         found += 1
                         best += min(far) < min(near)
